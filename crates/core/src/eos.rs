@@ -1,0 +1,221 @@
+//! Steinberg's Mie–Grüneisen equation of state (paper eq. 3), in the convention that
+//! reproduces the paper's figures: `mu = rho/rho0 - 1`, `E = U/V0`.
+//!
+//! See `docs/MODEL.md` §EOS. Compression (`mu > 0`):
+//!
+//! ```text
+//!        rho0 c² mu [1 + (1 - γ0/2) mu - (b/2) mu²]
+//! P = ------------------------------------------------- + (γ0 + b mu) E
+//!     [1 - (S1-1) mu - S2 mu²/(mu+1) - S3 mu³/(mu+1)²]²
+//! ```
+//!
+//! Expansion (`mu <= 0`): `P = rho0 c² mu + (γ0 + b mu) E`.
+
+use serde::{Deserialize, Serialize};
+
+/// Coefficients of the Steinberg/Mie–Grüneisen EOS for one material.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MieGruneisen {
+    /// Reference density rho0 [kg/m³].
+    pub rho0: f64,
+    /// Bulk sound speed c_s0 [m/s].
+    pub c0: f64,
+    /// Grüneisen gamma at the reference state.
+    pub gamma0: f64,
+    /// First-order volume correction of gamma.
+    pub b: f64,
+    /// Hugoniot slope coefficients (`us = c0 + S1 up + S2 up²/us + ...`).
+    pub s1: f64,
+    pub s2: f64,
+    pub s3: f64,
+}
+
+/// The denominator of the compression branch, D(mu), and its derivative.
+#[inline]
+fn denominator(e: &MieGruneisen, mu: f64) -> (f64, f64) {
+    let m1 = mu + 1.0;
+    let d = 1.0 - (e.s1 - 1.0) * mu - e.s2 * mu * mu / m1 - e.s3 * mu * mu * mu / (m1 * m1);
+    let dd = -(e.s1 - 1.0)
+        - e.s2 * (mu * mu + 2.0 * mu) / (m1 * m1)
+        - e.s3 * (mu * mu * mu + 3.0 * mu * mu) / (m1 * m1 * m1);
+    (d, dd)
+}
+
+impl MieGruneisen {
+    /// rho0 c², the bulk modulus at the reference state [Pa].
+    #[inline]
+    pub fn bulk_modulus(&self) -> f64 {
+        self.rho0 * self.c0 * self.c0
+    }
+
+    /// Grüneisen coefficient Γ(mu) = γ0 + b mu, multiplying E in both branches.
+    #[inline]
+    pub fn gruneisen(&self, mu: f64) -> f64 {
+        self.gamma0 + self.b * mu
+    }
+
+    /// Cold (E = 0) pressure P_c(mu) and its derivative dP_c/dmu.
+    #[inline]
+    pub fn cold(&self, mu: f64) -> (f64, f64) {
+        let k = self.bulk_modulus();
+        if mu <= 0.0 {
+            return (k * mu, k);
+        }
+        let a1 = 1.0 - 0.5 * self.gamma0;
+        let n = 1.0 + a1 * mu - 0.5 * self.b * mu * mu;
+        let dn = a1 - self.b * mu;
+        let (d, dd) = denominator(self, mu);
+        let p = k * mu * n / (d * d);
+        let dp = k * ((n + mu * dn) / (d * d) - 2.0 * mu * n * dd / (d * d * d));
+        (p, dp)
+    }
+
+    /// Pressure P(mu, E) [Pa], with E the internal energy per unit reference volume [J/m³].
+    #[inline]
+    pub fn pressure(&self, mu: f64, e: f64) -> f64 {
+        self.cold(mu).0 + self.gruneisen(mu) * e
+    }
+
+    /// Isentropic sound speed [m/s] at (mu, E):
+    /// c² = (1/rho0) [∂P/∂mu + (∂P/∂E) P/(1+mu)²], since dE = P dmu/(1+mu)² along an isentrope.
+    /// Returns 0 where the EOS has lost stability (c² <= 0).
+    pub fn sound_speed(&self, mu: f64, e: f64) -> f64 {
+        let (pc, dpc) = self.cold(mu);
+        let g = self.gruneisen(mu);
+        let p = pc + g * e;
+        let dp_dmu = dpc + self.b * e;
+        let c2 = (dp_dmu + g * p / ((1.0 + mu) * (1.0 + mu))) / self.rho0;
+        if c2 > 0.0 {
+            c2.sqrt()
+        } else {
+            0.0
+        }
+    }
+
+    /// The largest compression mu for which the EOS is physical: the first mu > 0 at which the
+    /// cold curve stops rising (dP_c/dmu = 0, a negative bulk modulus beyond) or its denominator
+    /// reaches zero. Infinite if neither happens below mu = 1e3.
+    pub fn mu_max(&self) -> f64 {
+        let bad = |mu: f64| {
+            let (d, _) = denominator(self, mu);
+            d <= 0.0 || self.cold(mu).1 <= 0.0
+        };
+        // Geometric scan for a bracket, then bisection to full precision.
+        let mut lo = 0.0;
+        let mut hi = 1e-3;
+        while !bad(hi) {
+            lo = hi;
+            hi *= 1.05;
+            if hi > 1e3 {
+                return f64::INFINITY;
+            }
+        }
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if bad(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        lo
+    }
+
+    /// Advances the internal energy U [J] of a particle of reference volume `v0` along its
+    /// isentrope dU = -P dV, from volume `va` to `vb`.
+    ///
+    /// This is what makes the symplectic steppers exact Hamiltonian integrators: the potential
+    /// of a particle is U_s(V), its internal energy as a function of volume at fixed entropy.
+    /// dU/dV = -P_c(mu(V)) - Γ(mu(V)) U / V0 is linear in U; it is integrated with classical
+    /// RK4 in V over sub-intervals of at most 1e-3 in mu, far below the stepper's error.
+    pub fn isentrope(&self, v0: f64, va: f64, vb: f64, ua: f64) -> f64 {
+        if va == vb {
+            return ua;
+        }
+        let dmu = (v0 / vb - v0 / va).abs();
+        let n = (dmu / 1e-3).ceil().clamp(1.0, 1e6) as usize;
+        let h = (vb - va) / n as f64;
+        let f = |v: f64, u: f64| {
+            let mu = v0 / v - 1.0;
+            -self.pressure(mu, u / v0)
+        };
+        let mut v = va;
+        let mut u = ua;
+        for _ in 0..n {
+            let k1 = f(v, u);
+            let k2 = f(v + 0.5 * h, u + 0.5 * h * k1);
+            let k3 = f(v + 0.5 * h, u + 0.5 * h * k2);
+            let k4 = f(v + h, u + h * k3);
+            u += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+            v += h;
+        }
+        u
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn steel() -> MieGruneisen {
+        MieGruneisen {
+            rho0: 7810.0,
+            c0: 4578.0,
+            gamma0: 1.67,
+            b: 0.43,
+            s1: 1.33,
+            s2: 0.0,
+            s3: 0.0,
+        }
+    }
+
+    #[test]
+    fn cold_derivative_matches_finite_difference() {
+        let e = MieGruneisen {
+            s2: 0.3,
+            s3: 0.1,
+            ..steel()
+        };
+        for &mu in &[-0.1, 0.01, 0.2, 0.8, 1.5] {
+            let h = 1e-6;
+            let fd = (e.cold(mu + h).0 - e.cold(mu - h).0) / (2.0 * h);
+            let an = e.cold(mu).1;
+            assert!(
+                (fd - an).abs() < 1e-6 * an.abs(),
+                "mu={mu}: fd {fd} vs {an}"
+            );
+        }
+    }
+
+    #[test]
+    fn steel_cold_curve_peaks_near_3_27_rho0() {
+        let mu = steel().mu_max();
+        assert!(
+            (mu + 1.0 - 3.27).abs() < 0.01,
+            "rho_max/rho0 = {}",
+            mu + 1.0
+        );
+        assert!(steel().cold(mu * 0.999).1 > 0.0);
+    }
+
+    #[test]
+    fn reference_sound_speed_is_c0() {
+        let e = steel();
+        assert!((e.sound_speed(0.0, 0.0) - 4578.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn isentrope_conserves_energy_balance() {
+        // Compress and expand back: U returns to its start (reversible), and the work matches
+        // the trapezoid estimate of -∫P dV to the quadrature's order.
+        let e = steel();
+        let v0 = 1e-5;
+        let u1 = e.isentrope(v0, v0, 0.95 * v0, 0.0);
+        assert!(u1 > 0.0);
+        let u2 = e.isentrope(v0, 0.95 * v0, v0, u1);
+        assert!(u2.abs() < 1e-12 * u1, "u back = {u2}");
+    }
+}

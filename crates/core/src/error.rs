@@ -1,0 +1,141 @@
+//! The one error type of the engine.
+//!
+//! Every failure names what went wrong, where (particle index, field) and when (simulation time),
+//! so that a user can act on it without a debugger. Python maps the variants onto its exception
+//! hierarchy through [`Error::kind`].
+
+use thiserror::Error;
+
+/// Coarse class of an [`Error`], used by the bindings to pick an exception class.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// Bad user input: scene, material, run settings, files.
+    Scene,
+    /// Compression beyond the equation of state's physical range.
+    EosRange,
+    /// The integration went unstable or produced a non-finite value.
+    Numerical,
+    /// The run was stopped from outside (Ctrl-C).
+    Interrupted,
+    /// Reading or writing a file failed.
+    Io,
+}
+
+/// Everything that can stop a scene from loading or a run from finishing.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A user-supplied number or setting is out of its domain.
+    #[error("invalid {field} = {value}: {reason}")]
+    Invalid {
+        field: String,
+        value: String,
+        reason: String,
+    },
+    /// A material name that is neither in the library nor defined in the scene.
+    #[error("unknown material {name:?} (known: {known})")]
+    UnknownMaterial { name: String, known: String },
+    /// Two particles (or a particle and a wall) overlap at t = 0 without permission.
+    #[error("initial overlap: {what} overlap by {overlap:e} m (set allow_initial_overlap = true to start pre-compressed)")]
+    InitialOverlap { what: String, overlap: f64 },
+    /// A scene file that is not valid TOML or does not match the schema.
+    #[error("scene file: {0}")]
+    SceneFile(String),
+    /// Compression past the last density at which the EOS is physical.
+    #[error("particle {particle} at t = {time:e} s: density {density:.6e} kg/m^3 (mu = {mu:.6}) is past the EOS's physical range mu <= {mu_max:.6} of material {material:?}")]
+    EosRange {
+        particle: usize,
+        time: f64,
+        density: f64,
+        mu: f64,
+        mu_max: f64,
+        material: String,
+    },
+    /// The contact volume of a particle reached zero or below.
+    #[error("particle {particle} at t = {time:e} s: contact volume {volume:e} m^3 is not positive (compressed out of existence)")]
+    VolumeCollapse {
+        particle: usize,
+        time: f64,
+        volume: f64,
+    },
+    /// A NaN or infinity appeared in the state.
+    #[error("particle {particle} at t = {time:e} s: {quantity} became non-finite ({value})")]
+    NonFinite {
+        particle: usize,
+        time: f64,
+        quantity: &'static str,
+        value: f64,
+    },
+    /// The relative energy error exceeded the run's tolerance: the step is too large.
+    #[error("at t = {time:e} s: relative energy error {error:e} exceeds the tolerance {tolerance:e} (dt = {dt:e} s is past this stepper's stability limit; reduce dt)")]
+    EnergyDrift {
+        time: f64,
+        error: f64,
+        tolerance: f64,
+        dt: f64,
+    },
+    /// The run was interrupted by the caller.
+    #[error("interrupted at t = {time:e} s after {steps} steps")]
+    Interrupted { time: f64, steps: u64 },
+    /// File input/output.
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+}
+
+impl Error {
+    /// The exception class this error maps to.
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            Error::Invalid { .. }
+            | Error::UnknownMaterial { .. }
+            | Error::InitialOverlap { .. }
+            | Error::SceneFile(_) => ErrorKind::Scene,
+            Error::EosRange { .. } | Error::VolumeCollapse { .. } => ErrorKind::EosRange,
+            Error::NonFinite { .. } | Error::EnergyDrift { .. } => ErrorKind::Numerical,
+            Error::Interrupted { .. } => ErrorKind::Interrupted,
+            Error::Io { .. } => ErrorKind::Io,
+        }
+    }
+
+    /// Shorthand for [`Error::Invalid`].
+    pub fn invalid(
+        field: impl Into<String>,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) -> Self {
+        Error::Invalid {
+            field: field.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Result alias used across the crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Checks that `value` is finite and strictly positive.
+pub fn require_positive(field: impl Into<String>, value: f64) -> Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::invalid(field, value, "must be finite and > 0"))
+    }
+}
+
+/// Checks that `value` is finite.
+pub fn require_finite(field: impl Into<String>, value: f64) -> Result<f64> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(Error::invalid(field, value, "must be finite"))
+    }
+}
+
+/// Checks that `value` is finite and non-negative.
+pub fn require_non_negative(field: impl Into<String>, value: f64) -> Result<f64> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::invalid(field, value, "must be finite and >= 0"))
+    }
+}

@@ -1,0 +1,573 @@
+//! The run loop: settings, the per-step tracker, observers (recording, logging) and
+//! [`simulate`].
+//!
+//! Peaks, contact times and the energy error are tracked at every step, whatever is recorded;
+//! full frames are handed to observers only every `record_every` steps (plus the first and
+//! the last state).
+
+use crate::error::{require_non_negative, require_positive, Error, Result};
+use crate::model::{Eval, Model};
+use crate::scene::Scene;
+use crate::state::{Properties, State};
+use crate::stepper::{Rk4, Stepper, StepperKind, Verlet, Yoshida4};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// How to run a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSettings {
+    /// The time stepper.
+    pub stepper: StepperKind,
+    /// Step size [s]; `None` picks one from the scene ([`auto_dt`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// End time [s].
+    pub t_end: f64,
+    /// Record a frame every this many steps (the first and last state are always recorded).
+    pub record_every: u64,
+    /// Stop with [`Error::EnergyDrift`] when |E - E0|/E0 exceeds this. `None` disables it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub energy_tolerance: Option<f64>,
+}
+
+/// Default energy tolerance: far above any converged run, far below a visibly wrong one.
+pub const DEFAULT_ENERGY_TOLERANCE: f64 = 1e-3;
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            stepper: StepperKind::Rk4,
+            dt: None,
+            t_end: 25e-6,
+            record_every: 10,
+            energy_tolerance: Some(DEFAULT_ENERGY_TOLERANCE),
+        }
+    }
+}
+
+impl RunSettings {
+    /// Checks every field, naming the offending one.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(dt) = self.dt {
+            require_positive("dt", dt)?;
+        }
+        require_non_negative("t_end", self.t_end)?;
+        if self.record_every == 0 {
+            return Err(Error::invalid("record_every", 0, "must be >= 1"));
+        }
+        if let Some(tol) = self.energy_tolerance {
+            require_positive("energy_tolerance", tol)?;
+        }
+        Ok(())
+    }
+}
+
+/// Steps per shortest contact time in the automatic step size.
+pub const AUTO_DT_STEPS_PER_CONTACT: f64 = 2000.0;
+
+/// The automatic step: `dt = t_c / 2000` with `t_c = π r / (3 c)` the smallest linearised
+/// contact half-period over the particles (`docs/MODEL.md` §Automatic step). For small
+/// overlaps a sphere in contact is a linear spring of stiffness 9 K V0 / (2 r²), whose
+/// half-period with the reduced mass of two equal spheres is π r / (3 c); it is 4.58 μs for
+/// the paper's spheres, whose measured contact lasts 4.41 μs. The step is further limited so
+/// that no particle moves more than 1e-4 of its radius per step.
+pub fn auto_dt(scene: &Scene) -> f64 {
+    let mats = scene.materials();
+    let mut dt = f64::INFINITY;
+    for i in 0..scene.len() {
+        let m = &mats[scene.material_indices()[i] as usize];
+        let r = scene.radii()[i];
+        let tc = std::f64::consts::PI * r / (3.0 * m.sound_speed);
+        dt = dt.min(tc / AUTO_DT_STEPS_PER_CONTACT);
+        let v = scene.velocities()[i].norm();
+        if v > 0.0 {
+            dt = dt.min(1e-4 * r / v);
+        }
+    }
+    if dt.is_finite() {
+        dt
+    } else {
+        1e-9
+    }
+}
+
+/// Energy totals of one state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Energy {
+    /// Σ p²/2m [J].
+    pub kinetic: f64,
+    /// Σ U [J].
+    pub internal: f64,
+    /// kinetic + internal [J].
+    pub total: f64,
+    /// |total - E0| / E0.
+    pub relative_error: f64,
+}
+
+/// Neumaier's compensated sum, so the energy bookkeeping does not add its own round-off.
+fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut c) = (0.0f64, 0.0f64);
+    for x in values {
+        let t = s + x;
+        c += if s.abs() >= x.abs() {
+            (s - t) + x
+        } else {
+            (x - t) + s
+        };
+        s = t;
+    }
+    s + c
+}
+
+fn energy(st: &State, props: &Properties, e0: Option<f64>) -> Energy {
+    let kinetic = compensated_sum(
+        st.momentum
+            .iter()
+            .zip(&props.inv_mass)
+            .map(|(p, im)| 0.5 * p.norm_squared() * im),
+    );
+    let internal = compensated_sum(st.internal_energy.iter().copied());
+    let total = kinetic + internal;
+    let relative_error = match e0 {
+        Some(e0) if e0 != 0.0 => ((total - e0) / e0).abs(),
+        Some(_) => total.abs(),
+        None => 0.0,
+    };
+    Energy {
+        kinetic,
+        internal,
+        total,
+        relative_error,
+    }
+}
+
+/// One recorded state, handed to observers by reference (nothing is copied unless kept).
+pub struct Frame<'a> {
+    /// Step index (0 for the initial state).
+    pub step: u64,
+    /// Simulation time [s].
+    pub time: f64,
+    /// The state.
+    pub state: &'a State,
+    /// Volumes and pressures at the state.
+    pub eval: &'a Eval,
+    /// Per-particle constants.
+    pub props: &'a Properties,
+    /// Energy totals.
+    pub energy: Energy,
+}
+
+impl Frame<'_> {
+    /// Velocity of particle `i` [m/s].
+    #[inline]
+    pub fn velocity(&self, i: usize) -> Vector3<f64> {
+        self.state.momentum[i] * self.props.inv_mass[i]
+    }
+    /// Density of particle `i` [kg/m³].
+    #[inline]
+    pub fn density(&self, i: usize) -> f64 {
+        self.props.mass[i] / self.eval.volume[i]
+    }
+    /// Temperature of particle `i` [K].
+    #[inline]
+    pub fn temperature(&self, i: usize) -> f64 {
+        self.props.temperature(i, self.state.internal_energy[i])
+    }
+}
+
+/// Receives recorded frames; implemented by the in-memory [`Recorder`], the MCAP logger and
+/// the Python bindings.
+pub trait Observer {
+    /// Called for each recorded frame.
+    fn frame(&mut self, frame: &Frame<'_>) -> Result<()>;
+    /// Polled once per step; returning true stops the run with [`Error::Interrupted`].
+    /// Implementations should rate-limit any expensive check.
+    fn interrupted(&mut self) -> bool {
+        false
+    }
+    /// Called once at the end, with the summary or the error that stopped the run.
+    fn finish(&mut self, _outcome: std::result::Result<&Summary, &Error>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// An observer that ignores everything.
+pub struct NoObserver;
+impl Observer for NoObserver {
+    fn frame(&mut self, _frame: &Frame<'_>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Sends every call to two observers.
+pub struct Tee<'a>(pub &'a mut dyn Observer, pub &'a mut dyn Observer);
+impl Observer for Tee<'_> {
+    fn frame(&mut self, frame: &Frame<'_>) -> Result<()> {
+        self.0.frame(frame)?;
+        self.1.frame(frame)
+    }
+    fn interrupted(&mut self) -> bool {
+        self.0.interrupted() || self.1.interrupted()
+    }
+    fn finish(&mut self, outcome: std::result::Result<&Summary, &Error>) -> Result<()> {
+        let a = self.0.finish(outcome);
+        let b = self.1.finish(outcome);
+        a.and(b)
+    }
+}
+
+/// Keeps every recorded frame in memory as flat arrays (frame-major, particle-minor).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Recorder {
+    /// Number of particles.
+    pub n: usize,
+    /// Recorded times [s], length T.
+    pub time: Vec<f64>,
+    /// Step index of each frame.
+    pub step: Vec<u64>,
+    /// Positions, T × N × 3 [m].
+    pub position: Vec<f64>,
+    /// Velocities, T × N × 3 [m/s].
+    pub velocity: Vec<f64>,
+    /// Densities, T × N [kg/m³].
+    pub density: Vec<f64>,
+    /// Pressures, T × N [Pa].
+    pub pressure: Vec<f64>,
+    /// Internal energies, T × N [J].
+    pub internal_energy: Vec<f64>,
+    /// Temperatures, T × N [K].
+    pub temperature: Vec<f64>,
+    /// Kinetic energy, T [J].
+    pub kinetic_energy: Vec<f64>,
+    /// Internal energy total, T [J].
+    pub internal_energy_total: Vec<f64>,
+    /// Total energy, T [J].
+    pub total_energy: Vec<f64>,
+}
+
+impl Recorder {
+    /// Number of recorded frames.
+    pub fn frames(&self) -> usize {
+        self.time.len()
+    }
+}
+
+impl Observer for Recorder {
+    fn frame(&mut self, f: &Frame<'_>) -> Result<()> {
+        let n = f.state.len();
+        self.n = n;
+        self.time.push(f.time);
+        self.step.push(f.step);
+        for i in 0..n {
+            self.position
+                .extend_from_slice(f.state.position[i].as_slice());
+            self.velocity.extend_from_slice(f.velocity(i).as_slice());
+            self.density.push(f.density(i));
+            self.pressure.push(f.eval.pressure[i]);
+            self.internal_energy.push(f.state.internal_energy[i]);
+            self.temperature.push(f.temperature(i));
+        }
+        self.kinetic_energy.push(f.energy.kinetic);
+        self.internal_energy_total.push(f.energy.internal);
+        self.total_energy.push(f.energy.total);
+        Ok(())
+    }
+}
+
+/// What a run measured, tracked at every step. SI units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Stepper used.
+    pub stepper: StepperKind,
+    /// Step size [s].
+    pub dt: f64,
+    /// End time [s].
+    pub t_end: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// First time any contact exists [s].
+    pub contact_start: Option<f64>,
+    /// First contact-free time after the last contact [s]; `None` if still in contact.
+    pub contact_end: Option<f64>,
+    /// contact_end - contact_start [s].
+    pub contact_duration: Option<f64>,
+    /// Largest pressure of any particle in contact [Pa].
+    pub peak_pressure: f64,
+    /// Largest density of any particle [kg/m³].
+    pub peak_density: f64,
+    /// Largest temperature of any particle [K].
+    pub max_temperature: f64,
+    /// Largest temperature rise T - T0 of any particle [K].
+    pub max_temperature_rise: f64,
+    /// Velocities at t_end [m/s].
+    pub final_velocities: Vec<[f64; 3]>,
+    /// Largest |E - E0|/E0 over all steps.
+    pub max_energy_error: f64,
+    /// Largest |Σp - Σp0| over all steps, relative to Σ|p0| [-].
+    pub max_momentum_error: f64,
+    /// E0 [J].
+    pub initial_energy: f64,
+    /// E(t_end) [J].
+    pub final_energy: f64,
+    /// Wall-clock time of the stepping loop [s].
+    pub wall_time: f64,
+    /// Neighbour search used.
+    pub neighbour_search: String,
+}
+
+/// Per-step tracking of peaks, contact times and conservation errors.
+struct Tracker {
+    e0: f64,
+    p0: Vector3<f64>,
+    p_scale: f64,
+    contact_start: Option<f64>,
+    contact_end: Option<f64>,
+    was_in_contact: bool,
+    peak_pressure: f64,
+    peak_density: f64,
+    max_temperature: f64,
+    max_temperature_rise: f64,
+    max_energy_error: f64,
+    max_momentum_error: f64,
+    last_energy: Energy,
+}
+
+impl Tracker {
+    fn new(st: &State, props: &Properties) -> Tracker {
+        let e = energy(st, props, None);
+        let p0 = st.momentum.iter().sum::<Vector3<f64>>();
+        let p_scale = st.momentum.iter().map(|p| p.norm()).sum::<f64>();
+        Tracker {
+            e0: e.total,
+            p0,
+            p_scale: if p_scale > 0.0 { p_scale } else { 1.0 },
+            contact_start: None,
+            contact_end: None,
+            was_in_contact: false,
+            peak_pressure: 0.0,
+            peak_density: 0.0,
+            max_temperature: f64::NEG_INFINITY,
+            max_temperature_rise: f64::NEG_INFINITY,
+            max_energy_error: 0.0,
+            max_momentum_error: 0.0,
+            last_energy: Energy {
+                relative_error: 0.0,
+                ..e
+            },
+        }
+    }
+
+    fn observe(&mut self, t: f64, st: &State, ev: &Eval, props: &Properties) -> Energy {
+        let in_contact = ev.particles_in_contact > 0;
+        if in_contact {
+            if self.contact_start.is_none() {
+                self.contact_start = Some(t);
+            }
+            self.contact_end = None;
+        } else if self.was_in_contact {
+            self.contact_end = Some(t);
+        }
+        self.was_in_contact = in_contact;
+        for i in 0..st.len() {
+            if ev.contacts[i] > 0 {
+                self.peak_pressure = self.peak_pressure.max(ev.pressure[i]);
+            }
+            self.peak_density = self.peak_density.max(props.mass[i] / ev.volume[i]);
+            let temp = props.temperature(i, st.internal_energy[i]);
+            self.max_temperature = self.max_temperature.max(temp);
+            self.max_temperature_rise = self.max_temperature_rise.max(temp - props.t0[i]);
+        }
+        let e = energy(st, props, Some(self.e0));
+        self.max_energy_error = self.max_energy_error.max(e.relative_error);
+        let p = st.momentum.iter().sum::<Vector3<f64>>();
+        self.max_momentum_error = self
+            .max_momentum_error
+            .max((p - self.p0).norm() / self.p_scale);
+        self.last_energy = e;
+        e
+    }
+}
+
+/// Checks that the state is finite; names the first bad particle and quantity.
+fn check_finite(st: &State, time: f64) -> Result<()> {
+    for i in 0..st.len() {
+        let bad = |q: &'static str, v: f64| {
+            Err(Error::NonFinite {
+                particle: i,
+                time,
+                quantity: q,
+                value: v,
+            })
+        };
+        for v in st.position[i].iter() {
+            if !v.is_finite() {
+                return bad("position", *v);
+            }
+        }
+        for v in st.momentum[i].iter() {
+            if !v.is_finite() {
+                return bad("momentum", *v);
+            }
+        }
+        if !st.internal_energy[i].is_finite() {
+            return bad("internal energy", st.internal_energy[i]);
+        }
+    }
+    Ok(())
+}
+
+/// Runs `scene` with `settings`, handing recorded frames to `observer`.
+pub fn simulate(
+    scene: &Scene,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    simulate_with(scene, settings, Model::new(scene), observer)
+}
+
+/// Like [`simulate`] with a prepared model (e.g. one with a cell-list search).
+pub fn simulate_with(
+    scene: &Scene,
+    settings: &RunSettings,
+    model: Model,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    let outcome = (|| {
+        settings.validate()?;
+        if scene.is_empty() {
+            return Err(Error::invalid(
+                "particles",
+                "[]",
+                "the scene has no particles",
+            ));
+        }
+        match settings.stepper {
+            StepperKind::Rk4 => run_loop::<Rk4>(scene, settings, model, observer),
+            StepperKind::Verlet => run_loop::<Verlet>(scene, settings, model, observer),
+            StepperKind::Yoshida4 => run_loop::<Yoshida4>(scene, settings, model, observer),
+        }
+    })();
+    let fin = observer.finish(outcome.as_ref());
+    let summary = outcome?;
+    fin?;
+    Ok(summary)
+}
+
+fn run_loop<S: Stepper>(
+    scene: &Scene,
+    settings: &RunSettings,
+    mut model: Model,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    let dt = settings.dt.unwrap_or_else(|| auto_dt(scene));
+    let t_end = settings.t_end;
+    let ratio = t_end / dt;
+    let n_steps = if (ratio - ratio.round()).abs() <= 1e-9 * ratio.max(1.0) {
+        ratio.round()
+    } else {
+        ratio.ceil()
+    };
+    if n_steps > 1e13 {
+        return Err(Error::invalid(
+            "dt",
+            dt,
+            format!("t_end/dt = {n_steps:e} steps is more than a run can take"),
+        ));
+    }
+    let n_steps = n_steps as u64;
+    let props_snapshot = model.props.clone();
+    let mut st = State::from_scene(scene, &props_snapshot);
+    let mut ev = Eval::new(&props_snapshot);
+    model.evaluate(
+        &st.position,
+        &st.momentum,
+        &st.internal_energy,
+        0.0,
+        S::needs_volume_rate(),
+        &mut ev,
+    )?;
+    if !scene.allow_initial_overlap && ev.particles_in_contact > 0 {
+        scene.check_overlaps(all_pairs(scene.len()))?;
+    }
+    let mut stepper = S::new(&model);
+    let mut tracker = Tracker::new(&st, &props_snapshot);
+    let e = tracker.observe(0.0, &st, &ev, &props_snapshot);
+    observer.frame(&Frame {
+        step: 0,
+        time: 0.0,
+        state: &st,
+        eval: &ev,
+        props: &props_snapshot,
+        energy: e,
+    })?;
+    let clock = std::time::Instant::now();
+    let mut t = 0.0;
+    for k in 1..=n_steps {
+        if observer.interrupted() {
+            return Err(Error::Interrupted {
+                time: t,
+                steps: k - 1,
+            });
+        }
+        let t_next = if k == n_steps { t_end } else { k as f64 * dt };
+        stepper.step(&mut model, &mut st, &mut ev, t, t_next - t)?;
+        t = t_next;
+        check_finite(&st, t)?;
+        let e = tracker.observe(t, &st, &ev, &props_snapshot);
+        if let Some(tol) = settings.energy_tolerance {
+            if e.relative_error > tol {
+                return Err(Error::EnergyDrift {
+                    time: t,
+                    error: e.relative_error,
+                    tolerance: tol,
+                    dt,
+                });
+            }
+        }
+        if k % settings.record_every == 0 || k == n_steps {
+            observer.frame(&Frame {
+                step: k,
+                time: t,
+                state: &st,
+                eval: &ev,
+                props: &props_snapshot,
+                energy: e,
+            })?;
+        }
+    }
+    let wall_time = clock.elapsed().as_secs_f64();
+    let final_velocities = st
+        .momentum
+        .iter()
+        .zip(&props_snapshot.inv_mass)
+        .map(|(p, im)| (p * *im).into())
+        .collect();
+    Ok(Summary {
+        stepper: settings.stepper,
+        dt,
+        t_end,
+        steps: n_steps,
+        contact_start: tracker.contact_start,
+        contact_end: tracker.contact_end,
+        contact_duration: match (tracker.contact_start, tracker.contact_end) {
+            (Some(a), Some(b)) => Some(b - a),
+            _ => None,
+        },
+        peak_pressure: tracker.peak_pressure,
+        peak_density: tracker.peak_density,
+        max_temperature: tracker.max_temperature,
+        max_temperature_rise: tracker.max_temperature_rise,
+        final_velocities,
+        max_energy_error: tracker.max_energy_error,
+        max_momentum_error: tracker.max_momentum_error,
+        initial_energy: tracker.e0,
+        final_energy: tracker.last_energy.total,
+        wall_time,
+        neighbour_search: model.search_name().to_string(),
+    })
+}
+
+fn all_pairs(n: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..n).flat_map(move |i| (i + 1..n).map(move |j| (i, j)))
+}

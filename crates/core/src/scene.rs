@@ -1,0 +1,410 @@
+//! A scene: materials, particles, walls and the default run settings, as data.
+//!
+//! Scenes are built in code (`Scene::new` + `add_*`) or read from TOML
+//! (`Scene::from_toml_str`), and written back with `Scene::to_toml_string`. The file form is
+//! documented in `docs/SCENE_FORMAT.md`; unknown keys are errors that name the key.
+
+use crate::contact::Wall;
+use crate::error::{require_finite, require_positive, Error, Result};
+use crate::material::Material;
+use crate::run::RunSettings;
+use nalgebra::{Unit, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// A fully validated scene. Particle data are held as structure-of-arrays.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    materials: Vec<Material>,
+    pub(crate) position: Vec<Vector3<f64>>,
+    pub(crate) velocity: Vec<Vector3<f64>>,
+    pub(crate) radius: Vec<f64>,
+    pub(crate) material: Vec<u32>,
+    pub(crate) temperature: Vec<f64>,
+    walls: Vec<Wall>,
+    /// Permit particles to overlap at t = 0 (start pre-compressed).
+    pub allow_initial_overlap: bool,
+    /// Default run settings stored with the scene (overridable per run).
+    pub run: RunSettings,
+}
+
+/// Default reference temperature T0 [K] of a particle when none is given (25 °C).
+pub const DEFAULT_TEMPERATURE: f64 = 298.15;
+
+impl Default for Scene {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Scene {
+    /// An empty scene.
+    pub fn new() -> Self {
+        Scene {
+            materials: Vec::new(),
+            position: Vec::new(),
+            velocity: Vec::new(),
+            radius: Vec::new(),
+            material: Vec::new(),
+            temperature: Vec::new(),
+            walls: Vec::new(),
+            allow_initial_overlap: false,
+            run: RunSettings::default(),
+        }
+    }
+
+    /// The paper's example (Son et al., Table I): two 4340-steel spheres, r = 2 cm, centres
+    /// 4.5 cm apart, meeting at ±250 m/s; RK4 at dt = 1 ns for 25 μs.
+    pub fn paper() -> Self {
+        let mut s = Scene::new();
+        let steel = Material::steel_4340();
+        let r = 0.02;
+        for (x, v) in [(-0.0225, 250.0), (0.0225, -250.0)] {
+            s.add_particle([x, 0.0, 0.0], [v, 0.0, 0.0], r, &steel, DEFAULT_TEMPERATURE)
+                .expect("the paper's scene is valid");
+        }
+        s.run = RunSettings {
+            dt: Some(1e-9),
+            t_end: 25e-6,
+            record_every: 10,
+            ..RunSettings::default()
+        };
+        s
+    }
+
+    /// Registers a material (or finds an identical one) and returns its index.
+    pub fn add_material(&mut self, m: &Material) -> Result<u32> {
+        m.validate()?;
+        if let Some(i) = self.materials.iter().position(|x| x.name == m.name) {
+            if &self.materials[i] != m {
+                return Err(Error::invalid(
+                    "material.name",
+                    format!("{:?}", m.name),
+                    "a different material with this name is already in the scene",
+                ));
+            }
+            return Ok(i as u32);
+        }
+        self.materials.push(m.clone());
+        Ok((self.materials.len() - 1) as u32)
+    }
+
+    /// Adds one particle; returns its index. `temperature` is its reference temperature T0 [K].
+    pub fn add_particle(
+        &mut self,
+        position: [f64; 3],
+        velocity: [f64; 3],
+        radius: f64,
+        material: &Material,
+        temperature: f64,
+    ) -> Result<usize> {
+        let i = self.radius.len();
+        for (k, c) in position.iter().enumerate() {
+            require_finite(format!("particles[{i}].position[{k}]"), *c)?;
+        }
+        for (k, c) in velocity.iter().enumerate() {
+            require_finite(format!("particles[{i}].velocity[{k}]"), *c)?;
+        }
+        require_positive(format!("particles[{i}].radius"), radius)?;
+        require_positive(format!("particles[{i}].temperature"), temperature)?;
+        let m = self.add_material(material)?;
+        self.position.push(Vector3::from(position));
+        self.velocity.push(Vector3::from(velocity));
+        self.radius.push(radius);
+        self.material.push(m);
+        self.temperature.push(temperature);
+        Ok(i)
+    }
+
+    /// Adds a rigid planar wall through `point` with inward `normal` (need not be unit length).
+    pub fn add_wall(&mut self, point: [f64; 3], normal: [f64; 3]) -> Result<usize> {
+        let k = self.walls.len();
+        for (c, v) in point.iter().enumerate() {
+            require_finite(format!("walls[{k}].point[{c}]"), *v)?;
+        }
+        for (c, v) in normal.iter().enumerate() {
+            require_finite(format!("walls[{k}].normal[{c}]"), *v)?;
+        }
+        let n = Vector3::from(normal);
+        if n.norm() == 0.0 || !n.norm().is_finite() {
+            return Err(Error::invalid(
+                format!("walls[{k}].normal"),
+                format!("{normal:?}"),
+                "must be a non-zero vector",
+            ));
+        }
+        self.walls.push(Wall {
+            point: Vector3::from(point),
+            normal: Unit::new_normalize(n),
+        });
+        Ok(k)
+    }
+
+    /// Adds the six walls of an axis-aligned box `[lo, hi]`, normals pointing inwards.
+    pub fn add_box(&mut self, lo: [f64; 3], hi: [f64; 3]) -> Result<()> {
+        for a in 0..3 {
+            if !(lo[a].is_finite() && hi[a].is_finite() && hi[a] > lo[a]) {
+                return Err(Error::invalid(
+                    format!("box.hi[{a}]"),
+                    hi[a],
+                    format!("must be finite and > box.lo[{a}] = {}", lo[a]),
+                ));
+            }
+        }
+        for a in 0..3 {
+            let mut n = [0.0; 3];
+            n[a] = 1.0;
+            self.add_wall(lo, n)?;
+            n[a] = -1.0;
+            self.add_wall(hi, n)?;
+        }
+        Ok(())
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.radius.len()
+    }
+    /// True when the scene has no particles.
+    pub fn is_empty(&self) -> bool {
+        self.radius.is_empty()
+    }
+    /// Materials referenced by the particles.
+    pub fn materials(&self) -> &[Material] {
+        &self.materials
+    }
+    /// The walls.
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+    /// Initial positions [m].
+    pub fn positions(&self) -> &[Vector3<f64>] {
+        &self.position
+    }
+    /// Initial velocities [m/s].
+    pub fn velocities(&self) -> &[Vector3<f64>] {
+        &self.velocity
+    }
+    /// Radii [m].
+    pub fn radii(&self) -> &[f64] {
+        &self.radius
+    }
+    /// Reference temperatures T0 [K].
+    pub fn temperatures(&self) -> &[f64] {
+        &self.temperature
+    }
+    /// Material index of each particle (into [`Scene::materials`]).
+    pub fn material_indices(&self) -> &[u32] {
+        &self.material
+    }
+    /// Mass of particle i [kg]: rho0 V0.
+    pub fn mass(&self, i: usize) -> f64 {
+        self.materials[self.material[i] as usize].density * rest_volume(self.radius[i])
+    }
+
+    /// Checks the initial configuration: overlaps between particles and with walls.
+    /// Brute force over pairs for small scenes; the neighbour search does it for large ones.
+    pub fn check_overlaps(&self, pairs: impl Iterator<Item = (usize, usize)>) -> Result<()> {
+        if self.allow_initial_overlap {
+            return Ok(());
+        }
+        for (i, j) in pairs {
+            let d = (self.position[i] - self.position[j]).norm();
+            let o = self.radius[i] + self.radius[j] - d;
+            if o > 0.0 {
+                return Err(Error::InitialOverlap {
+                    what: format!("particles {i} and {j}"),
+                    overlap: o,
+                });
+            }
+        }
+        for (k, w) in self.walls.iter().enumerate() {
+            for i in 0..self.len() {
+                let o = self.radius[i] - w.distance(&self.position[i]);
+                if o > 0.0 {
+                    return Err(Error::InitialOverlap {
+                        what: format!("particle {i} and wall {k}"),
+                        overlap: o,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Parses a scene from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Scene> {
+        let file: SceneFile = toml::from_str(text).map_err(|e| Error::SceneFile(e.to_string()))?;
+        file.into_scene()
+    }
+
+    /// Reads a scene file.
+    pub fn from_toml_file(path: &std::path::Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Scene::from_toml_str(&text).map_err(|e| match e {
+            Error::SceneFile(m) => Error::SceneFile(format!("{}: {m}", path.display())),
+            other => other,
+        })
+    }
+
+    /// Serialises the scene to TOML; `from_toml_str` reads it back to an equal scene.
+    pub fn to_toml_string(&self) -> String {
+        let lib = crate::material::library();
+        let file = SceneFile {
+            allow_initial_overlap: self.allow_initial_overlap,
+            run: self.run.clone(),
+            materials: self
+                .materials
+                .iter()
+                .filter(|m| !lib.contains(m))
+                .cloned()
+                .collect(),
+            particles: (0..self.len())
+                .map(|i| ParticleEntry {
+                    position: self.position[i].into(),
+                    velocity: self.velocity[i].into(),
+                    radius: self.radius[i],
+                    material: self.materials[self.material[i] as usize].name.clone(),
+                    temperature: self.temperature[i],
+                })
+                .collect(),
+            walls: self
+                .walls
+                .iter()
+                .map(|w| WallEntry {
+                    point: w.point.into(),
+                    normal: w.normal.into_inner().into(),
+                })
+                .collect(),
+        };
+        toml::to_string(&file).expect("a validated scene always serialises")
+    }
+}
+
+/// Rest volume of a sphere, 4/3 π r³.
+#[inline]
+pub fn rest_volume(r: f64) -> f64 {
+    4.0 / 3.0 * std::f64::consts::PI * r * r * r
+}
+
+/// The on-disk form of a scene.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    #[serde(default)]
+    allow_initial_overlap: bool,
+    #[serde(default)]
+    run: RunSettings,
+    /// Inline material definitions; particles may also name library materials.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    materials: Vec<Material>,
+    #[serde(default)]
+    particles: Vec<ParticleEntry>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    walls: Vec<WallEntry>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ParticleEntry {
+    position: [f64; 3],
+    #[serde(default)]
+    velocity: [f64; 3],
+    radius: f64,
+    material: String,
+    #[serde(default = "default_temperature")]
+    temperature: f64,
+}
+
+fn default_temperature() -> f64 {
+    DEFAULT_TEMPERATURE
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WallEntry {
+    point: [f64; 3],
+    normal: [f64; 3],
+}
+
+impl SceneFile {
+    fn into_scene(self) -> Result<Scene> {
+        let mut s = Scene::new();
+        s.allow_initial_overlap = self.allow_initial_overlap;
+        self.run.validate()?;
+        s.run = self.run;
+        let mut inline: Vec<Material> = Vec::new();
+        for (k, m) in self.materials.into_iter().enumerate() {
+            m.validate().map_err(|e| match e {
+                Error::Invalid {
+                    field,
+                    value,
+                    reason,
+                } => Error::Invalid {
+                    field: format!("materials[{k}].{field}"),
+                    value,
+                    reason,
+                },
+                other => other,
+            })?;
+            inline.push(m);
+        }
+        for (i, p) in self.particles.into_iter().enumerate() {
+            let m = match inline.iter().find(|m| m.name == p.material) {
+                Some(m) => m.clone(),
+                None => Material::named(&p.material).map_err(|e| match e {
+                    Error::UnknownMaterial { name, known } => Error::UnknownMaterial {
+                        name: format!("particles[{i}].material = {name}"),
+                        known: format!(
+                            "{known}{}",
+                            inline
+                                .iter()
+                                .map(|m| format!(", {}", m.name))
+                                .collect::<String>()
+                        ),
+                    },
+                    other => other,
+                })?,
+            };
+            s.add_particle(p.position, p.velocity, p.radius, &m, p.temperature)?;
+        }
+        for w in self.walls {
+            s.add_wall(w.point, w.normal)?;
+        }
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_round_trip() {
+        let mut s = Scene::paper();
+        s.add_wall([0.0, 0.0, -1.0], [0.0, 0.0, 2.0]).unwrap();
+        let text = s.to_toml_string();
+        let back = Scene::from_toml_str(&text).unwrap();
+        assert_eq!(s, back);
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = Scene::from_toml_str(
+            "[[particles]]\nposition=[0,0,0]\nradius=1.0\nmaterial='steel-4340'\nradis=2\n",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("radis"), "{e}");
+    }
+
+    #[test]
+    fn bad_radius_is_named() {
+        let e = Scene::from_toml_str(
+            "[[particles]]\nposition=[0,0,0]\nradius=-1.0\nmaterial='steel-4340'\n",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("particles[0].radius"), "{e}");
+    }
+}

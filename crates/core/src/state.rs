@@ -1,0 +1,108 @@
+//! Particle state (what the steppers advance) and constant per-particle properties, as
+//! structure-of-arrays so that every pass streams through contiguous memory.
+
+use crate::scene::{rest_volume, Scene};
+use nalgebra::Vector3;
+
+/// The canonical state: positions c, momenta p and internal energies U.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Centre positions c [m].
+    pub position: Vec<Vector3<f64>>,
+    /// Linear momenta p [kg m/s].
+    pub momentum: Vec<Vector3<f64>>,
+    /// Internal energies U [J], zero in the reference state.
+    pub internal_energy: Vec<f64>,
+}
+
+/// Per-particle constants derived from the scene.
+#[derive(Debug, Clone)]
+pub struct Properties {
+    /// Radius r [m].
+    pub radius: Vec<f64>,
+    /// Mass m = rho0 V0 [kg].
+    pub mass: Vec<f64>,
+    /// 1/m [1/kg].
+    pub inv_mass: Vec<f64>,
+    /// Rest volume V0 = 4/3 π r³ [m³].
+    pub rest_volume: Vec<f64>,
+    /// Index into the scene's materials.
+    pub material: Vec<u32>,
+    /// Reference temperature T0 [K].
+    pub t0: Vec<f64>,
+    /// Specific heat of each particle's material [J/(kg K)], copied for the temperature pass.
+    pub specific_heat: Vec<f64>,
+}
+
+impl Properties {
+    /// Derives the constants of every particle in `scene`.
+    pub fn from_scene(scene: &Scene) -> Properties {
+        let n = scene.len();
+        let mats = scene.materials();
+        let rest: Vec<f64> = scene.radii().iter().map(|&r| rest_volume(r)).collect();
+        let mass: Vec<f64> = (0..n)
+            .map(|i| mats[scene.material_indices()[i] as usize].density * rest[i])
+            .collect();
+        Properties {
+            radius: scene.radii().to_vec(),
+            inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
+            mass,
+            rest_volume: rest,
+            material: scene.material_indices().to_vec(),
+            t0: scene.temperatures().to_vec(),
+            specific_heat: scene
+                .material_indices()
+                .iter()
+                .map(|&m| mats[m as usize].specific_heat)
+                .collect(),
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.radius.len()
+    }
+    /// True for an empty scene.
+    pub fn is_empty(&self) -> bool {
+        self.radius.is_empty()
+    }
+    /// Temperature T = T0 + U/(c_p m) (paper eq. 8).
+    #[inline]
+    pub fn temperature(&self, i: usize, u: f64) -> f64 {
+        self.t0[i] + u / (self.specific_heat[i] * self.mass[i])
+    }
+}
+
+impl State {
+    /// The initial state of `scene`: U = 0 everywhere.
+    pub fn from_scene(scene: &Scene, props: &Properties) -> State {
+        State {
+            position: scene.positions().to_vec(),
+            momentum: scene
+                .velocities()
+                .iter()
+                .zip(&props.mass)
+                .map(|(v, m)| v * *m)
+                .collect(),
+            internal_energy: vec![0.0; scene.len()],
+        }
+    }
+
+    /// A state of `n` particles at the origin, at rest, with U = 0 (a buffer).
+    pub fn zeros(n: usize) -> State {
+        State {
+            position: vec![Vector3::zeros(); n],
+            momentum: vec![Vector3::zeros(); n],
+            internal_energy: vec![0.0; n],
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+    /// True for an empty state.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+}

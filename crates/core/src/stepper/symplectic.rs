@@ -1,0 +1,131 @@
+//! Symplectic steppers: velocity Verlet and compositions of it.
+//!
+//! One kick–drift–kick sub-step of size h:
+//!
+//! ```text
+//! p ← p + h/2 F(c, U)
+//! c ← c + h p/m,   U ← U_s(V(c))  (U moved along its isentrope dU = -P dV)
+//! p ← p + h/2 F(c, U)
+//! ```
+//!
+//! Because U follows the isentrope, the potential Σ U_s(V_k(c)) is a function of positions
+//! alone and the scheme is the Störmer–Verlet map of a separable Hamiltonian: symplectic,
+//! time-reversible, energy error bounded. Compositions with the triple-jump weights raise the
+//! order to 4 (Yoshida 1990) while keeping those properties.
+
+use super::Stepper;
+use crate::error::Result;
+use crate::model::{Eval, Model};
+use crate::state::State;
+
+/// Buffers shared by the kick–drift–kick kernel.
+struct Kdk {
+    v_old: Vec<f64>,
+}
+
+impl Kdk {
+    fn new(model: &Model) -> Self {
+        Kdk {
+            v_old: model.props.rest_volume.clone(),
+        }
+    }
+
+    /// One kick–drift–kick of size `h` from time `t`. `ev` holds forces at the current state.
+    fn substep(
+        &mut self,
+        model: &mut Model,
+        st: &mut State,
+        ev: &mut Eval,
+        t: f64,
+        h: f64,
+    ) -> Result<()> {
+        let n = st.len();
+        let half = 0.5 * h;
+        for i in 0..n {
+            st.momentum[i] += ev.force[i] * half;
+        }
+        let inv_m = &model.props.inv_mass;
+        for i in 0..n {
+            st.position[i] += st.momentum[i] * (inv_m[i] * h);
+        }
+        self.v_old.copy_from_slice(&ev.volume);
+        model.volumes(&st.position, t + h, ev)?;
+        model.advance_isentropic(&self.v_old, ev, &mut st.internal_energy);
+        model.pressures(&st.internal_energy, t + h, ev)?;
+        model.forces(&st.position, &st.momentum, false, ev);
+        for i in 0..n {
+            st.momentum[i] += ev.force[i] * half;
+        }
+        Ok(())
+    }
+}
+
+/// Velocity Verlet (Störmer–Verlet, kick–drift–kick): 2nd order, one evaluation per step.
+pub struct Verlet {
+    kdk: Kdk,
+}
+
+impl Stepper for Verlet {
+    const NAME: &'static str = "verlet";
+    const ORDER: u32 = 2;
+    const SYMPLECTIC: bool = true;
+    fn new(model: &Model) -> Self {
+        Verlet {
+            kdk: Kdk::new(model),
+        }
+    }
+    fn needs_volume_rate() -> bool {
+        false
+    }
+    fn step(
+        &mut self,
+        model: &mut Model,
+        st: &mut State,
+        ev: &mut Eval,
+        t: f64,
+        dt: f64,
+    ) -> Result<()> {
+        self.kdk.substep(model, st, ev, t, dt)
+    }
+}
+
+/// Yoshida's 4th-order triple jump: Verlet sub-steps of w1 h, w0 h, w1 h with
+/// w1 = 1/(2 - 2^(1/3)), w0 = 1 - 2 w1. Three evaluations per step.
+pub struct Yoshida4 {
+    kdk: Kdk,
+}
+
+/// Triple-jump weights (w1, w0, w1).
+fn yoshida4_weights() -> [f64; 3] {
+    let w1 = 1.0 / (2.0 - 2f64.cbrt());
+    [w1, 1.0 - 2.0 * w1, w1]
+}
+
+impl Stepper for Yoshida4 {
+    const NAME: &'static str = "yoshida4";
+    const ORDER: u32 = 4;
+    const SYMPLECTIC: bool = true;
+    fn new(model: &Model) -> Self {
+        Yoshida4 {
+            kdk: Kdk::new(model),
+        }
+    }
+    fn needs_volume_rate() -> bool {
+        false
+    }
+    fn step(
+        &mut self,
+        model: &mut Model,
+        st: &mut State,
+        ev: &mut Eval,
+        t: f64,
+        dt: f64,
+    ) -> Result<()> {
+        let mut tt = t;
+        for w in yoshida4_weights() {
+            self.kdk.substep(model, st, ev, tt, w * dt)?;
+            tt += w * dt;
+        }
+        Ok(())
+    }
+}
