@@ -27,7 +27,7 @@ fn smooth_triangle() -> Scene {
 
 fn final_state(scene: &Scene, stepper: StepperKind, dt: f64, t_end: f64) -> Vec<f64> {
     let mut rec = Recorder::default();
-    let settings = RunSettings { stepper, dt: Some(dt), t_end, record_every: u64::MAX, energy_tolerance: None };
+    let settings = RunSettings { stepper, dt: Some(dt), t_end, record_every: u64::MAX, energy_tolerance: None, ..RunSettings::default() };
     simulate(scene, &settings, &mut rec).unwrap();
     let n = rec.n;
     let t = rec.frames() - 1;
@@ -62,7 +62,7 @@ fn momentum_is_conserved_to_round_off_for_every_stepper() {
     let mut scene = smooth_triangle();
     scene.add_particle([0.1, 0.1, 0.0], [-3000.0, -3000.0, 0.0], 0.01, &steel(), 298.15).unwrap();
     for kind in StepperKind::ALL {
-        let settings = RunSettings { stepper: kind, dt: Some(1e-9), t_end: 3e-6, record_every: 1, energy_tolerance: None };
+        let settings = RunSettings { stepper: kind, dt: Some(1e-9), t_end: 3e-6, record_every: 1, energy_tolerance: None, ..RunSettings::default() };
         let s = simulate(&scene, &settings, &mut NoObserver).unwrap();
         assert!(s.max_momentum_error < 1e-14, "{kind}: max |Δp|/Σ|p| = {:e}", s.max_momentum_error);
     }
@@ -82,7 +82,7 @@ fn unequal_and_dissimilar_spheres_leave_with_elastic_velocities() {
         let (m1, m2) = (s.mass(0), s.mass(1));
         let (e1, e2) = elastic(m1, 200.0, m2, -150.0);
         for kind in StepperKind::ALL {
-            let settings = RunSettings { stepper: kind, dt: Some(1e-9), t_end: 14e-6, record_every: u64::MAX, energy_tolerance: None };
+            let settings = RunSettings { stepper: kind, dt: Some(1e-9), t_end: 14e-6, record_every: u64::MAX, energy_tolerance: None, ..RunSettings::default() };
             let sum = simulate(&s, &settings, &mut NoObserver).unwrap();
             assert!(sum.contact_end.is_some(), "{kind}: still in contact at t_end");
             let (v1, v2) = (sum.final_velocities[0][0], sum.final_velocities[1][0]);
@@ -103,7 +103,7 @@ fn symplectic_energy_error_stays_bounded_over_a_million_steps() {
     let dt = 2e-9;
     let steps = 1_000_000u64;
     for kind in [StepperKind::Verlet, StepperKind::Yoshida4, StepperKind::Rk4] {
-        let half = RunSettings { stepper: kind, dt: Some(dt), t_end: dt * (steps / 2) as f64, record_every: u64::MAX, energy_tolerance: None };
+        let half = RunSettings { stepper: kind, dt: Some(dt), t_end: dt * (steps / 2) as f64, record_every: u64::MAX, energy_tolerance: None, ..RunSettings::default() };
         let full = RunSettings { t_end: dt * steps as f64, ..half.clone() };
         let a = simulate(&s, &half, &mut NoObserver).unwrap();
         let b = simulate(&s, &full, &mut NoObserver).unwrap();

@@ -12,14 +12,38 @@
 //! For a pair (i, j) at distance d with unit normal n_ij = (c_i - c_j)/d the force on i is
 //! (P_i dV_i/dd + P_j dV_j/dd) n_ij. The evaluation runs in passes over particles: volumes,
 //! pressures, then forces and dU/dt; particles without contact skip the EOS's cold curve.
+//!
+//! # Parallel, deterministic passes
+//!
+//! The pair passes ([`Model::volumes`], [`Model::forces`]) run over *slots*, the neighbour
+//! search's cell order ([`crate::neighbours`]): their inputs are first gathered into
+//! slot-ordered copies (position packed with radius; pressure times rest volume), the pair
+//! loop streams over those, and its per-slot outputs are gathered back into particle order.
+//! Each particle's sum runs over its own candidate list, in a fixed order, on one thread, so
+//! the result is bitwise the same for any number of threads and, since the slot order
+//! depends on the positions only, for any ordering of the scene's particles. The
+//! per-particle passes ([`Model::pressures`], [`Model::advance_isentropic`]) run over chunks
+//! of particles. Everything runs on the model's own rayon pool ([`Model::set_threads`]) when
+//! it has more than one thread and the scene has at least [`PARALLEL_MIN_PARTICLES`]
+//! particles, and on the calling thread otherwise.
+//!
+//! With g = (dΔV/dd)/V0 = 3 d²/(r_i + r_j)³ (the same for both partners) and q = P V0, the
+//! pair force on i is `dx * (g * (q_i + q_j) / d)` with dx = c_i - c_j. For j the same
+//! expression is evaluated with dx negated, which IEEE arithmetic does exactly, so the two
+//! pair forces cancel bitwise and momentum is conserved to the round-off of the per-particle
+//! sums.
 
 use crate::contact::{pair_volume_change, wall_volume_change, Wall};
 use crate::eos::MieGruneisen;
 use crate::error::{Error, Result};
-use crate::neighbours::{BruteForce, NeighbourSearch};
+use crate::neighbours::{self, par, NeighbourSearch};
 use crate::scene::Scene;
 use crate::state::Properties;
 use nalgebra::Vector3;
+
+/// Scenes with fewer particles run every pass on the calling thread: below this a pass takes
+/// a few tens of microseconds and handing it to a pool costs more than it saves.
+pub const PARALLEL_MIN_PARTICLES: usize = 2048;
 
 /// Results of one evaluation of the right-hand side, reused across steps (no allocation).
 #[derive(Debug, Clone, Default)]
@@ -51,6 +75,74 @@ impl Eval {
             particles_in_contact: 0,
         }
     }
+
+    /// Heap memory held by the buffers [bytes].
+    pub fn heap_bytes(&self) -> usize {
+        8 * (self.volume.capacity() + self.pressure.capacity() + self.volume_rate.capacity())
+            + 24 * self.force.capacity()
+            + 4 * self.contacts.capacity()
+    }
+}
+
+/// Slot-ordered working copies for the pair passes (see the module docs).
+#[derive(Debug, Default)]
+struct Slots {
+    /// (x, y, z, r) per slot.
+    xr: Vec<[f64; 4]>,
+    /// Rest volume per slot (refreshed on each list rebuild).
+    v0: Vec<f64>,
+    /// Pressure × rest volume per slot, for the force pass.
+    q: Vec<f64>,
+    /// Velocity per slot (only for passes that compute volume rates).
+    vel: Vec<Vector3<f64>>,
+    /// Per-slot outputs.
+    volume: Vec<f64>,
+    contacts: Vec<u32>,
+    force: Vec<Vector3<f64>>,
+    rate: Vec<f64>,
+}
+
+impl Slots {
+    fn heap_bytes(&self) -> usize {
+        32 * self.xr.capacity()
+            + 8 * (self.v0.capacity()
+                + self.q.capacity()
+                + self.volume.capacity()
+                + self.rate.capacity())
+            + 24 * (self.vel.capacity() + self.force.capacity())
+            + 4 * self.contacts.capacity()
+    }
+}
+
+/// The first failure of a pass, kept by particle index so that parallel runs report the
+/// same particle as a sequential one.
+#[derive(Debug, Clone, Copy)]
+enum Fault {
+    NonFiniteVolume(f64),
+    Collapse(f64),
+    NonFinitePressure(f64),
+    EosRange { mu: f64 },
+}
+
+/// The fault of the lowest particle index.
+fn first_fault(a: Option<(usize, Fault)>, b: Option<(usize, Fault)>) -> Option<(usize, Fault)> {
+    match (a, b) {
+        (Some(x), Some(y)) => Some(if y.0 < x.0 { y } else { x }),
+        (x, None) => x,
+        (None, y) => y,
+    }
+}
+
+/// Runs `f` on `pool` when `par`, else on the calling thread.
+fn on_pool<R: Send>(
+    pool: &Option<rayon::ThreadPool>,
+    par: bool,
+    f: impl FnOnce() -> R + Send,
+) -> R {
+    match pool {
+        Some(p) if par => p.install(f),
+        _ => f(),
+    }
 }
 
 /// Everything constant during a run plus the neighbour search: evaluates the dynamics.
@@ -62,12 +154,17 @@ pub struct Model {
     material_names: Vec<String>,
     walls: Vec<Wall>,
     search: Box<dyn NeighbourSearch>,
+    slots: Slots,
+    pool: Option<rayon::ThreadPool>,
+    threads: usize,
 }
 
 impl Model {
-    /// Builds the model of `scene` with the brute-force neighbour search.
+    /// Builds the model of `scene` with the automatic neighbour search
+    /// ([`neighbours::auto`]: brute force for small scenes, a cell list otherwise), running on
+    /// the calling thread until [`Model::set_threads`] is called.
     pub fn new(scene: &Scene) -> Model {
-        Model::with_search(scene, Box::new(BruteForce::default()))
+        Model::with_search(scene, neighbours::auto(scene.radii()))
     }
 
     /// Builds the model of `scene` with a given neighbour search.
@@ -80,7 +177,44 @@ impl Model {
             material_names: scene.materials().iter().map(|m| m.name.clone()).collect(),
             walls: scene.walls().to_vec(),
             search,
+            slots: Slots::default(),
+            pool: None,
+            threads: 1,
         }
+    }
+
+    /// Sets the number of threads of the passes: `Some(n)` for n threads, `None` for
+    /// `RAYON_NUM_THREADS` if set, else one per logical CPU. The model owns its pool (it does
+    /// not use rayon's global one). Results do not depend on the choice. Scenes below
+    /// [`PARALLEL_MIN_PARTICLES`] always run on the calling thread and start no pool.
+    pub fn set_threads(&mut self, threads: Option<usize>) -> Result<()> {
+        if threads == Some(0) {
+            return Err(Error::invalid("threads", 0, "must be >= 1"));
+        }
+        if threads == Some(1) || self.props.len() < PARALLEL_MIN_PARTICLES {
+            self.pool = None;
+            self.threads = 1;
+            return Ok(());
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.unwrap_or(0))
+            .thread_name(|k| format!("thermodem-{k}"))
+            .build()
+            .map_err(|e| Error::invalid("threads", format!("{threads:?}"), e.to_string()))?;
+        self.threads = pool.current_num_threads();
+        self.pool = (self.threads > 1).then_some(pool);
+        Ok(())
+    }
+
+    /// The number of threads the passes use (1 until [`Model::set_threads`]).
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Whether passes over `n` particles run in parallel.
+    #[inline]
+    fn parallel(&self, n: usize) -> bool {
+        self.pool.is_some() && n >= PARALLEL_MIN_PARTICLES
     }
 
     /// The EOS of particle `i`.
@@ -89,96 +223,214 @@ impl Model {
         &self.eos[self.props.material[i] as usize]
     }
 
+    /// The walls.
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+
+    /// The largest physical compression mu of particle `i`'s material.
+    #[inline]
+    pub fn mu_max_of(&self, i: usize) -> f64 {
+        self.mu_max[self.props.material[i] as usize]
+    }
+
+    /// The name of particle `i`'s material.
+    pub fn material_name_of(&self, i: usize) -> &str {
+        &self.material_names[self.props.material[i] as usize]
+    }
+
     /// The neighbour search in use.
     pub fn search_name(&self) -> &'static str {
         self.search.name()
     }
 
+    /// The neighbour search itself (its lists, build count, memory).
+    pub fn search(&self) -> &dyn NeighbourSearch {
+        self.search.as_ref()
+    }
+
+    /// Heap memory of the model: per-particle constants, the slot-ordered working copies and
+    /// the neighbour search [bytes]. Excludes the state and [`Eval`] buffers, which the run
+    /// loop and the stepper own.
+    pub fn heap_bytes(&self) -> usize {
+        let p = &self.props;
+        8 * (p.radius.capacity()
+            + p.mass.capacity()
+            + p.inv_mass.capacity()
+            + p.rest_volume.capacity()
+            + p.t0.capacity()
+            + p.specific_heat.capacity())
+            + 4 * p.material.capacity()
+            + self.slots.heap_bytes()
+            + self.search.heap_bytes()
+    }
+
     /// Pass 1: contact volumes V_i = V0_i + Σ ΔV_i at positions `pos`.
     pub fn volumes(&mut self, pos: &[Vector3<f64>], time: f64, ev: &mut Eval) -> Result<()> {
-        self.search.update(pos, &self.props.radius);
-        let lists = self.search.lists();
-        let p = &self.props;
-        let mut in_contact = 0;
-        for i in 0..p.len() {
-            let (ri, v0) = (p.radius[i], p.rest_volume[i]);
-            let mut v = v0;
-            let mut k = 0u32;
-            for &j in lists.of(i) {
-                let j = j as usize;
-                let r_sum = ri + p.radius[j];
-                let d2 = (pos[i] - pos[j]).norm_squared();
-                if d2 < r_sum * r_sum {
-                    v += pair_volume_change(v0, r_sum, d2.sqrt()).0;
-                    k += 1;
-                }
+        let n = self.props.len();
+        let par = self.parallel(n);
+        let Model {
+            props,
+            walls,
+            search,
+            slots,
+            pool,
+            ..
+        } = self;
+        let (in_contact, fault) = on_pool(pool, par, || {
+            let rebuilt = search.update(pos, &props.radius, par);
+            let lists = search.lists();
+            if rebuilt || slots.v0.len() != n {
+                slots.v0.resize(n, 0.0);
+                par::gather(par, &mut slots.v0, &props.rest_volume, &lists.order);
             }
-            for w in &self.walls {
-                let h = w.distance(&pos[i]);
-                if h < ri {
-                    v += wall_volume_change(v0, ri, h).0;
-                    k += 1;
-                }
-            }
-            if k > 0 {
-                in_contact += 1;
-                if !v.is_finite() {
-                    return Err(Error::NonFinite {
-                        particle: i,
-                        time,
-                        quantity: "volume",
-                        value: v,
-                    });
-                }
-                if v <= 0.0 {
-                    return Err(Error::VolumeCollapse {
-                        particle: i,
-                        time,
-                        volume: v,
-                    });
-                }
-            }
-            ev.volume[i] = v;
-            ev.contacts[i] = k;
-        }
+            pack_positions(par, &mut slots.xr, pos, &props.radius, &lists.order);
+            slots.volume.resize(n, 0.0);
+            slots.contacts.resize(n, 0);
+            let (xr, v0s, order) = (&slots.xr, &slots.v0, &lists.order);
+            let result = par::chunks2(
+                par,
+                &mut slots.volume,
+                &mut slots.contacts,
+                |o, vol, cnt| {
+                    let mut in_contact = 0usize;
+                    let mut fault = None;
+                    for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
+                        let k = o + m;
+                        let [xi, yi, zi, ri] = xr[k];
+                        let v0 = v0s[k];
+                        let mut v = v0;
+                        let mut c = 0u32;
+                        for &l in lists.of_slot(k) {
+                            let [xj, yj, zj, rj] = xr[l as usize];
+                            let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
+                            let d2 = dx * dx + dy * dy + dz * dz;
+                            let r_sum = ri + rj;
+                            if d2 < r_sum * r_sum {
+                                v += pair_volume_change(v0, r_sum, d2.sqrt()).0;
+                                c += 1;
+                            }
+                        }
+                        if !walls.is_empty() {
+                            let x = Vector3::new(xi, yi, zi);
+                            for w in walls.iter() {
+                                let h = w.distance(&x);
+                                if h < ri {
+                                    v += wall_volume_change(v0, ri, h).0;
+                                    c += 1;
+                                }
+                            }
+                        }
+                        if c > 0 {
+                            in_contact += 1;
+                            let f = if !v.is_finite() {
+                                Some(Fault::NonFiniteVolume(v))
+                            } else if v <= 0.0 {
+                                Some(Fault::Collapse(v))
+                            } else {
+                                None
+                            };
+                            if let Some(f) = f {
+                                fault = first_fault(fault, Some((order[k] as usize, f)));
+                            }
+                        }
+                        *vk = v;
+                        *ck = c;
+                    }
+                    (in_contact, fault)
+                },
+                || (0, None),
+                |a, b| (a.0 + b.0, first_fault(a.1, b.1)),
+            );
+            par::gather(par, &mut ev.volume, &slots.volume, &lists.slot);
+            par::gather(par, &mut ev.contacts, &slots.contacts, &lists.slot);
+            result
+        });
         ev.particles_in_contact = in_contact;
-        Ok(())
+        match fault {
+            None => Ok(()),
+            Some((particle, Fault::Collapse(volume))) => Err(Error::VolumeCollapse {
+                particle,
+                time,
+                volume,
+            }),
+            Some((particle, f)) => Err(Error::NonFinite {
+                particle,
+                time,
+                quantity: "volume",
+                value: match f {
+                    Fault::NonFiniteVolume(v) => v,
+                    _ => f64::NAN,
+                },
+            }),
+        }
     }
 
     /// Pass 2: EOS pressures from the volumes in `ev` and internal energies `u`.
     /// Particles out of contact sit at mu = 0, where P = γ0 U/V0 and the cold curve is skipped.
     pub fn pressures(&self, u: &[f64], time: f64, ev: &mut Eval) -> Result<()> {
         let p = &self.props;
-        for i in 0..p.len() {
-            let m = p.material[i] as usize;
-            let e = u[i] / p.rest_volume[i];
-            let pr = if ev.contacts[i] == 0 {
-                self.eos[m].gamma0 * e
-            } else {
-                let mu = p.rest_volume[i] / ev.volume[i] - 1.0;
-                if mu > self.mu_max[m] {
-                    return Err(Error::EosRange {
-                        particle: i,
-                        time,
-                        density: p.mass[i] / ev.volume[i],
-                        mu,
-                        mu_max: self.mu_max[m],
-                        material: self.material_names[m].clone(),
-                    });
-                }
-                self.eos[m].pressure(mu, e)
-            };
-            if !pr.is_finite() {
-                return Err(Error::NonFinite {
+        let par = self.parallel(p.len());
+        let (eos, mu_max) = (&self.eos, &self.mu_max);
+        let Eval {
+            volume,
+            pressure,
+            contacts,
+            ..
+        } = ev;
+        let (volume, contacts) = (&*volume, &*contacts);
+        let fault = on_pool(&self.pool, par, || {
+            par::chunks1(
+                par,
+                pressure,
+                |o, chunk| {
+                    for (m, out) in chunk.iter_mut().enumerate() {
+                        let i = o + m;
+                        let mat = p.material[i] as usize;
+                        let e = u[i] / p.rest_volume[i];
+                        let pr = if contacts[i] == 0 {
+                            eos[mat].gamma0 * e
+                        } else {
+                            let mu = p.rest_volume[i] / volume[i] - 1.0;
+                            if mu > mu_max[mat] {
+                                return Some((i, Fault::EosRange { mu }));
+                            }
+                            eos[mat].pressure(mu, e)
+                        };
+                        if !pr.is_finite() {
+                            return Some((i, Fault::NonFinitePressure(pr)));
+                        }
+                        *out = pr;
+                    }
+                    None
+                },
+                || None,
+                first_fault,
+            )
+        });
+        match fault {
+            None => Ok(()),
+            Some((i, Fault::EosRange { mu })) => {
+                let m = p.material[i] as usize;
+                Err(Error::EosRange {
                     particle: i,
                     time,
-                    quantity: "pressure",
-                    value: pr,
-                });
+                    density: p.mass[i] / ev.volume[i],
+                    mu,
+                    mu_max: self.mu_max[m],
+                    material: self.material_names[m].clone(),
+                })
             }
-            ev.pressure[i] = pr;
+            Some((particle, f)) => Err(Error::NonFinite {
+                particle,
+                time,
+                quantity: "pressure",
+                value: match f {
+                    Fault::NonFinitePressure(v) => v,
+                    _ => f64::NAN,
+                },
+            }),
         }
-        Ok(())
     }
 
     /// Pass 3: forces and, when `with_rate`, the volume rates V' for momenta `mom`.
@@ -186,50 +438,124 @@ impl Model {
     /// Non-conservative forces (paper eq. 5's f(t)) enter here as an extra pressure that acts
     /// only in compression; see the dissipation issue. The conservative model has none.
     pub fn forces(
-        &self,
+        &mut self,
         pos: &[Vector3<f64>],
         mom: &[Vector3<f64>],
         with_rate: bool,
         ev: &mut Eval,
     ) {
-        let lists = self.search.lists();
-        let p = &self.props;
-        for i in 0..p.len() {
-            let mut f = Vector3::zeros();
-            let mut rate = 0.0;
-            if ev.contacts[i] > 0 {
-                let (ri, v0i, pi) = (p.radius[i], p.rest_volume[i], ev.pressure[i]);
-                let vi = mom[i] * p.inv_mass[i];
-                for &j in lists.of(i) {
-                    let j = j as usize;
-                    let r_sum = ri + p.radius[j];
-                    let dx = pos[i] - pos[j];
-                    let d2 = dx.norm_squared();
-                    if d2 < r_sum * r_sum {
-                        let d = d2.sqrt();
-                        let n = dx / d;
-                        let ai = pair_volume_change(v0i, r_sum, d).1;
-                        let aj = pair_volume_change(p.rest_volume[j], r_sum, d).1;
-                        f += n * (pi * ai + ev.pressure[j] * aj);
-                        if with_rate {
-                            rate += ai * n.dot(&(vi - mom[j] * p.inv_mass[j]));
-                        }
-                    }
-                }
-                for w in &self.walls {
-                    let h = w.distance(&pos[i]);
-                    if h < ri {
-                        let a = wall_volume_change(v0i, ri, h).1;
-                        f += w.normal.into_inner() * (pi * a);
-                        if with_rate {
-                            rate += a * w.normal.dot(&vi);
-                        }
-                    }
-                }
+        let n = self.props.len();
+        let par = self.parallel(n);
+        let Model {
+            props,
+            walls,
+            search,
+            slots,
+            pool,
+            ..
+        } = self;
+        on_pool(pool, par, || {
+            let lists = search.lists();
+            let order = &lists.order;
+            if slots.v0.len() != n {
+                slots.v0.resize(n, 0.0);
+                par::gather(par, &mut slots.v0, &props.rest_volume, order);
             }
-            ev.force[i] = f;
-            ev.volume_rate[i] = rate;
-        }
+            pack_positions(par, &mut slots.xr, pos, &props.radius, order);
+            // q = P V0 per slot; contacts per slot from this evaluation's volume pass.
+            slots.q.resize(n, 0.0);
+            {
+                let (pr, v0s) = (&ev.pressure, &slots.v0);
+                par::chunks1(
+                    par,
+                    &mut slots.q,
+                    |o, chunk| {
+                        for (m, q) in chunk.iter_mut().enumerate() {
+                            *q = pr[order[o + m] as usize] * v0s[o + m];
+                        }
+                    },
+                    || (),
+                    |_, _| (),
+                );
+            }
+            slots.contacts.resize(n, 0);
+            par::gather(par, &mut slots.contacts, &ev.contacts, order);
+            if with_rate {
+                slots.vel.resize(n, Vector3::zeros());
+                let inv_mass = &props.inv_mass;
+                par::chunks1(
+                    par,
+                    &mut slots.vel,
+                    |o, chunk| {
+                        for (m, v) in chunk.iter_mut().enumerate() {
+                            let i = order[o + m] as usize;
+                            *v = mom[i] * inv_mass[i];
+                        }
+                    },
+                    || (),
+                    |_, _| (),
+                );
+            }
+            slots.force.resize(n, Vector3::zeros());
+            slots.rate.resize(n, 0.0);
+            let (xr, q, v0s, cnt, vel) =
+                (&slots.xr, &slots.q, &slots.v0, &slots.contacts, &slots.vel);
+            par::chunks2(
+                par,
+                &mut slots.force,
+                &mut slots.rate,
+                |o, force, rate| {
+                    for (m, (fk, rk)) in force.iter_mut().zip(rate.iter_mut()).enumerate() {
+                        let k = o + m;
+                        let mut f = Vector3::zeros();
+                        let mut r = 0.0;
+                        if cnt[k] > 0 {
+                            let [xi, yi, zi, ri] = xr[k];
+                            let qi = q[k];
+                            let vi = if with_rate { vel[k] } else { Vector3::zeros() };
+                            for &l in lists.of_slot(k) {
+                                let l = l as usize;
+                                let [xj, yj, zj, rj] = xr[l];
+                                let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
+                                let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
+                                let r_sum = ri + rj;
+                                if d2 < r_sum * r_sum {
+                                    let d = d2.sqrt();
+                                    let g = pair_volume_change(1.0, r_sum, d).1;
+                                    f += dx * (g * (qi + q[l]) / d);
+                                    if with_rate {
+                                        r += v0s[k] * g * dx.dot(&(vi - vel[l])) / d;
+                                    }
+                                }
+                            }
+                            if !walls.is_empty() {
+                                let x = Vector3::new(xi, yi, zi);
+                                for w in walls.iter() {
+                                    let h = w.distance(&x);
+                                    if h < ri {
+                                        let a = wall_volume_change(1.0, ri, h).1;
+                                        f += w.normal.into_inner() * (qi * a);
+                                        if with_rate {
+                                            r += v0s[k] * a * w.normal.dot(&vi);
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                        *fk = f;
+                        *rk = r;
+                    }
+                },
+                || (),
+                |_, _| (),
+            );
+            par::gather(par, &mut ev.force, &slots.force, &lists.slot);
+            if with_rate {
+                par::gather(par, &mut ev.volume_rate, &slots.rate, &lists.slot);
+            } else {
+                ev.volume_rate.fill(0.0);
+            }
+        });
     }
 
     /// All three passes: the full right-hand side at (pos, mom, u).
@@ -252,12 +578,52 @@ impl Model {
     /// the exact potential U_s(V) that the symplectic steppers integrate.
     pub fn advance_isentropic(&self, v_old: &[f64], ev: &Eval, u: &mut [f64]) {
         let p = &self.props;
-        for i in 0..p.len() {
-            if v_old[i] != ev.volume[i] {
-                u[i] = self
-                    .eos_of(i)
-                    .isentrope(p.rest_volume[i], v_old[i], ev.volume[i], u[i]);
-            }
-        }
+        let par = self.parallel(p.len());
+        let (eos, vol) = (&self.eos, &ev.volume);
+        on_pool(&self.pool, par, || {
+            par::chunks1(
+                par,
+                u,
+                |o, chunk| {
+                    for (m, ui) in chunk.iter_mut().enumerate() {
+                        let i = o + m;
+                        if v_old[i] != vol[i] {
+                            *ui = eos[p.material[i] as usize].isentrope(
+                                p.rest_volume[i],
+                                v_old[i],
+                                vol[i],
+                                *ui,
+                            );
+                        }
+                    }
+                },
+                || (),
+                |_, _| (),
+            )
+        });
     }
+}
+
+/// `xr[k] = (pos, radius)` of the particle in slot k.
+fn pack_positions(
+    par: bool,
+    xr: &mut Vec<[f64; 4]>,
+    pos: &[Vector3<f64>],
+    radius: &[f64],
+    order: &[u32],
+) {
+    xr.resize(order.len(), [0.0; 4]);
+    par::chunks1(
+        par,
+        xr,
+        |o, chunk| {
+            for (m, x) in chunk.iter_mut().enumerate() {
+                let i = order[o + m] as usize;
+                let p = &pos[i];
+                *x = [p.x, p.y, p.z, radius[i]];
+            }
+        },
+        || (),
+        |_, _| (),
+    );
 }

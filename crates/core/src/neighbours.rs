@@ -1,62 +1,160 @@
 //! Candidate contact partners of each particle.
 //!
 //! The pair loop in [`crate::model`] gathers over a per-particle list of candidates (CSR form:
-//! `start[i]..start[i+1]` indexes `list`). Each particle sees its partners from its own side,
+//! `start[k]..start[k+1]` indexes `list`). Each particle sees its partners from its own side,
 //! so the passes parallelise per particle without atomics and give the same result for any
 //! thread count. A candidate is only a candidate: the pair loop checks the actual overlap.
+//!
+//! # Slots: particles sorted for locality
+//!
+//! The lists are kept in *slot* space. A search sorts the particles into an order of its own
+//! ([`NeighbourLists::order`]: slot k holds particle `order[k]`; [`NeighbourLists::slot`] is
+//! the inverse), and `start`/`list` index slots. The cell list sorts by grid cell, so a
+//! particle's partners sit next to it in memory and the pair loop, which runs over slots on
+//! copies of the particle data laid out in slot order, streams through cache. Within a cell
+//! (and for brute force, over all particles) the order is by position, x then y then z, so the
+//! slot order is a function of the geometry alone: permuting the scene's particles permutes
+//! nothing that the pair loop sums, and results are bitwise independent of particle order
+//! (only particles at exactly the same position fall back to their index to break the tie).
+//!
+//! # Strategies
+//!
+//! * [`BruteForce`]: every other particle is a candidate; no rebuilds, O(N²) per pass.
+//! * [`CellList`]: a uniform grid whose cell edge is the largest contact range plus a Verlet
+//!   skin; lists hold pairs within r_i + r_j + skin and are rebuilt only when some particle
+//!   has moved more than half the skin since the last build. O(N) per pass.
+//! * [`auto`] picks brute force below [`BRUTE_FORCE_BELOW`] particles, the cell list above
+//!   (the crossover is measured by `benches/scaling.rs`, see `docs/PERFORMANCE.md`).
+
+mod cell_list;
+pub(crate) mod par;
+
+pub use cell_list::{CellList, DEFAULT_SKIN_FRACTION};
 
 use nalgebra::Vector3;
+use std::cmp::Ordering;
 
-/// Per-particle candidate lists in compressed-sparse-row form.
+/// Per-particle candidate lists in compressed-sparse-row form, over slots.
 #[derive(Debug, Clone, Default)]
 pub struct NeighbourLists {
-    /// `start[i]..start[i+1]` is the range of particle i's partners in `list`; len = N + 1.
+    /// `order[k]` is the particle in slot k; len = N.
+    pub order: Vec<u32>,
+    /// `slot[i]` is the slot of particle i (the inverse of `order`); len = N.
+    pub slot: Vec<u32>,
+    /// `start[k]..start[k+1]` is the range of slot k's partners in `list`; len = N + 1.
     pub start: Vec<u32>,
-    /// Partner indices.
+    /// Partner slots, in increasing slot order within each range.
     pub list: Vec<u32>,
 }
 
 impl NeighbourLists {
-    /// The candidates of particle `i`.
+    /// Number of particles covered.
+    pub fn len(&self) -> usize {
+        self.order.len()
+    }
+    /// True when the lists cover no particle.
+    pub fn is_empty(&self) -> bool {
+        self.order.is_empty()
+    }
+    /// The candidate slots of slot `k`.
     #[inline]
-    pub fn of(&self, i: usize) -> &[u32] {
-        &self.list[self.start[i] as usize..self.start[i + 1] as usize]
+    pub fn of_slot(&self, k: usize) -> &[u32] {
+        &self.list[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+    /// The candidate partners (particle indices) of particle `i`.
+    pub fn partners(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
+        self.of_slot(self.slot[i] as usize)
+            .iter()
+            .map(|&l| self.order[l as usize] as usize)
+    }
+    /// Every candidate pair once, as particle indices (i, j) with i < j, in increasing i.
+    pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        (0..self.len()).flat_map(move |i| {
+            self.partners(i)
+                .filter(move |&j| j > i)
+                .map(move |j| (i, j))
+        })
+    }
+    /// Heap memory held by the lists [bytes].
+    pub fn heap_bytes(&self) -> usize {
+        4 * (self.order.capacity()
+            + self.slot.capacity()
+            + self.start.capacity()
+            + self.list.capacity())
+    }
+    /// Fills `slot` as the inverse of `order`.
+    fn invert_order(&mut self) {
+        self.slot.clear();
+        self.slot.resize(self.order.len(), 0);
+        for (k, &i) in self.order.iter().enumerate() {
+            self.slot[i as usize] = k as u32;
+        }
     }
 }
 
 /// A strategy that keeps [`NeighbourLists`] valid as the particles move.
 pub trait NeighbourSearch: Send + Sync {
-    /// Brings the lists up to date for `position`; returns true when they were rebuilt.
-    fn update(&mut self, position: &[Vector3<f64>], radius: &[f64]) -> bool;
+    /// Brings the lists up to date for `position`; returns true when they were rebuilt (then
+    /// the slot order may have changed). With `parallel`, a rebuild may use the current rayon
+    /// pool; the lists are the same either way. Radii must not change between calls.
+    fn update(&mut self, position: &[Vector3<f64>], radius: &[f64], parallel: bool) -> bool;
     /// The current lists.
     fn lists(&self) -> &NeighbourLists;
     /// Human-readable name of the strategy.
     fn name(&self) -> &'static str;
+    /// How many times the lists were built.
+    fn builds(&self) -> u64;
+    /// Heap memory held by the search, lists included [bytes].
+    fn heap_bytes(&self) -> usize {
+        self.lists().heap_bytes()
+    }
+}
+
+/// The total order of particles used within cells and by brute force: by position x, then y,
+/// then z; the index breaks ties only between coincident particles.
+#[inline]
+pub(crate) fn geometric_cmp(pos: &[Vector3<f64>], a: u32, b: u32) -> Ordering {
+    let (p, q) = (&pos[a as usize], &pos[b as usize]);
+    p.x.total_cmp(&q.x)
+        .then(p.y.total_cmp(&q.y))
+        .then(p.z.total_cmp(&q.z))
+        .then(a.cmp(&b))
+}
+
+/// Converts a count to the lists' index type. Lists are indexed with u32 to halve their
+/// memory; 4·10⁹ particles or list entries are beyond any machine this runs on.
+#[inline]
+pub(crate) fn to_u32(x: usize) -> u32 {
+    u32::try_from(x).expect("neighbour lists are limited to 2^32 - 1 particles and entries")
 }
 
 /// Every other particle is a candidate: O(N²), fastest for a handful of particles.
 #[derive(Debug, Clone, Default)]
 pub struct BruteForce {
     lists: NeighbourLists,
-    built_for: usize,
+    builds: u64,
 }
 
 impl NeighbourSearch for BruteForce {
-    fn update(&mut self, position: &[Vector3<f64>], _radius: &[f64]) -> bool {
+    fn update(&mut self, position: &[Vector3<f64>], _radius: &[f64], _parallel: bool) -> bool {
         let n = position.len();
-        if self.built_for == n && !self.lists.start.is_empty() {
+        if self.builds > 0 && self.lists.len() == n {
             return false;
         }
-        self.lists.start.clear();
-        self.lists.list.clear();
-        self.lists.start.push(0);
-        for i in 0..n {
-            self.lists
-                .list
-                .extend((0..n as u32).filter(|&j| j as usize != i));
-            self.lists.start.push(self.lists.list.len() as u32);
+        let l = &mut self.lists;
+        l.order.clear();
+        l.order.extend(0..to_u32(n));
+        l.order
+            .sort_unstable_by(|&a, &b| geometric_cmp(position, a, b));
+        l.invert_order();
+        l.start.clear();
+        l.list.clear();
+        l.start.push(0);
+        for k in 0..n as u32 {
+            l.list.extend((0..n as u32).filter(|&m| m != k));
+            l.start.push(to_u32(l.list.len()));
         }
-        self.built_for = n;
+        self.builds += 1;
         true
     }
     fn lists(&self) -> &NeighbourLists {
@@ -64,5 +162,23 @@ impl NeighbourSearch for BruteForce {
     }
     fn name(&self) -> &'static str {
         "brute-force"
+    }
+    fn builds(&self) -> u64 {
+        self.builds
+    }
+}
+
+/// Brute force is chosen for scenes with fewer particles than this. Measured with
+/// `cargo bench --bench scaling -- crossover` (`docs/PERFORMANCE.md`): on a granular gas and
+/// on an fcc bed the cell list is as fast as brute force at about this size and faster above.
+pub const BRUTE_FORCE_BELOW: usize = 48;
+
+/// The search for a scene with these radii: [`BruteForce`] below [`BRUTE_FORCE_BELOW`]
+/// particles, else a [`CellList`] with the default skin.
+pub fn auto(radius: &[f64]) -> Box<dyn NeighbourSearch> {
+    if radius.len() < BRUTE_FORCE_BELOW {
+        Box::new(BruteForce::default())
+    } else {
+        Box::new(CellList::for_radii(radius))
     }
 }

@@ -29,6 +29,10 @@ pub struct RunSettings {
     /// Stop with [`Error::EnergyDrift`] when |E - E0|/E0 exceeds this. `None` disables it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy_tolerance: Option<f64>,
+    /// Threads of the model's pair-loop passes: `None` takes `RAYON_NUM_THREADS` if set, else
+    /// one per logical CPU. Results are bitwise the same for any count (`model.rs`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub threads: Option<usize>,
 }
 
 /// Default energy tolerance: far above any converged run, far below a visibly wrong one.
@@ -42,6 +46,7 @@ impl Default for RunSettings {
             t_end: 25e-6,
             record_every: 10,
             energy_tolerance: Some(DEFAULT_ENERGY_TOLERANCE),
+            threads: None,
         }
     }
 }
@@ -58,6 +63,9 @@ impl RunSettings {
         }
         if let Some(tol) = self.energy_tolerance {
             require_positive("energy_tolerance", tol)?;
+        }
+        if self.threads == Some(0) {
+            return Err(Error::invalid("threads", 0, "must be >= 1"));
         }
         Ok(())
     }
@@ -476,6 +484,7 @@ fn run_loop<S: Stepper>(
         ));
     }
     let n_steps = n_steps as u64;
+    model.set_threads(settings.threads)?;
     let props_snapshot = model.props.clone();
     let mut st = State::from_scene(scene, &props_snapshot);
     let mut ev = Eval::new(&props_snapshot);
@@ -488,7 +497,8 @@ fn run_loop<S: Stepper>(
         &mut ev,
     )?;
     if !scene.allow_initial_overlap && ev.particles_in_contact > 0 {
-        scene.check_overlaps(all_pairs(scene.len()))?;
+        // The neighbour lists hold every pair that can touch: no O(N²) scan.
+        scene.check_overlaps(model.search().lists().pairs())?;
     }
     let mut stepper = S::new(&model);
     let mut tracker = Tracker::new(&st, &props_snapshot);
@@ -568,6 +578,3 @@ fn run_loop<S: Stepper>(
     })
 }
 
-fn all_pairs(n: usize) -> impl Iterator<Item = (usize, usize)> {
-    (0..n).flat_map(move |i| (i + 1..n).map(move |j| (i, j)))
-}

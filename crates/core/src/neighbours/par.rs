@@ -1,0 +1,112 @@
+//! Chunked parallel loops that give the same result for any thread count.
+//!
+//! Every loop here hands each chunk of an output slice to a closure that computes it from
+//! inputs alone, so a value never depends on how the work was split: running with one
+//! thread, with many, or with a different chunk length gives bitwise-identical outputs. The
+//! only cross-chunk step is the reduction, and callers reduce with associative, commutative,
+//! exact operations (integer sums, max, the error of the lowest particle index).
+//!
+//! With `par == false` the closure runs once over the whole slice on the calling thread, so
+//! small scenes and single-threaded runs pay nothing for rayon.
+
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// Chunks never get shorter than this many items: below it rayon's task overhead (a few
+/// microseconds per split) is no longer small against the work in a chunk.
+pub(crate) const MIN_CHUNK: usize = 256;
+
+/// Chunks per thread, so that work stealing can even out uneven chunks (an impact zone is
+/// far busier than a bed at rest).
+const CHUNKS_PER_THREAD: usize = 8;
+
+/// Chunk length for `n` items on the current rayon pool.
+pub(crate) fn chunk_len(n: usize) -> usize {
+    let t = rayon::current_num_threads().max(1);
+    n.div_ceil(CHUNKS_PER_THREAD * t).max(MIN_CHUNK)
+}
+
+/// Runs `f(offset, chunk)` over chunks of `a` and reduces the results with `red`.
+pub(crate) fn chunks1<A, R>(
+    par: bool,
+    a: &mut [A],
+    f: impl Fn(usize, &mut [A]) -> R + Sync + Send,
+    id: impl Fn() -> R + Sync + Send,
+    red: impl Fn(R, R) -> R + Sync + Send,
+) -> R
+where
+    A: Send,
+    R: Send,
+{
+    if !par || a.len() <= MIN_CHUNK {
+        return f(0, a);
+    }
+    let c = chunk_len(a.len());
+    a.par_chunks_mut(c)
+        .enumerate()
+        .map(|(k, x)| f(k * c, x))
+        .reduce(id, red)
+}
+
+/// Runs `f(offset, chunk_a, chunk_b)` over matching chunks of `a` and `b` (equal lengths)
+/// and reduces the results with `red`.
+pub(crate) fn chunks2<A, B, R>(
+    par: bool,
+    a: &mut [A],
+    b: &mut [B],
+    f: impl Fn(usize, &mut [A], &mut [B]) -> R + Sync + Send,
+    id: impl Fn() -> R + Sync + Send,
+    red: impl Fn(R, R) -> R + Sync + Send,
+) -> R
+where
+    A: Send,
+    B: Send,
+    R: Send,
+{
+    debug_assert_eq!(a.len(), b.len());
+    if !par || a.len() <= MIN_CHUNK {
+        return f(0, a, b);
+    }
+    let c = chunk_len(a.len());
+    a.par_chunks_mut(c)
+        .zip(b.par_chunks_mut(c))
+        .enumerate()
+        .map(|(k, (x, y))| f(k * c, x, y))
+        .reduce(id, red)
+}
+
+/// Runs `f(range)` over chunks of `0..n` (read-only work) and reduces with `red`.
+pub(crate) fn ranges<R>(
+    par: bool,
+    n: usize,
+    f: impl Fn(Range<usize>) -> R + Sync + Send,
+    id: impl Fn() -> R + Sync + Send,
+    red: impl Fn(R, R) -> R + Sync + Send,
+) -> R
+where
+    R: Send,
+{
+    if !par || n <= MIN_CHUNK {
+        return f(0..n);
+    }
+    let c = chunk_len(n);
+    (0..n.div_ceil(c))
+        .into_par_iter()
+        .map(|k| f(k * c..((k + 1) * c).min(n)))
+        .reduce(id, red)
+}
+
+/// `out[i] = src[idx[i]]` for every i: a gather, in parallel when `par`.
+pub(crate) fn gather<T: Copy + Send + Sync>(par: bool, out: &mut [T], src: &[T], idx: &[u32]) {
+    chunks1(
+        par,
+        out,
+        |o, chunk| {
+            for (x, &k) in chunk.iter_mut().zip(&idx[o..]) {
+                *x = src[k as usize];
+            }
+        },
+        || (),
+        |_, _| (),
+    )
+}
