@@ -61,7 +61,7 @@ fn convergence_orders_on_a_smooth_multi_contact_case() {
 fn momentum_is_conserved_to_round_off_for_every_stepper() {
     let mut scene = smooth_triangle();
     scene.add_particle([0.1, 0.1, 0.0], [-3000.0, -3000.0, 0.0], 0.01, &steel(), 298.15).unwrap();
-    for kind in StepperKind::ALL {
+    for kind in [StepperKind::Rk4, StepperKind::Verlet, StepperKind::Yoshida4] {
         let settings = RunSettings { stepper: kind, dt: Some(1e-9), t_end: 3e-6, record_every: 1, energy_tolerance: None, ..RunSettings::default() };
         let s = simulate(&scene, &settings, &mut NoObserver).unwrap();
         assert!(s.max_momentum_error < 1e-14, "{kind}: max |Δp|/Σ|p| = {:e}", s.max_momentum_error);
@@ -81,7 +81,7 @@ fn unequal_and_dissimilar_spheres_leave_with_elastic_velocities() {
         s.add_particle([rb + 1e-3, 0.0, 0.0], [-150.0, 0.0, 0.0], rb, &mb, 298.15).unwrap();
         let (m1, m2) = (s.mass(0), s.mass(1));
         let (e1, e2) = elastic(m1, 200.0, m2, -150.0);
-        for kind in StepperKind::ALL {
+        for kind in [StepperKind::Rk4, StepperKind::Verlet, StepperKind::Yoshida4] {
             let settings = RunSettings { stepper: kind, dt: Some(1e-9), t_end: 14e-6, record_every: u64::MAX, energy_tolerance: None, ..RunSettings::default() };
             let sum = simulate(&s, &settings, &mut NoObserver).unwrap();
             assert!(sum.contact_end.is_some(), "{kind}: still in contact at t_end");

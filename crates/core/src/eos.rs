@@ -57,10 +57,19 @@ impl MieGruneisen {
     /// Cold (E = 0) pressure P_c(mu) and its derivative dP_c/dmu.
     #[inline]
     pub fn cold(&self, mu: f64) -> (f64, f64) {
-        let k = self.bulk_modulus();
         if mu <= 0.0 {
+            let k = self.bulk_modulus();
             return (k * mu, k);
         }
+        self.cold_compression(mu)
+    }
+
+    /// The compression branch of the cold curve and its derivative, continued analytically to
+    /// any mu > -1. Event-driven runs use it for every particle in contact, so that the
+    /// right-hand side stays smooth when a contact closes at mu = 0.
+    #[inline]
+    pub fn cold_compression(&self, mu: f64) -> (f64, f64) {
+        let k = self.bulk_modulus();
         let a1 = 1.0 - 0.5 * self.gamma0;
         let n = 1.0 + a1 * mu - 0.5 * self.b * mu * mu;
         let dn = a1 - self.b * mu;
@@ -74,6 +83,13 @@ impl MieGruneisen {
     #[inline]
     pub fn pressure(&self, mu: f64, e: f64) -> f64 {
         self.cold(mu).0 + self.gruneisen(mu) * e
+    }
+
+    /// Pressure on the analytic continuation of the compression branch (see
+    /// [`MieGruneisen::cold_compression`]).
+    #[inline]
+    pub fn pressure_compression(&self, mu: f64, e: f64) -> f64 {
+        self.cold_compression(mu).0 + self.gruneisen(mu) * e
     }
 
     /// Isentropic sound speed [m/s] at (mu, E):

@@ -19,6 +19,7 @@
 pub mod contact;
 pub mod eos;
 pub mod error;
+pub mod events;
 pub mod material;
 pub mod model;
 pub mod neighbours;

@@ -29,6 +29,14 @@ pub struct RunSettings {
     /// Stop with [`Error::EnergyDrift`] when |E - E0|/E0 exceeds this. `None` disables it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy_tolerance: Option<f64>,
+    /// Locate contact onsets, separations and pressure peaks and land steps on them; drift
+    /// contact-free intervals in one exact step (`docs/MODEL.md` §Events). Always on for the
+    /// adaptive steppers.
+    pub events: bool,
+    /// Relative tolerance: the error target of the adaptive steppers, and with `dt = None` the
+    /// target from which event-driven fixed-step steppers pick their step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rtol: Option<f64>,
     /// Threads of the model's pair-loop passes: `None` takes `RAYON_NUM_THREADS` if set, else
     /// one per logical CPU. Results are bitwise the same for any count (`model.rs`).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -46,6 +54,8 @@ impl Default for RunSettings {
             t_end: 25e-6,
             record_every: 10,
             energy_tolerance: Some(DEFAULT_ENERGY_TOLERANCE),
+            events: false,
+            rtol: None,
             threads: None,
         }
     }
@@ -67,7 +77,17 @@ impl RunSettings {
         if self.threads == Some(0) {
             return Err(Error::invalid("threads", 0, "must be >= 1"));
         }
+        if let Some(rtol) = self.rtol {
+            if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
+                return Err(Error::invalid("rtol", rtol, "must be finite and in (0, 1)"));
+            }
+        }
         Ok(())
+    }
+
+    /// Whether the run is event-driven.
+    pub fn event_driven(&self) -> bool {
+        self.events || self.stepper.adaptive()
     }
 }
 
@@ -114,7 +134,7 @@ pub struct Energy {
 }
 
 /// Neumaier's compensated sum, so the energy bookkeeping does not add its own round-off.
-fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
+pub(crate) fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut c) = (0.0f64, 0.0f64);
     for x in values {
         let t = s + x;
@@ -128,7 +148,7 @@ fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
     s + c
 }
 
-fn energy(st: &State, props: &Properties, e0: Option<f64>) -> Energy {
+pub(crate) fn energy(st: &State, props: &Properties, e0: Option<f64>) -> Energy {
     let kinetic = compensated_sum(
         st.momentum
             .iter()
@@ -292,8 +312,12 @@ pub struct Summary {
     pub dt: f64,
     /// End time [s].
     pub t_end: f64,
-    /// Steps taken.
+    /// Steps taken (accepted steps, in event-driven runs).
     pub steps: u64,
+    /// Right-hand-side evaluations (the cost measure of the work-precision benchmark).
+    pub evaluations: u64,
+    /// Whether the run was event-driven.
+    pub events: bool,
     /// First time any contact exists [s].
     pub contact_start: Option<f64>,
     /// First contact-free time after the last contact [s]; `None` if still in contact.
@@ -325,7 +349,7 @@ pub struct Summary {
 }
 
 /// Per-step tracking of peaks, contact times and conservation errors.
-struct Tracker {
+pub(crate) struct Tracker {
     e0: f64,
     p0: Vector3<f64>,
     p_scale: f64,
@@ -342,7 +366,7 @@ struct Tracker {
 }
 
 impl Tracker {
-    fn new(st: &State, props: &Properties) -> Tracker {
+    pub(crate) fn new(st: &State, props: &Properties) -> Tracker {
         let e = energy(st, props, None);
         let p0 = st.momentum.iter().sum::<Vector3<f64>>();
         let p_scale = st.momentum.iter().map(|p| p.norm()).sum::<f64>();
@@ -366,7 +390,7 @@ impl Tracker {
         }
     }
 
-    fn observe(&mut self, t: f64, st: &State, ev: &Eval, props: &Properties) -> Energy {
+    pub(crate) fn observe(&mut self, t: f64, st: &State, ev: &Eval, props: &Properties) -> Energy {
         let in_contact = ev.particles_in_contact > 0;
         if in_contact {
             if self.contact_start.is_none() {
@@ -398,7 +422,7 @@ impl Tracker {
 }
 
 /// Checks that the state is finite; names the first bad particle and quantity.
-fn check_finite(st: &State, time: f64) -> Result<()> {
+pub(crate) fn check_finite(st: &State, time: f64) -> Result<()> {
     for i in 0..st.len() {
         let bad = |q: &'static str, v: f64| {
             Err(Error::NonFinite {
@@ -450,10 +474,14 @@ pub fn simulate_with(
                 "the scene has no particles",
             ));
         }
+        if settings.event_driven() {
+            return crate::events::run_events(scene, settings, model, observer);
+        }
         match settings.stepper {
             StepperKind::Rk4 => run_loop::<Rk4>(scene, settings, model, observer),
             StepperKind::Verlet => run_loop::<Verlet>(scene, settings, model, observer),
             StepperKind::Yoshida4 => run_loop::<Yoshida4>(scene, settings, model, observer),
+            StepperKind::Dopri5 | StepperKind::Dop853 => unreachable!("adaptive steppers are event-driven"),
         }
     })();
     let fin = observer.finish(outcome.as_ref());
@@ -547,34 +575,39 @@ fn run_loop<S: Stepper>(
         }
     }
     let wall_time = clock.elapsed().as_secs_f64();
-    let final_velocities = st
-        .momentum
-        .iter()
-        .zip(&props_snapshot.inv_mass)
-        .map(|(p, im)| (p * *im).into())
-        .collect();
-    Ok(Summary {
-        stepper: settings.stepper,
-        dt,
-        t_end,
-        steps: n_steps,
-        contact_start: tracker.contact_start,
-        contact_end: tracker.contact_end,
-        contact_duration: match (tracker.contact_start, tracker.contact_end) {
-            (Some(a), Some(b)) => Some(b - a),
-            _ => None,
-        },
-        peak_pressure: tracker.peak_pressure,
-        peak_density: tracker.peak_density,
-        max_temperature: tracker.max_temperature,
-        max_temperature_rise: tracker.max_temperature_rise,
-        final_velocities,
-        max_energy_error: tracker.max_energy_error,
-        max_momentum_error: tracker.max_momentum_error,
-        initial_energy: tracker.e0,
-        final_energy: tracker.last_energy.total,
-        wall_time,
-        neighbour_search: model.search_name().to_string(),
-    })
+    let evaluations = n_steps * settings.stepper.evaluations_per_step() as u64;
+    Ok(tracker.into_summary(settings, dt, n_steps, evaluations, &st, &props_snapshot, wall_time, model.search_name()))
+}
+
+impl Tracker {
+    /// The run's summary from what was tracked.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn into_summary(self, settings: &RunSettings, dt: f64, steps: u64, evaluations: u64, st: &State, props: &Properties, wall_time: f64, search: &str) -> Summary {
+        Summary {
+            stepper: settings.stepper,
+            dt,
+            t_end: settings.t_end,
+            steps,
+            evaluations,
+            events: settings.event_driven(),
+            contact_start: self.contact_start,
+            contact_end: self.contact_end,
+            contact_duration: match (self.contact_start, self.contact_end) {
+                (Some(a), Some(b)) => Some(b - a),
+                _ => None,
+            },
+            peak_pressure: self.peak_pressure,
+            peak_density: self.peak_density,
+            max_temperature: self.max_temperature,
+            max_temperature_rise: self.max_temperature_rise,
+            final_velocities: st.momentum.iter().zip(&props.inv_mass).map(|(p, im)| (p * *im).into()).collect(),
+            max_energy_error: self.max_energy_error,
+            max_momentum_error: self.max_momentum_error,
+            initial_energy: self.e0,
+            final_energy: self.last_energy.total,
+            wall_time,
+            neighbour_search: search.to_string(),
+        }
+    }
 }
 

@@ -11,9 +11,10 @@
 
 mod rk4;
 mod symplectic;
+pub mod tableau;
 
 pub use rk4::Rk4;
-pub use symplectic::{Verlet, Yoshida4};
+pub use symplectic::{yoshida4_weights, Verlet, Yoshida4};
 
 use crate::error::{Error, Result};
 use crate::model::{Eval, Model};
@@ -56,6 +57,10 @@ pub enum StepperKind {
     Verlet,
     /// Yoshida 4th-order symplectic composition.
     Yoshida4,
+    /// Dormand–Prince 5(4), adaptive; always event-driven.
+    Dopri5,
+    /// Dormand–Prince 8(5,3) (DOP853), adaptive; always event-driven.
+    Dop853,
 }
 
 impl StepperKind {
@@ -69,6 +74,8 @@ impl StepperKind {
             StepperKind::Rk4 => Rk4::NAME,
             StepperKind::Verlet => Verlet::NAME,
             StepperKind::Yoshida4 => Yoshida4::NAME,
+            StepperKind::Dopri5 => tableau::DOPRI5.name,
+            StepperKind::Dop853 => tableau::DOP853.name,
         }
     }
 
@@ -78,6 +85,8 @@ impl StepperKind {
             StepperKind::Rk4 => Rk4::ORDER,
             StepperKind::Verlet => Verlet::ORDER,
             StepperKind::Yoshida4 => Yoshida4::ORDER,
+            StepperKind::Dopri5 => tableau::DOPRI5.order,
+            StepperKind::Dop853 => tableau::DOP853.order,
         }
     }
 
@@ -87,6 +96,7 @@ impl StepperKind {
             StepperKind::Rk4 => Rk4::SYMPLECTIC,
             StepperKind::Verlet => Verlet::SYMPLECTIC,
             StepperKind::Yoshida4 => Yoshida4::SYMPLECTIC,
+            StepperKind::Dopri5 | StepperKind::Dop853 => false,
         }
     }
 
@@ -96,7 +106,15 @@ impl StepperKind {
             StepperKind::Rk4 => 4,
             StepperKind::Verlet => 1,
             StepperKind::Yoshida4 => 3,
+            StepperKind::Dopri5 => 6,
+            StepperKind::Dop853 => 12,
         }
+    }
+
+    /// Whether the stepper controls its step size from an embedded error estimate (these
+    /// always run event-driven).
+    pub fn adaptive(self) -> bool {
+        matches!(self, StepperKind::Dopri5 | StepperKind::Dop853)
     }
 }
 

@@ -96,7 +96,7 @@ pub struct Yoshida4 {
 }
 
 /// Triple-jump weights (w1, w0, w1).
-fn yoshida4_weights() -> [f64; 3] {
+pub fn yoshida4_weights() -> [f64; 3] {
     let w1 = 1.0 / (2.0 - 2f64.cbrt());
     [w1, 1.0 - 2.0 * w1, w1]
 }
