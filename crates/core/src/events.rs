@@ -84,7 +84,11 @@ struct Deriv {
 
 impl Deriv {
     fn zeros(n: usize) -> Self {
-        Deriv { dx: vec![Vector3::zeros(); n], dp: vec![Vector3::zeros(); n], du: vec![0.0; n] }
+        Deriv {
+            dx: vec![Vector3::zeros(); n],
+            dp: vec![Vector3::zeros(); n],
+            du: vec![0.0; n],
+        }
     }
     fn set_from(&mut self, model: &Model, st: &State, ev: &Eval) {
         for i in 0..st.len() {
@@ -147,19 +151,40 @@ impl SetRhs<'_> {
                 in_contact += 1;
                 let v = ev.volume[i];
                 if !v.is_finite() {
-                    return Err(Error::NonFinite { particle: i, time, quantity: "volume", value: v });
+                    return Err(Error::NonFinite {
+                        particle: i,
+                        time,
+                        quantity: "volume",
+                        value: v,
+                    });
                 }
                 if v <= 0.0 {
-                    return Err(Error::VolumeCollapse { particle: i, time, volume: v });
+                    return Err(Error::VolumeCollapse {
+                        particle: i,
+                        time,
+                        volume: v,
+                    });
                 }
                 let mu = p.rest_volume[i] / v - 1.0;
                 if mu > m.mu_max_of(i) {
-                    return Err(Error::EosRange { particle: i, time, density: p.mass[i] / v, mu, mu_max: m.mu_max_of(i), material: m.material_name_of(i).to_string() });
+                    return Err(Error::EosRange {
+                        particle: i,
+                        time,
+                        density: p.mass[i] / v,
+                        mu,
+                        mu_max: m.mu_max_of(i),
+                        material: m.material_name_of(i).to_string(),
+                    });
                 }
                 eos.pressure_compression(mu, e)
             };
             if !ev.pressure[i].is_finite() {
-                return Err(Error::NonFinite { particle: i, time, quantity: "pressure", value: ev.pressure[i] });
+                return Err(Error::NonFinite {
+                    particle: i,
+                    time,
+                    quantity: "pressure",
+                    value: ev.pressure[i],
+                });
             }
         }
         ev.particles_in_contact = in_contact;
@@ -196,7 +221,8 @@ impl SetRhs<'_> {
             let r_sum = p.radius[i] + p.radius[j];
             let dx = st.position[i] - st.position[j];
             let d = dx.norm();
-            let closing = (dx / d).dot(&(st.momentum[i] * p.inv_mass[i] - st.momentum[j] * p.inv_mass[j]));
+            let closing =
+                (dx / d).dot(&(st.momentum[i] * p.inv_mass[i] - st.momentum[j] * p.inv_mass[j]));
             ev.volume_rate[i] += pair_volume_change(p.rest_volume[i], r_sum, d).1 * closing;
             ev.volume_rate[j] += pair_volume_change(p.rest_volume[j], r_sum, d).1 * closing;
         }
@@ -204,7 +230,12 @@ impl SetRhs<'_> {
         for &(i, w) in &set.walls {
             let i = i as usize;
             let wall = &walls[w as usize];
-            let a = pair_volume_change(p.rest_volume[i], p.radius[i], wall.distance(&st.position[i])).1;
+            let a = pair_volume_change(
+                p.rest_volume[i],
+                p.radius[i],
+                wall.distance(&st.position[i]),
+            )
+            .1;
             ev.volume_rate[i] += a * wall.normal.dot(&(st.momentum[i] * p.inv_mass[i]));
         }
     }
@@ -218,7 +249,9 @@ fn gap(model: &Model, st: &State, e: EventKind, ev: &Eval) -> f64 {
             let (i, j) = (i as usize, j as usize);
             (st.position[i] - st.position[j]).norm() - p.radius[i] - p.radius[j]
         }
-        EventKind::Wall(i, w) => model.walls()[w as usize].distance(&st.position[i as usize]) - p.radius[i as usize],
+        EventKind::Wall(i, w) => {
+            model.walls()[w as usize].distance(&st.position[i as usize]) - p.radius[i as usize]
+        }
         EventKind::Peak(i) => ev.volume_rate[i as usize],
     }
 }
@@ -243,7 +276,16 @@ struct Integrator<'m> {
 impl Integrator<'_> {
     /// One step of size h from (y0, ev0) into (y1, ev1). Returns the error norm (0 for
     /// fixed-step methods).
-    fn step(&mut self, set: &ContactSet, y0: &State, ev0: &Eval, t: f64, h: f64, y1: &mut State, ev1: &mut Eval) -> Result<f64> {
+    fn step(
+        &mut self,
+        set: &ContactSet,
+        y0: &State,
+        ev0: &Eval,
+        t: f64,
+        h: f64,
+        y1: &mut State,
+        ev1: &mut Eval,
+    ) -> Result<f64> {
         let n = y0.len();
         match &self.method {
             Method::Rk(tab) => {
@@ -263,7 +305,8 @@ impl Integrator<'_> {
                         self.stage.momentum[i] = y0.momentum[i] + dp * h;
                         self.stage.internal_energy[i] = y0.internal_energy[i] + du * h;
                     }
-                    self.rhs.eval(set, &self.stage, t + tab.c[s] * h, &mut self.ev_stage)?;
+                    self.rhs
+                        .eval(set, &self.stage, t + tab.c[s] * h, &mut self.ev_stage)?;
                     self.evaluations += 1;
                     self.k[s].set_from(self.rhs.model, &self.stage, &self.ev_stage);
                 }
@@ -328,7 +371,9 @@ impl Integrator<'_> {
                     self.v_old.copy_from_slice(&ev1.volume);
                     // Volumes at the drifted positions, then U along the isentrope.
                     self.rhs.volumes(set, y1, ev1);
-                    self.rhs.model.advance_isentropic(&self.v_old, ev1, &mut y1.internal_energy);
+                    self.rhs
+                        .model
+                        .advance_isentropic(&self.v_old, ev1, &mut y1.internal_energy);
                     self.rhs.finish(set, y1, tt + sub, ev1)?;
                     self.evaluations += 1;
                     for i in 0..n {
@@ -351,11 +396,13 @@ impl Integrator<'_> {
         for i in 0..n {
             for c in 0..3 {
                 let ex = err(Comp::X(c), i) * h / (self.rtol * self.scale_x[i]);
-                let sp = self.rtol * (self.scale_p[i] + y0.momentum[i][c].abs().max(y1.momentum[i][c].abs()));
+                let sp = self.rtol
+                    * (self.scale_p[i] + y0.momentum[i][c].abs().max(y1.momentum[i][c].abs()));
                 let ep = err(Comp::P(c), i) * h / sp;
                 sum += ex * ex + ep * ep;
             }
-            let su = self.rtol * (self.scale_u[i] + y0.internal_energy[i].abs().max(y1.internal_energy[i].abs()));
+            let su = self.rtol
+                * (self.scale_u[i] + y0.internal_energy[i].abs().max(y1.internal_energy[i].abs()));
             let eu = err(Comp::U, i) * h / su;
             sum += eu * eu;
         }
@@ -405,7 +452,17 @@ fn geometric_set(model: &Model, st: &State) -> ContactSet {
 /// Events whose function changed sign between (y0, ev0) and (y1, ev1), with a linear
 /// estimate of where in the step (0..1) each happened. Returns also couples that must be
 /// toggled at y0 already (a sign that was wrong at the start of the step).
-fn detect(model: &Model, set: &ContactSet, y0: &State, ev0: &Eval, y1: &State, ev1: &Eval, peaks: bool, out: &mut Vec<(EventKind, f64)>, at_start: &mut Vec<EventKind>) {
+fn detect(
+    model: &Model,
+    set: &ContactSet,
+    y0: &State,
+    ev0: &Eval,
+    y1: &State,
+    ev1: &Eval,
+    peaks: bool,
+    out: &mut Vec<(EventKind, f64)>,
+    at_start: &mut Vec<EventKind>,
+) {
     out.clear();
     at_start.clear();
     let n = y0.len();
@@ -523,7 +580,12 @@ fn fixed_step_for(kind: StepperKind, rtol: f64, tc: f64) -> f64 {
 }
 
 /// Runs `scene` event-driven. Called by [`crate::run::simulate`].
-pub fn run_events(scene: &Scene, settings: &RunSettings, model: Model, observer: &mut dyn Observer) -> Result<Summary> {
+pub fn run_events(
+    scene: &Scene,
+    settings: &RunSettings,
+    model: Model,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
     let n = scene.len();
     let props = model.props.clone();
     let rtol = settings.rtol.unwrap_or(DEFAULT_RTOL);
@@ -534,8 +596,14 @@ pub fn run_events(scene: &Scene, settings: &RunSettings, model: Model, observer:
         StepperKind::Verlet => Method::Symplectic(vec![1.0]),
         StepperKind::Yoshida4 => Method::Symplectic(yoshida4_weights().to_vec()),
     };
-    let adaptive = settings.stepper.adaptive();
-    let v_ref = scene.velocities().iter().map(|v| v.norm()).fold(1.0, f64::max);
+    // A given dt fixes the step of any method (the embedded pairs then run without error
+    // control, which is how their order is measured).
+    let adaptive = settings.stepper.adaptive() && settings.dt.is_none();
+    let v_ref = scene
+        .velocities()
+        .iter()
+        .map(|v| v.norm())
+        .fold(1.0, f64::max);
     let stages = match &method {
         Method::Rk(t) => t.c.len(),
         Method::Symplectic(_) => 0,
@@ -564,7 +632,14 @@ pub fn run_events(scene: &Scene, settings: &RunSettings, model: Model, observer:
     it.rhs.eval(&set, &st, 0.0, &mut ev)?;
     let mut tracker = Tracker::new(&st, &props);
     let e = tracker.observe(0.0, &st, &ev, &props);
-    observer.frame(&Frame { step: 0, time: 0.0, state: &st, eval: &ev, props: &props, energy: e })?;
+    observer.frame(&Frame {
+        step: 0,
+        time: 0.0,
+        state: &st,
+        eval: &ev,
+        props: &props,
+        energy: e,
+    })?;
 
     let t_end = settings.t_end;
     let mut t = 0.0;
@@ -582,7 +657,11 @@ pub fn run_events(scene: &Scene, settings: &RunSettings, model: Model, observer:
             return Err(Error::Interrupted { time: t, steps });
         }
         if steps > max_steps {
-            return Err(Error::invalid("rtol", rtol, "the step size collapsed: more than 2^40 steps"));
+            return Err(Error::invalid(
+                "rtol",
+                rtol,
+                "the step size collapsed: more than 2^40 steps",
+            ));
         }
         if set.is_empty() {
             // Free flight: one exact drift to the next onset (or the end).
@@ -604,9 +683,9 @@ pub fn run_events(scene: &Scene, settings: &RunSettings, model: Model, observer:
             if h_prop.is_nan() {
                 let tc = contact_time(&model, &ev);
                 h_prop = match settings.dt {
-                    Some(dt) if !adaptive => dt,
-                    _ if adaptive => tc * 0.1 * rtol.powf(1.0 / settings.stepper.order() as f64),
-                    _ => fixed_step_for(settings.stepper, rtol, tc),
+                    Some(dt) => dt,
+                    None if adaptive => tc * 0.1 * rtol.powf(1.0 / settings.stepper.order() as f64),
+                    None => fixed_step_for(settings.stepper, rtol, tc),
                 };
             }
             let mut h = h_prop.min(t_end - t);
@@ -620,17 +699,35 @@ pub fn run_events(scene: &Scene, settings: &RunSettings, model: Model, observer:
                     Method::Rk(tab) => tab.estimator_order as f64,
                     Method::Symplectic(_) => 1.0,
                 };
-                let fac = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-1.0 / (q + 1.0))).clamp(0.2, 5.0) };
+                let fac = if err == 0.0 {
+                    5.0
+                } else {
+                    (0.9 * err.powf(-1.0 / (q + 1.0))).clamp(0.2, 5.0)
+                };
                 if err <= 1.0 {
                     h_prop = h * fac;
                     break;
                 }
                 h *= fac.min(0.9);
                 if h < 1e-6 * f64::EPSILON * t_end.max(1e-30) {
-                    return Err(Error::invalid("rtol", rtol, format!("step size underflow at t = {t:e} s")));
+                    return Err(Error::invalid(
+                        "rtol",
+                        rtol,
+                        format!("step size underflow at t = {t:e} s"),
+                    ));
                 }
             }
-            detect(&model, &set, &st, &ev, &y1, &ev1, true, &mut events, &mut at_start);
+            detect(
+                &model,
+                &set,
+                &st,
+                &ev,
+                &y1,
+                &ev1,
+                true,
+                &mut events,
+                &mut at_start,
+            );
             if !at_start.is_empty() {
                 // A couple whose state was already past its event at the step start: switch it
                 // there and redo the step.
@@ -641,7 +738,18 @@ pub fn run_events(scene: &Scene, settings: &RunSettings, model: Model, observer:
                 continue;
             }
             if !events.is_empty() {
-                h = locate(&mut it, &model, &set, &st, &ev, t, h, &mut events, &mut y1, &mut ev1)?;
+                h = locate(
+                    &mut it,
+                    &model,
+                    &set,
+                    &st,
+                    &ev,
+                    t,
+                    h,
+                    &mut events,
+                    &mut y1,
+                    &mut ev1,
+                )?;
                 for &(e, _) in &events {
                     set.toggle(e);
                 }
@@ -661,28 +769,63 @@ pub fn run_events(scene: &Scene, settings: &RunSettings, model: Model, observer:
         let e = tracker.observe(t, &st, &ev, &props);
         if let Some(tol) = settings.energy_tolerance {
             if e.relative_error > tol {
-                return Err(Error::EnergyDrift { time: t, error: e.relative_error, tolerance: tol, dt: h_prop });
+                return Err(Error::EnergyDrift {
+                    time: t,
+                    error: e.relative_error,
+                    tolerance: tol,
+                    dt: h_prop,
+                });
             }
         }
         if steps % settings.record_every == 0 || t >= t_end {
-            observer.frame(&Frame { step: steps, time: t, state: &st, eval: &ev, props: &props, energy: e })?;
+            observer.frame(&Frame {
+                step: steps,
+                time: t,
+                state: &st,
+                eval: &ev,
+                props: &props,
+                energy: e,
+            })?;
         }
     }
     let wall = clock.elapsed().as_secs_f64();
     let evaluations = it.evaluations;
-    Ok(tracker.into_summary(settings, h_prop, steps, evaluations, &st, &props, wall, "all-pairs (event-driven)"))
+    Ok(tracker.into_summary(
+        settings,
+        h_prop,
+        steps,
+        evaluations,
+        &st,
+        &props,
+        wall,
+        "all-pairs (event-driven)",
+    ))
 }
 
 /// Finds the step size that lands on the earliest event of `events` (Illinois on the event
 /// function of the retaken step), leaves in `events` the events that happen there and in
 /// (y1, ev1) the landing state, and returns the step size.
 #[allow(clippy::too_many_arguments)]
-fn locate(it: &mut Integrator<'_>, model: &Model, set: &ContactSet, y0: &State, ev0: &Eval, t: f64, h: f64, events: &mut Vec<(EventKind, f64)>, y1: &mut State, ev1: &mut Eval) -> Result<f64> {
+fn locate(
+    it: &mut Integrator<'_>,
+    model: &Model,
+    set: &ContactSet,
+    y0: &State,
+    ev0: &Eval,
+    t: f64,
+    h: f64,
+    events: &mut Vec<(EventKind, f64)>,
+    y1: &mut State,
+    ev1: &mut Eval,
+) -> Result<f64> {
     let mut h_hi = h;
     let mut scratch_events = Vec::new();
     let mut scratch_start = Vec::new();
     loop {
-        let &(e, _) = events.iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("non-empty");
+        let &(e, _) = events
+            .iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("non-empty");
         let g0 = gap(model, y0, e, ev0);
         // Bracket [lo, hi] with sign(g(lo)) = sign(g0), sign(g(hi)) opposite.
         let (mut lo, mut hi) = (0.0, h_hi);
@@ -723,7 +866,17 @@ fn locate(it: &mut Integrator<'_>, model: &Model, set: &ContactSet, y0: &State, 
         }
         // Land on the far side of the root, so the event has happened in the landing state.
         it.step(set, y0, ev0, t, hi, y1, ev1)?;
-        detect(model, set, y0, ev0, y1, ev1, true, &mut scratch_events, &mut scratch_start);
+        detect(
+            model,
+            set,
+            y0,
+            ev0,
+            y1,
+            ev1,
+            true,
+            &mut scratch_events,
+            &mut scratch_start,
+        );
         // Other events that also flipped within [0, hi]: if one is (numerically) at the same
         // time as e, it happens together with e; otherwise it is earlier and is located next.
         let mut earlier = false;
@@ -753,7 +906,17 @@ fn locate(it: &mut Integrator<'_>, model: &Model, set: &ContactSet, y0: &State, 
         }
         // Restart with the earlier events inside [0, hi].
         h_hi = hi;
-        detect(model, set, y0, ev0, y1, ev1, true, events, &mut scratch_start);
+        detect(
+            model,
+            set,
+            y0,
+            ev0,
+            y1,
+            ev1,
+            true,
+            events,
+            &mut scratch_start,
+        );
         events.retain(|&(f, _)| f != e);
     }
 }
