@@ -20,6 +20,8 @@ pub mod contact;
 pub mod eos;
 pub mod error;
 pub mod events;
+#[cfg(feature = "mcap")]
+pub mod log;
 pub mod material;
 pub mod model;
 pub mod neighbours;

@@ -1,0 +1,749 @@
+//! MCAP run logs (feature `mcap`): [`McapLogger`] records a run as it steps, [`read`] loads it
+//! back, [`inspect`] summarises a file without decoding its messages. File layout:
+//! `docs/LOG_FORMAT.md`.
+//!
+//! A file holds a header (library `thermodem <version>`), a `run` metadata record (everything
+//! needed to reproduce the run), the scene's TOML as the attachment `scene.toml`, and per
+//! recorded frame up to three messages:
+//!
+//! * `/particles` — `thermodem.Particles` (protobuf, packed arrays, [`protobuf`]);
+//! * `/energy` — JSON with a jsonschema: kinetic, internal, total, relative_error;
+//! * `/scene` — `foxglove.SceneUpdate`, one sphere per particle ([`foxglove`]).
+//!
+//! At the end it holds a `summary` metadata record (the run's [`Summary`]) or, when the run
+//! stopped on an error or an interrupt, an `error` record; either way the file is closed with
+//! its summary section, so every frame written so far stays readable.
+//!
+//! Log time is simulation time × [`LogOptions::time_scale`] (default [`DEFAULT_TIME_SCALE`]
+//! = 10⁵: the paper's 25 μs run plays back in 2.5 s), in integer nanoseconds.
+//!
+//! Memory stays bounded: the frame being encoded and at most one batch being compressed and
+//! written by a background thread are all that is held ([`BATCH_BYTES`]), whatever the run's
+//! length.
+
+pub mod foxglove;
+pub mod protobuf;
+mod read;
+
+pub use read::{inspect, read, ChannelInfo, Inspection, RunLog};
+
+use crate::error::{Error, Result};
+use crate::run::{auto_dt, Frame, Observer, RunSettings, Summary};
+use crate::scene::Scene;
+use mcap::records::{MessageHeader, Metadata};
+use serde::Serialize;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+use std::sync::mpsc::{self, Receiver, SyncSender};
+use std::thread::JoinHandle;
+
+/// Default playback scale: 1 μs of simulation is 0.1 s of log time.
+pub const DEFAULT_TIME_SCALE: f64 = 1e5;
+/// Version of the file layout, recorded as `run.format`.
+pub const FORMAT: &str = "thermodem-run/1";
+/// Name of the scene attachment.
+pub const SCENE_ATTACHMENT: &str = "scene.toml";
+/// Encoded frames are handed to the writer thread in batches of at least this many bytes (or one
+/// frame, when a frame is larger), so small frames cost no thread hand-off each.
+pub const BATCH_BYTES: usize = 256 * 1024;
+/// Target uncompressed size of a zstd chunk [bytes].
+pub const DEFAULT_CHUNK_SIZE: u64 = 1024 * 1024;
+
+/// The JSON schema of `/energy` messages.
+pub const ENERGY_SCHEMA: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "thermodem.Energy",
+  "description": "Energy totals of one recorded frame. SI units.",
+  "type": "object",
+  "properties": {
+    "step": {"type": "integer", "minimum": 0, "description": "step index"},
+    "time": {"type": "number", "description": "simulation time [s]"},
+    "kinetic": {"type": "number", "description": "sum of p^2/2m [J]"},
+    "internal": {"type": "number", "description": "sum of internal energies U [J]"},
+    "total": {"type": "number", "description": "kinetic + internal [J]"},
+    "relative_error": {"type": "number", "minimum": 0, "description": "|total - E0| / E0"}
+  },
+  "required": ["step", "time", "kinetic", "internal", "total", "relative_error"],
+  "additionalProperties": false
+}"#;
+
+/// Which channels a log writes. Nothing is computed for a channel that is off.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Channels {
+    /// `/particles`: every particle's state per frame.
+    pub particles: bool,
+    /// `/energy`: energy totals per frame.
+    pub energy: bool,
+    /// `/scene`: `foxglove.SceneUpdate` spheres per frame.
+    pub scene: bool,
+}
+
+impl Default for Channels {
+    fn default() -> Self {
+        Channels::ALL
+    }
+}
+
+impl Channels {
+    /// Every channel.
+    pub const ALL: Channels = Channels {
+        particles: true,
+        energy: true,
+        scene: true,
+    };
+    /// The channel names, in file order.
+    pub const NAMES: [&'static str; 3] = ["particles", "energy", "scene"];
+
+    /// Parses channel names (`particles`, `energy`, `scene`, with or without the leading `/`).
+    pub fn parse<S: AsRef<str>>(names: &[S]) -> Result<Channels> {
+        let mut c = Channels {
+            particles: false,
+            energy: false,
+            scene: false,
+        };
+        for name in names {
+            match name.as_ref().trim_start_matches('/') {
+                "particles" => c.particles = true,
+                "energy" => c.energy = true,
+                "scene" => c.scene = true,
+                other => {
+                    return Err(Error::invalid(
+                        "log_channels",
+                        format!("{other:?}"),
+                        format!("unknown channel (known: {})", Channels::NAMES.join(", ")),
+                    ))
+                }
+            }
+        }
+        Ok(c)
+    }
+
+    /// The names of the channels that are on.
+    pub fn names(&self) -> Vec<&'static str> {
+        let on = [self.particles, self.energy, self.scene];
+        Channels::NAMES
+            .iter()
+            .zip(on)
+            .filter(|(_, on)| *on)
+            .map(|(n, _)| *n)
+            .collect()
+    }
+}
+
+/// How to log a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogOptions {
+    /// Channels to write.
+    pub channels: Channels,
+    /// Log time [ns] = round(simulation time [s] × `time_scale` × 10⁹).
+    pub time_scale: f64,
+    /// Temperatures [K] mapped to the ends of the colour map; `None` picks
+    /// [min T0, min T0 + ΔT], where ΔT = max over particles of ½|v0|²/c_p (at least 1 K) is the
+    /// rise of a particle whose kinetic energy all turns to heat.
+    pub temperature_range: Option<[f64; 2]>,
+    /// zstd level (1 fastest … 19); 0 is zstd's default (3).
+    pub compression_level: u32,
+    /// Target uncompressed chunk size [bytes].
+    pub chunk_size: u64,
+}
+
+impl Default for LogOptions {
+    fn default() -> Self {
+        LogOptions {
+            channels: Channels::ALL,
+            time_scale: DEFAULT_TIME_SCALE,
+            temperature_range: None,
+            compression_level: 1,
+            chunk_size: DEFAULT_CHUNK_SIZE,
+        }
+    }
+}
+
+impl LogOptions {
+    fn validate(&self) -> Result<()> {
+        crate::error::require_positive("log time_scale", self.time_scale)?;
+        if let Some([lo, hi]) = self.temperature_range {
+            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                return Err(Error::invalid(
+                    "log temperature_range",
+                    format!("[{lo}, {hi}]"),
+                    "must be finite with hi > lo",
+                ));
+            }
+        }
+        if self.compression_level > 19 {
+            return Err(Error::invalid(
+                "log compression_level",
+                self.compression_level,
+                "must be 0 (default) to 19",
+            ));
+        }
+        if self.chunk_size == 0 {
+            return Err(Error::invalid("log chunk_size", 0, "must be >= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// The default colour range of a scene (see [`LogOptions::temperature_range`]).
+pub fn default_temperature_range(scene: &Scene) -> [f64; 2] {
+    let mats = scene.materials();
+    let t_lo = scene
+        .temperatures()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let mut rise: f64 = 1.0;
+    for i in 0..scene.len() {
+        let cp = mats[scene.material_indices()[i] as usize].specific_heat;
+        rise = rise.max(0.5 * scene.velocities()[i].norm_squared() / cp);
+    }
+    let t_lo = if t_lo.is_finite() { t_lo } else { 0.0 };
+    [t_lo, t_lo + rise]
+}
+
+/// Messages of one or more frames, encoded back to back in `data`.
+#[derive(Default)]
+struct Batch {
+    data: Vec<u8>,
+    msgs: Vec<(MessageHeader, std::ops::Range<usize>)>,
+}
+
+impl Batch {
+    fn clear(&mut self) {
+        self.data.clear();
+        self.msgs.clear();
+    }
+}
+
+enum Job {
+    Batch(Batch),
+    Metadata(Metadata),
+}
+
+type McapWriter = mcap::Writer<BufWriter<File>>;
+
+/// Channel ids of the channels that are on.
+#[derive(Default, Clone, Copy)]
+struct Ids {
+    particles: Option<u16>,
+    energy: Option<u16>,
+    scene: Option<u16>,
+}
+
+#[derive(Serialize)]
+struct EnergyMessage {
+    step: u64,
+    time: f64,
+    kinetic: f64,
+    internal: f64,
+    total: f64,
+    relative_error: f64,
+}
+
+/// An [`Observer`] that streams the run to an MCAP file.
+///
+/// The file is created, and its header, `run` metadata and scene attachment written and flushed,
+/// in [`McapLogger::create`], so an unwritable path or a full disk is reported before stepping
+/// starts. Frames are encoded on the calling thread and compressed and written by a background
+/// thread. [`Observer::finish`] (called by [`crate::simulate`] with the outcome) writes the
+/// `summary` or `error` record and closes the file; dropping an unfinished logger does the same
+/// with an `error` record saying so.
+pub struct McapLogger {
+    path: String,
+    ids: Ids,
+    time_scale: f64,
+    scene: Option<foxglove::SceneEncoder>,
+    temperature: Vec<f64>,
+    batch: Batch,
+    tx: Option<SyncSender<Job>>,
+    recycled: Receiver<Batch>,
+    worker: Option<JoinHandle<std::result::Result<(), String>>>,
+    frames: u64,
+    last: Option<(u64, f64)>,
+    finished: bool,
+}
+
+fn io_error(path: &str, what: impl std::fmt::Display) -> Error {
+    Error::Io {
+        path: path.to_string(),
+        message: what.to_string(),
+    }
+}
+
+/// An error and its sources, e.g. "I/O error from writing…: No space left on device (os error 28)".
+pub(crate) fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(x) = src {
+        let t = x.to_string();
+        if !s.contains(&t) {
+            s.push_str(": ");
+            s.push_str(&t);
+        }
+        src = x.source();
+    }
+    s
+}
+
+fn git_revision() -> Option<&'static str> {
+    option_env!("THERMODEM_GIT_REVISION")
+}
+
+/// Serialises `v` as JSON text (the form of every metadata value).
+fn js<T: Serialize + ?Sized>(v: &T) -> String {
+    serde_json::to_string(v).expect("metadata values serialise")
+}
+
+impl McapLogger {
+    /// Creates `path` and writes the header, the `run` metadata and the scene attachment, for a
+    /// run of `scene` with `settings`.
+    pub fn create(
+        path: impl AsRef<Path>,
+        scene: &Scene,
+        settings: &RunSettings,
+        options: &LogOptions,
+    ) -> Result<McapLogger> {
+        let path_ref = path.as_ref();
+        let path = path_ref.display().to_string();
+        options.validate()?;
+        settings.validate()?;
+        let file = File::create(path_ref).map_err(|e| io_error(&path, chain(&e)))?;
+        let opts = mcap::WriteOptions::new()
+            .library(format!("thermodem {}", crate::VERSION))
+            .profile("")
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(options.compression_level)
+            .compression_threads(0)
+            .chunk_size(Some(options.chunk_size));
+        let mut w = opts
+            .create(BufWriter::with_capacity(1 << 16, file))
+            .map_err(|e| io_error(&path, chain(&e)))?;
+        let ids = Self::start(&mut w, scene, settings, options)
+            .map_err(|e| io_error(&path, chain(&e)))?;
+        // Push everything so far to the file: a full disk shows up here, before stepping.
+        w.flush().map_err(|e| io_error(&path, chain(&e)))?;
+
+        let channels = options.channels;
+        let [t_lo, t_hi] = options
+            .temperature_range
+            .unwrap_or_else(|| default_temperature_range(scene));
+        let (tx, rx) = mpsc::sync_channel::<Job>(0);
+        let (back_tx, back_rx) = mpsc::channel::<Batch>();
+        // The second of the two batches starts out idle.
+        back_tx
+            .send(Batch::default())
+            .expect("the receiver is alive");
+        let worker = std::thread::Builder::new()
+            .name("thermodem-mcap".into())
+            .spawn(move || write_loop(w, rx, back_tx))
+            .map_err(|e| io_error(&path, format!("cannot start the writer thread: {e}")))?;
+        Ok(McapLogger {
+            path,
+            ids,
+            time_scale: options.time_scale,
+            scene: channels
+                .scene
+                .then(|| foxglove::SceneEncoder::new(scene.radii(), t_lo, t_hi)),
+            temperature: Vec::new(),
+            batch: Batch::default(),
+            tx: Some(tx),
+            recycled: back_rx,
+            worker: Some(worker),
+            frames: 0,
+            last: None,
+            finished: false,
+        })
+    }
+
+    /// Registers the channels and writes the `run` metadata and the scene attachment.
+    fn start(
+        w: &mut McapWriter,
+        scene: &Scene,
+        settings: &RunSettings,
+        options: &LogOptions,
+    ) -> mcap::McapResult<Ids> {
+        let c = options.channels;
+        let mut ids = Ids::default();
+        if c.particles {
+            let sid = w.add_schema(
+                protobuf::PARTICLES_SCHEMA_NAME,
+                "protobuf",
+                &protobuf::particles_descriptor_set(),
+            )?;
+            ids.particles = Some(w.add_channel(sid, "/particles", "protobuf", &BTreeMap::new())?);
+        }
+        if c.energy {
+            let sid = w.add_schema("thermodem.Energy", "jsonschema", ENERGY_SCHEMA.as_bytes())?;
+            ids.energy = Some(w.add_channel(sid, "/energy", "json", &BTreeMap::new())?);
+        }
+        if c.scene {
+            let (name, enc, data) = foxglove::scene_update_schema();
+            let sid = w.add_schema(&name, &enc, &data)?;
+            ids.scene = Some(w.add_channel(sid, "/scene", "protobuf", &BTreeMap::new())?);
+        }
+        w.write_metadata(&Metadata {
+            name: "run".into(),
+            metadata: run_metadata(scene, settings, options),
+        })?;
+        let mut reproducible = scene.clone();
+        reproducible.run = settings.clone();
+        let toml = reproducible.to_toml_string();
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: SCENE_ATTACHMENT.into(),
+            media_type: "application/toml".into(),
+            data: std::borrow::Cow::Borrowed(toml.as_bytes()),
+        })?;
+        Ok(ids)
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// Frames logged so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    fn log_time(&self, t: f64) -> u64 {
+        (t * self.time_scale * 1e9).round().max(0.0) as u64
+    }
+
+    /// Hands the current batch to the writer thread. Exactly two batches exist: this one and
+    /// the one the writer is on, so this waits until the writer hands that one back.
+    fn send_batch(&mut self) -> Result<()> {
+        if self.batch.msgs.is_empty() {
+            return Ok(());
+        }
+        let Ok(next) = self.recycled.recv() else {
+            // The writer thread stopped on an error: report it.
+            self.tx = None;
+            return Err(self
+                .join()
+                .err()
+                .unwrap_or_else(|| io_error(&self.path, "the log writer stopped unexpectedly")));
+        };
+        let batch = std::mem::replace(&mut self.batch, next);
+        self.send(Job::Batch(batch))
+    }
+
+    fn send(&mut self, job: Job) -> Result<()> {
+        let sent = match &self.tx {
+            Some(tx) => tx.send(job).is_ok(),
+            None => false,
+        };
+        if sent {
+            Ok(())
+        } else {
+            // The writer thread stopped on an error: report it.
+            self.tx = None;
+            Err(self
+                .join()
+                .err()
+                .unwrap_or_else(|| io_error(&self.path, "the log writer stopped unexpectedly")))
+        }
+    }
+
+    fn join(&mut self) -> Result<()> {
+        match self.worker.take() {
+            None => Ok(()),
+            Some(h) => match h.join() {
+                Ok(Ok(())) => Ok(()),
+                Ok(Err(msg)) => Err(io_error(&self.path, msg)),
+                Err(_) => Err(io_error(&self.path, "the log writer panicked")),
+            },
+        }
+    }
+
+    fn close(&mut self, record: Metadata) -> Result<()> {
+        if self.finished {
+            return Ok(());
+        }
+        self.finished = true;
+        let sent = self
+            .send_batch()
+            .and_then(|()| self.send(Job::Metadata(record)));
+        self.tx = None;
+        let joined = self.join();
+        sent.and(joined)
+    }
+
+    fn error_record(&self, e: &Error) -> Metadata {
+        let mut m = BTreeMap::new();
+        m.insert("kind".into(), js(&format!("{:?}", e.kind())));
+        m.insert("message".into(), js(&e.to_string()));
+        m.insert("frames_written".into(), js(&self.frames));
+        if let Some((step, time)) = self.last {
+            m.insert("last_step".into(), js(&step));
+            m.insert("last_time".into(), js(&time));
+        }
+        if let Error::Interrupted { time, steps } = e {
+            m.insert("time".into(), js(time));
+            m.insert("steps".into(), js(steps));
+        }
+        Metadata {
+            name: "error".into(),
+            metadata: m,
+        }
+    }
+}
+
+impl Observer for McapLogger {
+    fn frame(&mut self, f: &Frame<'_>) -> Result<()> {
+        if self.finished {
+            return Err(io_error(
+                &self.path,
+                "frame logged after the log was closed",
+            ));
+        }
+        let n = f.state.len();
+        let sequence = self.frames as u32;
+        let log_time = self.log_time(f.time);
+        let header = |channel_id| MessageHeader {
+            channel_id,
+            sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        if self.ids.particles.is_some() || self.ids.scene.is_some() {
+            self.temperature.clear();
+            self.temperature.extend((0..n).map(|i| f.temperature(i)));
+        }
+        if let Some(id) = self.ids.particles {
+            let start = self.batch.data.len();
+            protobuf::encode_particles(f, &self.temperature, &mut self.batch.data);
+            let end = self.batch.data.len();
+            self.batch.msgs.push((header(id), start..end));
+        }
+        if let Some(id) = self.ids.energy {
+            let start = self.batch.data.len();
+            let e = &f.energy;
+            serde_json::to_writer(
+                &mut self.batch.data,
+                &EnergyMessage {
+                    step: f.step,
+                    time: f.time,
+                    kinetic: e.kinetic,
+                    internal: e.internal,
+                    total: e.total,
+                    relative_error: e.relative_error,
+                },
+            )
+            .map_err(|e| io_error(&self.path, e))?;
+            let end = self.batch.data.len();
+            self.batch.msgs.push((header(id), start..end));
+        }
+        if let (Some(id), Some(enc)) = (self.ids.scene, self.scene.as_mut()) {
+            let start = self.batch.data.len();
+            enc.encode(f, &self.temperature, log_time, &mut self.batch.data);
+            let end = self.batch.data.len();
+            self.batch.msgs.push((header(id), start..end));
+        }
+        self.frames += 1;
+        self.last = Some((f.step, f.time));
+        if self.batch.data.len() >= BATCH_BYTES {
+            self.send_batch()?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, outcome: std::result::Result<&Summary, &Error>) -> Result<()> {
+        let record = match outcome {
+            Ok(summary) => {
+                let mut m = BTreeMap::new();
+                if let Value::Object(fields) = json!(summary) {
+                    for (k, v) in fields {
+                        m.insert(k, v.to_string());
+                    }
+                }
+                m.insert("frames_written".into(), js(&self.frames));
+                Metadata {
+                    name: "summary".into(),
+                    metadata: m,
+                }
+            }
+            Err(e) => self.error_record(e),
+        };
+        self.close(record)
+    }
+}
+
+impl Drop for McapLogger {
+    fn drop(&mut self) {
+        if !self.finished {
+            let record = self.error_record(&Error::Io {
+                path: self.path.clone(),
+                message: "the logger was dropped before the run finished".into(),
+            });
+            let _ = self.close(record);
+        }
+    }
+}
+
+/// The writer thread: writes batches and records until the sender hangs up, then closes the
+/// file (summary section, footer) and flushes it.
+fn write_loop(
+    mut w: McapWriter,
+    rx: Receiver<Job>,
+    back: mpsc::Sender<Batch>,
+) -> std::result::Result<(), String> {
+    let mut result = Ok(());
+    for job in rx.iter() {
+        let r = match job {
+            Job::Batch(mut b) => {
+                let r = b
+                    .msgs
+                    .iter()
+                    .try_for_each(|(h, range)| w.write_to_known_channel(h, &b.data[range.clone()]));
+                b.clear();
+                let _ = back.send(b);
+                r
+            }
+            Job::Metadata(m) => w.write_metadata(&m),
+        };
+        if let Err(e) = r {
+            result = Err(chain(&e));
+            break;
+        }
+    }
+    // Close the file whatever happened: a valid file with every frame written so far.
+    drop(rx);
+    let closed = w
+        .finish()
+        .map(|_| ())
+        .map_err(|e| chain(&e))
+        .and_then(|()| {
+            use std::io::Write;
+            let mut inner = w.into_inner();
+            inner.flush().map_err(|e| chain(&e))
+        });
+    result.and(closed)
+}
+
+/// The `run` metadata: settings, materials, particles, walls, versions. Every value is JSON.
+fn run_metadata(
+    scene: &Scene,
+    settings: &RunSettings,
+    options: &LogOptions,
+) -> BTreeMap<String, String> {
+    let dt = settings.dt.unwrap_or_else(|| auto_dt(scene));
+    let [t_lo, t_hi] = options
+        .temperature_range
+        .unwrap_or_else(|| default_temperature_range(scene));
+    let n = scene.len();
+    let mut m = BTreeMap::new();
+    let mut put = |k: &str, v: String| {
+        m.insert(k.to_string(), v);
+    };
+    put("format", js(FORMAT));
+    put("version", js(crate::VERSION));
+    put("git_revision", js(&git_revision()));
+    put("stepper", js(&settings.stepper));
+    put("dt", js(&dt));
+    put(
+        "dt_source",
+        js(if settings.dt.is_some() {
+            "settings"
+        } else {
+            "auto"
+        }),
+    );
+    put("t_end", js(&settings.t_end));
+    put("record_every", js(&settings.record_every));
+    put("record_interval", js(&(settings.record_every as f64 * dt)));
+    put("energy_tolerance", js(&settings.energy_tolerance));
+    put("settings", js(settings));
+    put("time_scale", js(&options.time_scale));
+    put("log_time", js("round(time [s] * time_scale * 1e9) ns"));
+    put("channels", js(&options.channels.names()));
+    put("colour_map", js(foxglove::COLOUR_MAP));
+    put("temperature_range", js(&[t_lo, t_hi]));
+    put("particle_count", js(&n));
+    put("materials", js(scene.materials()));
+    put(
+        "particles",
+        js(&json!({
+            "radius": scene.radii(),
+            "mass": (0..n).map(|i| scene.mass(i)).collect::<Vec<_>>(),
+            "material": scene.material_indices(),
+            "reference_temperature": scene.temperatures(),
+        })),
+    );
+    put(
+        "walls",
+        js(&scene
+            .walls()
+            .iter()
+            .map(|w| {
+                json!({"point": [w.point.x, w.point.y, w.point.z],
+                            "normal": [w.normal.x, w.normal.y, w.normal.z]})
+            })
+            .collect::<Vec<_>>()),
+    );
+    put("allow_initial_overlap", js(&scene.allow_initial_overlap));
+    put("scene_attachment", js(SCENE_ATTACHMENT));
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channels_parse_and_name() {
+        let c = Channels::parse(&["/energy", "scene"]).unwrap();
+        assert_eq!(
+            c,
+            Channels {
+                particles: false,
+                energy: true,
+                scene: true
+            }
+        );
+        assert_eq!(c.names(), vec!["energy", "scene"]);
+        let e = Channels::parse(&["pressure"]).unwrap_err().to_string();
+        assert!(
+            e.contains("\"pressure\"") && e.contains("particles, energy, scene"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn default_time_scale_plays_the_paper_in_seconds() {
+        let playback = Scene::paper().run.t_end * DEFAULT_TIME_SCALE;
+        assert!((1.0..=10.0).contains(&playback), "{playback} s");
+    }
+
+    #[test]
+    fn default_colour_range_spans_the_papers_heating() {
+        let [lo, hi] = default_temperature_range(&Scene::paper());
+        assert_eq!(lo, crate::scene::DEFAULT_TEMPERATURE);
+        // ½ v² / c_p = 250² / (2 · 448) K: the paper's peak rise.
+        assert!((hi - lo - 250.0f64.powi(2) / 896.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_options_are_named() {
+        let o = LogOptions {
+            time_scale: 0.0,
+            ..LogOptions::default()
+        };
+        assert!(o.validate().unwrap_err().to_string().contains("time_scale"));
+        let o = LogOptions {
+            temperature_range: Some([300.0, 300.0]),
+            ..LogOptions::default()
+        };
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("temperature_range"));
+    }
+}
