@@ -1,0 +1,59 @@
+//! `thermodem._core`: the Python extension module of thermodem.
+//!
+//! The public Python API lives in `python/thermodem/__init__.py`, which re-exports these
+//! classes and wraps [`run::run`] as `thermodem.simulate`. Type stubs: `python/thermodem/_core.pyi`
+//! (a test checks that every public name here is in the stubs and vice versa).
+
+mod convert;
+mod errors;
+mod material;
+mod run;
+mod scene;
+mod settings;
+
+use pyo3::prelude::*;
+
+/// Names of the time steppers `simulate` accepts.
+#[pyfunction]
+fn steppers() -> Vec<&'static str> {
+    thermodem_core::StepperKind::ALL
+        .iter()
+        .map(|k| k.name())
+        .collect()
+}
+
+/// Names of the materials in the shipped library.
+#[pyfunction]
+fn materials() -> Vec<String> {
+    thermodem_core::material::names()
+}
+
+/// The automatic step size of `scene` [s] (what `simulate(scene, dt=None)` uses).
+#[pyfunction]
+fn auto_dt(scene: PyRef<'_, scene::PyScene>) -> f64 {
+    thermodem_core::auto_dt(&scene.inner)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    let ex = errors::exceptions(py)?;
+    m.add("ThermodemError", ex.base.clone_ref(py))?;
+    m.add("SceneError", ex.scene.clone_ref(py))?;
+    m.add("NumericalError", ex.numerical.clone_ref(py))?;
+    m.add("EosRangeError", ex.eos_range.clone_ref(py))?;
+    m.add("FileError", ex.file.clone_ref(py))?;
+    m.add_class::<material::PyMaterial>()?;
+    m.add_class::<scene::PyScene>()?;
+    m.add_class::<settings::PyRunSettings>()?;
+    m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(steppers, m)?)?;
+    m.add_function(wrap_pyfunction!(materials, m)?)?;
+    m.add_function(wrap_pyfunction!(auto_dt, m)?)?;
+    m.add(
+        "DEFAULT_TEMPERATURE",
+        thermodem_core::scene::DEFAULT_TEMPERATURE,
+    )?;
+    m.add("__version__", thermodem_core::VERSION)?;
+    Ok(())
+}

@@ -1,0 +1,188 @@
+//! Running a scene from Python: the GIL is released while stepping, Ctrl-C and the progress
+//! callback are served from [`PyObserver::interrupted`], and the recorded frames come back as
+//! numpy arrays that take over the recorder's buffers without copying.
+
+use crate::convert::to_py;
+use crate::errors::to_pyerr;
+use crate::scene::PyScene;
+use crate::settings::PyRunSettings;
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::IntoPyArray;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::time::{Duration, Instant};
+use thermodem_core::{simulate, Frame, Observer, Recorder, Result as CoreResult};
+
+/// How often the stepping thread re-attaches to Python to check for signals and report
+/// progress.
+const ATTACH_EVERY: Duration = Duration::from_millis(50);
+/// Target interval between clock reads; the step stride between reads adapts to it so that
+/// a cheap step does not pay for `Instant::now()`.
+const CLOCK_EVERY: Duration = Duration::from_millis(1);
+const MAX_STRIDE: u32 = 1 << 20;
+
+/// Records frames in memory and polls Python for Ctrl-C (and progress) while detached.
+struct PyObserver {
+    rec: Recorder,
+    progress: Option<Py<PyAny>>,
+    total_steps: u64,
+    polls: u64,
+    countdown: u32,
+    stride: u32,
+    last_clock: Instant,
+    last_attach: Instant,
+    /// The Python exception that stopped the run (KeyboardInterrupt, or one raised by the
+    /// progress callback); it is re-raised as is.
+    error: Option<PyErr>,
+}
+
+impl PyObserver {
+    fn new(progress: Option<Py<PyAny>>, total_steps: u64) -> Self {
+        let now = Instant::now();
+        PyObserver {
+            rec: Recorder::default(),
+            progress,
+            total_steps,
+            polls: 0,
+            countdown: 1,
+            stride: 1,
+            last_clock: now,
+            last_attach: now,
+            error: None,
+        }
+    }
+
+    /// Attaches to Python: runs pending signal handlers and reports progress.
+    fn poll_python(&mut self) -> bool {
+        let done = self.polls.saturating_sub(1);
+        let total = self.total_steps;
+        let progress = &self.progress;
+        let outcome = Python::attach(|py| -> PyResult<()> {
+            py.check_signals()?;
+            if let Some(cb) = progress {
+                cb.call1(py, (done, total))?;
+            }
+            Ok(())
+        });
+        match outcome {
+            Ok(()) => false,
+            Err(e) => {
+                self.error = Some(e);
+                true
+            }
+        }
+    }
+}
+
+impl Observer for PyObserver {
+    fn frame(&mut self, frame: &Frame<'_>) -> CoreResult<()> {
+        self.rec.frame(frame)
+    }
+
+    fn interrupted(&mut self) -> bool {
+        // Called once per step: count, and look at the clock only every `stride` steps.
+        self.polls += 1;
+        self.countdown -= 1;
+        if self.countdown > 0 {
+            return false;
+        }
+        let now = Instant::now();
+        let since = now - self.last_clock;
+        if since < CLOCK_EVERY / 2 {
+            self.stride = (self.stride * 2).min(MAX_STRIDE);
+        } else if since > CLOCK_EVERY * 2 {
+            self.stride = (self.stride / 2).max(1);
+        }
+        self.countdown = self.stride;
+        self.last_clock = now;
+        if now - self.last_attach >= ATTACH_EVERY {
+            self.last_attach = now;
+            return self.poll_python();
+        }
+        false
+    }
+}
+
+/// The number of steps a run will take, for the progress display only.
+fn estimate_steps(scene: &thermodem_core::Scene, s: &thermodem_core::RunSettings) -> u64 {
+    let dt = s.dt.unwrap_or_else(|| thermodem_core::auto_dt(scene));
+    let r = s.t_end / dt;
+    if r.is_finite() && r >= 0.0 {
+        (r - 1e-9 * r.max(1.0)).ceil().max(0.0) as u64
+    } else {
+        0
+    }
+}
+
+/// Runs `scene` (with `settings`, default the scene's own) and returns the recorded frames as
+/// numpy arrays plus the summary, in a dict. The GIL is released while stepping.
+///
+/// `progress(steps_done, steps_total)` is called before the first step, about every 50 ms
+/// while stepping, and after the last step.
+#[pyfunction]
+#[pyo3(signature = (scene, settings = None, progress = None))]
+pub fn run<'py>(
+    py: Python<'py>,
+    scene: PyRef<'py, PyScene>,
+    settings: Option<PyRef<'py, PyRunSettings>>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let settings = match settings {
+        Some(s) => s.inner.clone(),
+        None => scene.inner.run.clone(),
+    };
+    let core_scene: &thermodem_core::Scene = &scene.inner;
+    let total = estimate_steps(core_scene, &settings);
+    if let Some(cb) = &progress {
+        cb.call1(py, (0u64, total))?;
+    }
+    let mut obs = PyObserver::new(progress, total);
+    let outcome = py.detach(|| simulate(core_scene, &settings, &mut obs));
+    let summary = match outcome {
+        Ok(s) => s,
+        Err(e) => {
+            return Err(match obs.error.take() {
+                Some(pyerr) => pyerr,
+                None => to_pyerr(py, e),
+            })
+        }
+    };
+    if let Some(cb) = &obs.progress {
+        cb.call1(py, (summary.steps, summary.steps))?;
+    }
+    let rec = std::mem::take(&mut obs.rec);
+    let (t, n) = (rec.frames(), rec.n);
+    let shape_err = |e: numpy::ndarray::ShapeError| {
+        pyo3::exceptions::PyRuntimeError::new_err(format!("recorder arrays: {e}"))
+    };
+    let d = PyDict::new(py);
+    let vec3 = |v: Vec<f64>| Array3::from_shape_vec((t, n, 3), v).map_err(shape_err);
+    let per = |v: Vec<f64>| Array2::from_shape_vec((t, n), v).map_err(shape_err);
+    d.set_item("time", Array1::from(rec.time).into_pyarray(py))?;
+    let steps: Vec<i64> = rec.step.iter().map(|&s| s as i64).collect();
+    d.set_item("step", Array1::from(steps).into_pyarray(py))?;
+    d.set_item("position", vec3(rec.position)?.into_pyarray(py))?;
+    d.set_item("velocity", vec3(rec.velocity)?.into_pyarray(py))?;
+    d.set_item("density", per(rec.density)?.into_pyarray(py))?;
+    d.set_item("pressure", per(rec.pressure)?.into_pyarray(py))?;
+    d.set_item(
+        "internal_energy",
+        per(rec.internal_energy)?.into_pyarray(py),
+    )?;
+    d.set_item("temperature", per(rec.temperature)?.into_pyarray(py))?;
+    d.set_item(
+        "kinetic_energy",
+        Array1::from(rec.kinetic_energy).into_pyarray(py),
+    )?;
+    d.set_item(
+        "internal_energy_total",
+        Array1::from(rec.internal_energy_total).into_pyarray(py),
+    )?;
+    d.set_item(
+        "total_energy",
+        Array1::from(rec.total_energy).into_pyarray(py),
+    )?;
+    d.set_item("summary", to_py(py, &summary)?)?;
+    d.set_item("settings", PyRunSettings { inner: settings })?;
+    Ok(d)
+}

@@ -1,0 +1,235 @@
+# Type stubs of the extension module `thermodem._core` (crates/py). SI units throughout.
+# tests/python/test_stubs.py checks that every public name of the module is here and vice versa.
+
+import os
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+DEFAULT_TEMPERATURE: float
+"""Reference temperature T0 of a particle when none is given [K] (25 °C)."""
+
+_Vec3 = Union[Sequence[float], npt.NDArray[np.float64]]
+_PathLike = Union[str, os.PathLike[str]]
+_ArrayLike = Union[float, Sequence[float], Sequence[Sequence[float]], npt.NDArray[Any]]
+
+class ThermodemError(Exception):
+    """Base class of every error thermodem raises."""
+
+class SceneError(ThermodemError, ValueError):
+    """Bad input: a scene, material, run setting or scene file; names the field and value."""
+
+    field: str
+    value: str
+
+class NumericalError(ThermodemError, RuntimeError):
+    """A run that went unstable: a non-finite value or an energy error past the tolerance."""
+
+    particle: int
+    time: float
+    quantity: str
+
+class EosRangeError(NumericalError):
+    """Compression past the equation of state's physical range (or a volume compressed to 0)."""
+
+    density: float
+
+class FileError(ThermodemError, OSError):
+    """Reading or writing a file failed; `filename` names it."""
+
+class Material:
+    """Steinberg's Mie–Grüneisen coefficients and the specific heat, SI units. Immutable."""
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        density: float,
+        sound_speed: float,
+        gamma0: float,
+        b: float,
+        s1: float,
+        s2: float = 0.0,
+        s3: float = 0.0,
+        specific_heat: float,
+        source: Optional[str] = None,
+    ) -> None: ...
+    @staticmethod
+    def named(name: str) -> Material:
+        """A material of the shipped library (see `materials()`); SceneError if unknown."""
+    def replace(self, **changes: Any) -> Material:
+        """A copy with some fields changed, checked like the constructor."""
+    def to_dict(self) -> Dict[str, Any]: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def density(self) -> float:
+        """Reference density rho0 [kg/m³]."""
+    @property
+    def sound_speed(self) -> float:
+        """Bulk sound speed c_s0 [m/s]."""
+    @property
+    def gamma0(self) -> float:
+        """Grüneisen gamma γ0 [-]."""
+    @property
+    def b(self) -> float:
+        """Volume coefficient of gamma [-]."""
+    @property
+    def s1(self) -> float: ...
+    @property
+    def s2(self) -> float: ...
+    @property
+    def s3(self) -> float: ...
+    @property
+    def specific_heat(self) -> float:
+        """Specific heat c_p [J/(kg K)]."""
+    @property
+    def source(self) -> Optional[str]: ...
+    @property
+    def bulk_modulus(self) -> float:
+        """rho0 c_s0² [Pa]."""
+    @property
+    def mu_max(self) -> float:
+        """Largest compression mu = rho/rho0 - 1 at which the EOS is physical [-]."""
+    def __eq__(self, other: object) -> bool: ...
+    def __getnewargs_ex__(self) -> Tuple[Tuple[()], Dict[str, Any]]: ...
+
+class RunSettings:
+    """How to run a scene. Immutable: `replace(...)` returns a changed copy."""
+
+    def __init__(
+        self,
+        *,
+        stepper: str = "rk4",
+        dt: Optional[float] = None,
+        t_end: float = 25e-6,
+        record_every: int = 10,
+        energy_tolerance: Optional[float] = 1e-3,
+    ) -> None: ...
+    def replace(
+        self,
+        *,
+        stepper: str = ...,
+        dt: Optional[float] = ...,
+        t_end: float = ...,
+        record_every: int = ...,
+        energy_tolerance: Optional[float] = ...,
+    ) -> RunSettings: ...
+    @property
+    def stepper(self) -> str: ...
+    @property
+    def dt(self) -> Optional[float]:
+        """Step size [s]; None = automatic (`auto_dt`)."""
+    @property
+    def t_end(self) -> float:
+        """End time [s]."""
+    @property
+    def record_every(self) -> int:
+        """A frame every this many steps, plus the first and the last state."""
+    @property
+    def energy_tolerance(self) -> Optional[float]:
+        """NumericalError once |E - E0|/E0 exceeds this; None disables the check."""
+    def to_dict(self) -> Dict[str, Any]: ...
+    def __eq__(self, other: object) -> bool: ...
+    def __getnewargs_ex__(self) -> Tuple[Tuple[()], Dict[str, Any]]: ...
+
+class Scene:
+    """Particles (spheres), walls and default run settings. Mutable."""
+
+    def __init__(self) -> None: ...
+    @staticmethod
+    def paper() -> Scene:
+        """The paper's example (Son et al., Table I)."""
+    @staticmethod
+    def from_toml(path: _PathLike) -> Scene:
+        """Reads a scene file; unknown keys and wrong types are SceneErrors naming the key."""
+    @staticmethod
+    def from_toml_str(text: str) -> Scene: ...
+    def to_toml(self, path: Optional[_PathLike] = None) -> str:
+        """The scene as TOML (also written to `path` when given)."""
+    def add_particle(
+        self,
+        position: _Vec3,
+        velocity: _Vec3,
+        radius: float,
+        material: Union[Material, str],
+        temperature: Optional[float] = None,
+    ) -> int:
+        """Adds a sphere [m, m/s, m, -, K (default DEFAULT_TEMPERATURE)]; returns its index."""
+    def add_particles(
+        self,
+        positions: _ArrayLike,
+        velocities: Optional[_ArrayLike] = None,
+        *,
+        radii: _ArrayLike,
+        material: Union[Material, str],
+        temperatures: Optional[_ArrayLike] = None,
+    ) -> range:
+        """Adds N spheres from (N, 3), (N, 3), (N,) or scalar, (N,) or scalar arrays; all or
+        none. Returns the range of the new indices."""
+    def add_wall(self, point: _Vec3, normal: _Vec3) -> int:
+        """Adds a rigid plane through `point` with inward `normal`; returns its index."""
+    def add_box(self, lo: _Vec3, hi: _Vec3) -> None:
+        """Adds the six inward-facing walls of the box [lo, hi]."""
+    def auto_dt(self) -> float:
+        """The automatic step [s]: t_c/2000, t_c = π r/(3 c_s0), and ≤ 1e-4 r/|v|."""
+    def copy(self) -> Scene: ...
+    def __copy__(self) -> Scene: ...
+    def __deepcopy__(self, memo: Any) -> Scene: ...
+    def __getstate__(self) -> str: ...
+    def __setstate__(self, state: str) -> None: ...
+    def __len__(self) -> int: ...
+    def __eq__(self, other: object) -> bool: ...
+    @property
+    def n_particles(self) -> int: ...
+    @property
+    def positions(self) -> npt.NDArray[np.float64]:
+        """(N, 3) [m], a copy."""
+    @property
+    def velocities(self) -> npt.NDArray[np.float64]:
+        """(N, 3) [m/s], a copy."""
+    @property
+    def radii(self) -> npt.NDArray[np.float64]:
+        """(N,) [m]."""
+    @property
+    def temperatures(self) -> npt.NDArray[np.float64]:
+        """(N,) reference temperatures T0 [K]."""
+    @property
+    def masses(self) -> npt.NDArray[np.float64]:
+        """(N,) [kg]."""
+    @property
+    def material_indices(self) -> npt.NDArray[np.uint32]:
+        """(N,) index into `materials`."""
+    @property
+    def materials(self) -> List[Material]: ...
+    @property
+    def walls(self) -> List[Tuple[Tuple[float, float, float], Tuple[float, float, float]]]:
+        """(point, unit inward normal) of each wall."""
+    @property
+    def allow_initial_overlap(self) -> bool: ...
+    @allow_initial_overlap.setter
+    def allow_initial_overlap(self, value: bool) -> None: ...
+    @property
+    def run(self) -> RunSettings:
+        """The settings stored with the scene; `simulate`'s keywords override them."""
+    @run.setter
+    def run(self, value: RunSettings) -> None: ...
+
+def run(
+    scene: Scene,
+    settings: Optional[RunSettings] = None,
+    progress: Optional[Callable[[int, int], Any]] = None,
+) -> Dict[str, Any]:
+    """Runs `scene` with the GIL released; returns the recorded arrays, "summary" and
+    "settings". The public entry point is `thermodem.simulate`."""
+
+def steppers() -> List[str]:
+    """Names of the time steppers."""
+
+def materials() -> List[str]:
+    """Names of the shipped library's materials."""
+
+def auto_dt(scene: Scene) -> float:
+    """The automatic step size of `scene` [s]."""

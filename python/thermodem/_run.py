@@ -1,0 +1,259 @@
+"""`simulate`, the `Run` it returns, and run files (`Run.save` / `load_run`)."""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import os
+from pathlib import Path
+from typing import Any, Callable, Dict, Optional, Union
+
+import numpy as np
+
+from . import _core
+from ._core import RunSettings, Scene, SceneError
+from ._progress import Progress
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: Arrays of a run: name -> (axes, unit).
+ARRAYS: Dict[str, tuple] = {
+    "time": ("(T,)", "s"),
+    "step": ("(T,)", "-"),
+    "position": ("(T, N, 3)", "m"),
+    "velocity": ("(T, N, 3)", "m/s"),
+    "density": ("(T, N)", "kg/m^3"),
+    "pressure": ("(T, N)", "Pa"),
+    "internal_energy": ("(T, N)", "J"),
+    "temperature": ("(T, N)", "K"),
+    "kinetic_energy": ("(T,)", "J"),
+    "internal_energy_total": ("(T,)", "J"),
+    "total_energy": ("(T,)", "J"),
+}
+
+#: Suffixes `simulate(..., log=PATH)` and `Run.save` write.
+LOG_FORMATS = (".npz",)
+
+_NPZ_FORMAT = "thermodem-run-npz/1"
+
+
+class _FromScene:
+    """Default of `simulate`'s run keywords: take the value stored in the scene."""
+
+    _instance: Optional["_FromScene"] = None
+
+    def __new__(cls) -> "_FromScene":
+        if cls._instance is None:
+            cls._instance = super().__new__(cls)
+        return cls._instance
+
+    def __repr__(self) -> str:
+        return "SCENE"
+
+    def __reduce__(self) -> str:
+        return "SCENE"
+
+
+#: Sentinel default of `simulate`'s keywords: "use the scene's stored setting".
+SCENE: Any = _FromScene()
+
+
+class Run:
+    """The result of `simulate`: recorded frames as numpy arrays, and the run's summary.
+
+    Frames are every `record_every`-th step plus the initial and the final state. With T frames
+    and N particles: `time` (T,) [s], `step` (T,), `position`/`velocity` (T, N, 3) [m, m/s],
+    `density` [kg/m³], `pressure` [Pa], `internal_energy` [J], `temperature` [K] (T, N), and
+    `kinetic_energy`, `internal_energy_total`, `total_energy` (T,) [J].
+    """
+
+    time: np.ndarray
+    step: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    density: np.ndarray
+    pressure: np.ndarray
+    internal_energy: np.ndarray
+    temperature: np.ndarray
+    kinetic_energy: np.ndarray
+    internal_energy_total: np.ndarray
+    total_energy: np.ndarray
+    scene: Scene
+    settings: RunSettings
+
+    def __init__(
+        self,
+        arrays: Dict[str, np.ndarray],
+        summary: Dict[str, Any],
+        scene: Scene,
+        settings: RunSettings,
+    ) -> None:
+        for name in ARRAYS:
+            setattr(self, name, arrays[name])
+        self._summary = summary
+        self.scene = scene
+        self.settings = settings
+
+    def summary(self) -> Dict[str, Any]:
+        """What the run measured, tracked at every step (SI units), as a new dict.
+
+        Keys include contact_start, contact_end, contact_duration [s] (None when there was no
+        contact, or it had not ended), peak_pressure [Pa], peak_density [kg/m³],
+        max_temperature, max_temperature_rise [K], final_velocities [m/s] (N lists of 3),
+        max_energy_error (largest |E - E0|/E0), max_momentum_error, initial_energy,
+        final_energy [J], steps, dt [s], stepper, wall_time [s] (the stepping loop).
+        """
+        return copy.deepcopy(self._summary)
+
+    @property
+    def n_particles(self) -> int:
+        return int(self.position.shape[1])
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.time.shape[0])
+
+    def __repr__(self) -> str:
+        s = self._summary
+        return (
+            f"Run({self.n_particles} particles, {self.n_frames} frames, "
+            f"t = 0 .. {s['t_end']:g} s, {s['stepper']} at dt = {s['dt']:g} s, "
+            f"{s['steps']} steps)"
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Run):
+            return NotImplemented
+        return (
+            all(np.array_equal(getattr(self, k), getattr(other, k)) for k in ARRAYS)
+            and _same_summary(self._summary, other._summary)
+            and self.scene == other.scene
+            and self.settings == other.settings
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def save(self, path: PathLike) -> Path:
+        """Writes the run to `path` (`.npz`: every array, the summary, scene and settings)."""
+        p = _log_path(path)
+        scene = self.scene.copy()
+        scene.run = self.settings
+        payload = {k: getattr(self, k) for k in ARRAYS}
+        payload["format"] = np.array(_NPZ_FORMAT)
+        payload["version"] = np.array(_core.__version__)
+        payload["summary"] = np.array(json.dumps(self._summary))
+        payload["scene"] = np.array(scene.to_toml())
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **payload)
+        try:
+            p.write_bytes(buf.getvalue())
+        except OSError as e:
+            raise _file_error(p, e) from e
+        return p
+
+
+def _same_summary(a: Dict[str, Any], b: Dict[str, Any]) -> bool:
+    ignore = {"wall_time"}
+    return {k: v for k, v in a.items() if k not in ignore} == {
+        k: v for k, v in b.items() if k not in ignore
+    }
+
+
+def _file_error(path: Path, e: OSError) -> Exception:
+    return _core.FileError(e.errno, e.strerror or str(e), str(path))
+
+
+def _log_path(path: PathLike) -> Path:
+    try:
+        p = Path(os.fspath(path))
+    except TypeError:
+        raise TypeError(f"log: expected a path, got {type(path).__name__}") from None
+    if p.suffix.lower() not in LOG_FORMATS:
+        err = SceneError(
+            f"invalid log = {str(p)!r}: the file's suffix selects its format; "
+            f"supported: {', '.join(LOG_FORMATS)}"
+        )
+        err.field, err.value = "log", str(p)
+        raise err
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise _file_error(p, FileNotFoundError(None, f"directory {str(parent)!r} does not exist"))
+    if not os.access(parent, os.W_OK):
+        raise _file_error(p, PermissionError(None, f"directory {str(parent)!r} is not writable"))
+    return p
+
+
+def load_run(path: PathLike) -> Run:
+    """Reads a run written by `Run.save` or `simulate(..., log=PATH)`."""
+    p = Path(os.fspath(path))
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except OSError as e:
+        raise _file_error(p, e) from e
+    except ValueError as e:  # not an npz file
+        raise SceneError(f"{p}: not a thermodem run file ({e})") from e
+    fmt = str(data.get("format", ""))
+    if fmt != _NPZ_FORMAT:
+        raise SceneError(f"{p}: not a thermodem run file (format {fmt!r}, expected {_NPZ_FORMAT!r})")
+    scene = Scene.from_toml_str(str(data["scene"]))
+    arrays = {k: data[k] for k in ARRAYS}
+    return Run(arrays, json.loads(str(data["summary"])), scene, scene.run)
+
+
+def simulate(
+    scene: Scene,
+    *,
+    t_end: Any = SCENE,
+    dt: Any = SCENE,
+    stepper: Any = SCENE,
+    record_every: Any = SCENE,
+    energy_tolerance: Any = SCENE,
+    settings: Optional[RunSettings] = None,
+    log: Optional[PathLike] = None,
+    progress: Union[bool, Callable[[int, int], None]] = False,
+) -> Run:
+    """Runs `scene` and returns the recorded `Run`.
+
+    Every run keyword defaults to the value stored in the scene (`scene.run`, or `settings`
+    when given); pass one to override it:
+
+    - `t_end` [s]: end time.
+    - `dt` [s]: step size; `None` picks one from the scene (`thermodem.auto_dt`): a 2000th of
+      the shortest linearised contact half-period π r/(3 c_s0), and no particle moving more
+      than 1e-4 of its radius per step.
+    - `stepper`: one of `thermodem.steppers()` ("rk4", "verlet", "yoshida4").
+    - `record_every`: record a frame every this many steps (plus the first and last state).
+    - `energy_tolerance`: stop with `NumericalError` once |E - E0|/E0 exceeds it (None: never).
+
+    `log=PATH` also writes the run to a file whose suffix picks the format (`.npz`).
+    `progress=True` shows a progress bar (tqdm when installed); a callable
+    `f(steps_done, steps_total)` is called instead. The GIL is released while stepping, and
+    Ctrl-C stops the run with `KeyboardInterrupt`.
+    """
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene: expected a thermodem.Scene, got {type(scene).__name__}")
+    base = scene.run if settings is None else settings
+    if not isinstance(base, RunSettings):
+        raise TypeError(f"settings: expected a thermodem.RunSettings, got {type(base).__name__}")
+    changes = {
+        k: v
+        for k, v in (
+            ("t_end", t_end),
+            ("dt", dt),
+            ("stepper", stepper),
+            ("record_every", record_every),
+            ("energy_tolerance", energy_tolerance),
+        )
+        if v is not SCENE
+    }
+    run_settings = base.replace(**changes) if changes else base
+    log_path = None if log is None else _log_path(log)
+    with Progress(progress) as callback:
+        data = _core.run(scene, run_settings, callback)
+    summary = data.pop("summary")
+    run = Run(data, summary, scene.copy(), data.pop("settings"))
+    if log_path is not None:
+        run.save(log_path)
+    return run

@@ -1,0 +1,217 @@
+"""The `thermodem` command.
+
+    thermodem paper [--stepper S] [--dt DT] [--json] [--plot DIR] [--log FILE]
+    thermodem run SCENE.toml [--stepper S] [--dt DT] [--t-end T] [--json] [--log FILE]
+
+User errors (bad input, missing files, unstable runs, Ctrl-C) print one line on stderr and exit
+non-zero without a traceback: 1 for an error, 2 for a bad command line, 130 for Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any, Dict, List, Optional, Sequence
+
+from . import _core
+from ._paper import render as render_paper
+from ._run import SCENE, Run, simulate
+
+
+class _UserError(Exception):
+    """An error of the command line's own (e.g. matplotlib missing for --plot)."""
+
+
+def _dt(text: str) -> Optional[float]:
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a step in seconds (e.g. 1e-9) or 'auto', got {text!r}"
+        ) from None
+
+
+def _seconds(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a time in seconds, got {text!r}") from None
+
+
+def _add_run_options(p: argparse.ArgumentParser, dt_help: str) -> None:
+    p.add_argument(
+        "--stepper",
+        choices=_core.steppers(),
+        default=SCENE,
+        help="time stepper (default: the scene's)",
+    )
+    p.add_argument("--dt", type=_dt, default=SCENE, metavar="DT", help=dt_help)
+    p.add_argument("--json", action="store_true", help="print the run's summary as JSON")
+    p.add_argument(
+        "--log",
+        metavar="FILE",
+        help="also write the run to FILE (format by suffix: .npz)",
+    )
+    p.add_argument(
+        "--progress", action="store_true", help="show a progress bar on stderr"
+    )
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="thermodem",
+        description="Colliding spheres that carry internal energy (Mie–Grüneisen EOS, "
+        "Hamilton's equations). SI units.",
+    )
+    parser.add_argument("--version", action="version", version=f"thermodem {_core.__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    paper = sub.add_parser(
+        "paper",
+        help="run the paper's example and print our figures beside the paper's",
+        description="Runs the paper's example (Son et al., Table I: two 4340-steel spheres, "
+        "r = 2 cm, ±250 m/s, RK4 at dt = 1 ns for 25 μs) and prints thermodem's figures "
+        "beside the paper's.",
+    )
+    _add_run_options(paper, "step size [s], or 'auto' (default: 1e-9, the paper's)")
+    paper.add_argument(
+        "--plot",
+        metavar="DIR",
+        help="write the paper's Figs. 2–5 as PNGs into DIR (needs thermodem[plot])",
+    )
+    paper.set_defaults(func=_cmd_paper)
+
+    run = sub.add_parser(
+        "run",
+        help="run a scene file",
+        description="Runs a scene file (TOML; see examples/*.toml) and prints its summary.",
+    )
+    run.add_argument("scene", metavar="SCENE.toml", help="the scene file")
+    _add_run_options(run, "step size [s], or 'auto' (default: the scene's)")
+    run.add_argument(
+        "--t-end", type=_seconds, default=SCENE, metavar="T", help="end time [s] (default: the scene's)"
+    )
+    run.set_defaults(func=_cmd_run)
+    return parser
+
+
+def _simulate(scene: _core.Scene, args: argparse.Namespace) -> Run:
+    return simulate(
+        scene,
+        stepper=args.stepper,
+        dt=args.dt,
+        t_end=getattr(args, "t_end", SCENE),
+        log=args.log,
+        progress=args.progress,
+    )
+
+
+def _print_json(summary: Dict[str, Any]) -> None:
+    print(json.dumps(summary, indent=2, allow_nan=False))
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    if args.plot is not None:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise _UserError(
+                "--plot needs matplotlib: pip install 'thermodem[plot]'"
+            ) from None
+    run = _simulate(_core.Scene.paper(), args)
+    summary = run.summary()
+    if args.json:
+        _print_json(summary)
+    else:
+        print(render_paper(summary, _core.__version__))
+    if args.plot is not None:
+        from ._plot import paper_figures
+
+        for p in paper_figures(run, args.plot):
+            print(f"wrote {p}", file=sys.stderr if args.json else sys.stdout)
+    if args.log is not None and not args.json:
+        print(f"wrote {args.log}")
+    return 0
+
+
+def _fmt(x: Any, scale: float = 1.0, unit: str = "", digits: int = 6) -> str:
+    if x is None:
+        return "none"
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return f"{x * scale:.{digits}g} {unit}".rstrip()
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    scene = _core.Scene.from_toml(args.scene)
+    run = _simulate(scene, args)
+    s = run.summary()
+    if args.json:
+        _print_json(s)
+        return 0
+    rows: List[tuple] = [
+        ("particles", str(run.n_particles)),
+        ("stepper", f"{s['stepper']}, dt = {s['dt']:g} s, {s['steps']} steps"),
+        ("t_end", _fmt(s["t_end"], 1e6, "μs")),
+        ("contact start", _fmt(s["contact_start"], 1e6, "μs")),
+        ("contact duration", _fmt(s["contact_duration"], 1e6, "μs")),
+        ("peak pressure", _fmt(s["peak_pressure"], 1e-8, "kbar")),
+        ("peak density", _fmt(s["peak_density"], 1.0, "kg/m³")),
+        ("max temperature", _fmt(s["max_temperature"], 1.0, "K")),
+        ("max temperature rise", _fmt(s["max_temperature_rise"], 1.0, "K")),
+        ("max |ΔE/E|", f"{s['max_energy_error']:.2e}"),
+        ("wall time", _fmt(s["wall_time"], 1e3, "ms", 4)),
+    ]
+    w = max(len(r[0]) for r in rows)
+    print(f"{args.scene}:")
+    for k, v in rows:
+        print(f"  {k.ljust(w)}  {v}")
+    print("  final velocities [m/s]:")
+    for i, v in enumerate(s["final_velocities"]):
+        print(f"    {i}: ({v[0]:.6g}, {v[1]:.6g}, {v[2]:.6g})")
+    if args.log is not None:
+        print(f"wrote {args.log}")
+    return 0
+
+
+def one_line(err: BaseException) -> str:
+    """An error message on one line. TOML parse errors come as a header, a source snippet
+    with a caret line, and the message; keep the header, the message and the source line."""
+    lines = [ln.rstrip() for ln in str(err).splitlines() if ln.strip()]
+    if len(lines) <= 1:
+        return lines[0].strip() if lines else type(err).__name__
+    snippet = [k for k, ln in enumerate(lines) if "|" in ln]
+    if not snippet:
+        return "; ".join(ln.strip() for ln in lines)
+    head = "; ".join(ln.strip() for ln in lines[: snippet[0]])
+    message = "; ".join(ln.strip() for ln in lines[snippet[-1] + 1 :])
+    source = [
+        ln.split("|", 1)[1].strip()
+        for ln in (lines[k] for k in snippet)
+        if ln.split("|", 1)[1].strip().strip("^")
+    ]
+    out = f"{head}: {message}" if message else head
+    return out + (f" (at `{source[0]}`)" if source else "")
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        print("thermodem: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 1
+    except (_core.ThermodemError, OSError, _UserError) as e:
+        print(f"thermodem: error: {one_line(e)}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
