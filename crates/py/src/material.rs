@@ -1,7 +1,7 @@
 //! `thermodem.Material`: EOS coefficients and heat capacity, SI units.
 
 use crate::convert::{float, to_py};
-use crate::errors::to_pyerr;
+use crate::errors::{scene_error, to_pyerr};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
@@ -79,18 +79,43 @@ impl PyMaterial {
         specific_heat: f64,
         source: Option<String>,
     ) -> PyResult<Self> {
-        let m = Material {
-            name,
-            density,
-            sound_speed,
-            gamma0,
-            b,
-            s1,
-            s2,
-            s3,
-            specific_heat,
-            source,
-        };
+        // Through serde, so that fields the core adds with a default need no change here.
+        let fields = serde_json::json!({
+            "name": name,
+            "density": density,
+            "sound_speed": sound_speed,
+            "gamma0": gamma0,
+            "b": b,
+            "s1": s1,
+            "s2": s2,
+            "s3": s3,
+            "specific_heat": specific_heat,
+            "source": source,
+        });
+        let m: Material = serde_json::from_value(fields).map_err(|e| {
+            // NaN and infinities have no JSON form: name the first such field.
+            let bad = [
+                ("density", density),
+                ("sound_speed", sound_speed),
+                ("gamma0", gamma0),
+                ("b", b),
+                ("s1", s1),
+                ("s2", s2),
+                ("s3", s3),
+                ("specific_heat", specific_heat),
+            ]
+            .into_iter()
+            .find(|(_, v)| !v.is_finite());
+            match bad {
+                Some((f, v)) => scene_error(
+                    py,
+                    &format!("material {name:?}: {f}"),
+                    v,
+                    "must be finite",
+                ),
+                None => scene_error(py, "material", format!("{name:?}"), &e.to_string()),
+            }
+        })?;
         m.validate().map_err(|e| to_pyerr(py, e))?;
         Ok(PyMaterial { inner: m })
     }
