@@ -7,9 +7,7 @@
 //! [`COLOUR_MAP`] over the logger's temperature range.
 
 use crate::run::Frame;
-use foxglove::messages::{
-    Color, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3,
-};
+use foxglove::messages::SceneUpdate;
 use foxglove::Encode;
 
 /// The colour map's name, as recorded in the metadata.
@@ -47,60 +45,89 @@ pub fn scene_update_schema() -> (String, String, Vec<u8>) {
     (s.name, s.encoding, s.data.into_owned())
 }
 
-/// Reusable `foxglove.SceneUpdate` builder: the sphere list is allocated once and rewritten in
-/// place every frame.
+/// Levels of the colour lookup table: temperatures are quantised to 1/255 of the range.
+pub const COLOUR_LEVELS: usize = 256;
+
+/// Bytes of one encoded `SpherePrimitive` field of a `SceneEntity` (tag and length included).
+const SPHERE_FIELD: usize = 111;
+/// The `color` field of a sphere: tag 3, length 36, r g b a as doubles.
+type ColourField = [u8; 38];
+
+/// Hand-written encoder of `foxglove.SceneUpdate` (one entity `particles` in frame `world`,
+/// one sphere per particle), writing straight from the frame into the message buffer: no
+/// per-sphere structs, O(N) doubles of state. Every sphere is 111 bytes; every field is
+/// written, zeros included, which protobuf decoders read as the same message the `foxglove`
+/// crate's prost types encode (tested against them).
 pub struct SceneEncoder {
-    update: SceneUpdate,
+    diameter: Vec<f64>,
+    lut: Vec<ColourField>,
     t_lo: f64,
     t_span: f64,
 }
 
+#[inline]
+fn put_varint(buf: &mut Vec<u8>, mut v: u64) {
+    while v >= 0x80 {
+        buf.push((v as u8) | 0x80);
+        v >>= 7;
+    }
+    buf.push(v as u8);
+}
+
+#[inline]
+fn put_f64(buf: &mut Vec<u8>, tag: u8, v: f64) {
+    buf.push(tag);
+    buf.extend_from_slice(&v.to_le_bytes());
+}
+
+/// A `Vector3` field with tag `tag`: x, y, z as doubles (29 bytes).
+#[inline]
+fn put_vector3(buf: &mut Vec<u8>, tag: u8, x: f64, y: f64, z: f64) {
+    buf.extend_from_slice(&[tag, 27]);
+    put_f64(buf, 0x09, x);
+    put_f64(buf, 0x11, y);
+    put_f64(buf, 0x19, z);
+}
+
 impl SceneEncoder {
     /// An encoder for particles of the given radii [m], colouring temperatures in
-    /// `[t_lo, t_hi]` [K].
+    /// `[t_lo, t_hi]` [K] on [`COLOUR_MAP`] in [`COLOUR_LEVELS`] levels.
     pub fn new(radius: &[f64], t_lo: f64, t_hi: f64) -> SceneEncoder {
-        let spheres = radius
-            .iter()
-            .map(|&r| SpherePrimitive {
-                pose: Some(Pose {
-                    position: Some(Vector3::default()),
-                    orientation: Some(Quaternion {
-                        x: 0.0,
-                        y: 0.0,
-                        z: 0.0,
-                        w: 1.0,
-                    }),
-                }),
-                size: Some(Vector3 {
-                    x: 2.0 * r,
-                    y: 2.0 * r,
-                    z: 2.0 * r,
-                }),
-                color: Some(Color {
-                    r: 0.0,
-                    g: 0.0,
-                    b: 0.0,
-                    a: 1.0,
-                }),
+        let lut = (0..COLOUR_LEVELS)
+            .map(|k| {
+                let [r, g, b] = viridis(k as f64 / (COLOUR_LEVELS - 1) as f64);
+                let mut f = Vec::with_capacity(38);
+                f.extend_from_slice(&[0x1a, 36]);
+                for (tag, v) in [(0x09, r), (0x11, g), (0x19, b), (0x21, 1.0)] {
+                    put_f64(&mut f, tag, v);
+                }
+                f.try_into().expect("38 bytes")
             })
             .collect();
         SceneEncoder {
-            update: SceneUpdate {
-                deletions: Vec::new(),
-                entities: vec![SceneEntity {
-                    timestamp: Some(Timestamp::new(0, 0)),
-                    frame_id: "world".into(),
-                    id: "particles".into(),
-                    spheres,
-                    ..Default::default()
-                }],
-            },
+            diameter: radius.iter().map(|r| 2.0 * r).collect(),
+            lut,
             t_lo,
             t_span: t_hi - t_lo,
         }
     }
 
-    /// Appends the encoding of `frame`'s spheres, stamped with `log_time` [ns], to `buf`.
+    /// The colour of temperature `t` [K]: r, g, b, a.
+    pub fn colour(&self, t: f64) -> [f64; 4] {
+        let f = &self.lut[self.level(t)];
+        let at = |k: usize| f64::from_le_bytes(f[3 + 9 * k..11 + 9 * k].try_into().expect("8"));
+        [at(0), at(1), at(2), at(3)]
+    }
+
+    #[inline]
+    fn level(&self, t: f64) -> usize {
+        let x = (t - self.t_lo) / self.t_span;
+        let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
+        (x * (COLOUR_LEVELS - 1) as f64).round() as usize
+    }
+
+    /// Appends the `foxglove.SceneUpdate` of `frame`'s spheres, stamped with `log_time` [ns], to
+    /// `buf`. `temperature` holds the frame's temperatures [K].
     pub fn encode(
         &mut self,
         frame: &Frame<'_>,
@@ -108,27 +135,37 @@ impl SceneEncoder {
         log_time: u64,
         buf: &mut Vec<u8>,
     ) {
-        let e = &mut self.update.entities[0];
-        e.timestamp = Some(Timestamp::new(
-            (log_time / 1_000_000_000) as u32,
-            (log_time % 1_000_000_000) as u32,
-        ));
-        for (i, s) in e.spheres.iter_mut().enumerate() {
+        let n = self.diameter.len();
+        assert_eq!(frame.state.len(), n, "the scene encoder was built for {n} particles");
+        // SceneEntity: timestamp (1), frame_id (2), id (3), spheres (9).
+        let mut head = Vec::with_capacity(32);
+        let mut ts = Vec::with_capacity(12);
+        ts.push(0x08);
+        put_varint(&mut ts, log_time / 1_000_000_000);
+        ts.push(0x10);
+        put_varint(&mut ts, log_time % 1_000_000_000);
+        head.push(0x0a);
+        put_varint(&mut head, ts.len() as u64);
+        head.extend_from_slice(&ts);
+        head.extend_from_slice(b"\x12\x05world\x1a\x09particles");
+        let entity_len = head.len() + SPHERE_FIELD * n;
+        buf.reserve(entity_len + 12);
+        buf.push(0x12); // SceneUpdate.entities
+        put_varint(buf, entity_len as u64);
+        buf.extend_from_slice(&head);
+        for i in 0..n {
+            let start = buf.len();
             let p = &frame.state.position[i];
-            if let Some(pose) = s.pose.as_mut() {
-                pose.position = Some(Vector3 {
-                    x: p.x,
-                    y: p.y,
-                    z: p.z,
-                });
-            }
-            let [r, g, b] = viridis((temperature[i] - self.t_lo) / self.t_span);
-            s.color = Some(Color { r, g, b, a: 1.0 });
+            let d = self.diameter[i];
+            // spheres (9): pose (1) {position (1), orientation (2) {w (4) = 1}}, size (2), color (3).
+            buf.extend_from_slice(&[0x4a, 109, 0x0a, 40]);
+            put_vector3(buf, 0x0a, p.x, p.y, p.z);
+            buf.extend_from_slice(&[0x12, 9]);
+            put_f64(buf, 0x21, 1.0);
+            put_vector3(buf, 0x12, d, d, d);
+            buf.extend_from_slice(&self.lut[self.level(temperature[i])]);
+            debug_assert_eq!(buf.len() - start, SPHERE_FIELD);
         }
-        buf.reserve(self.update.encoded_len().unwrap_or(0));
-        self.update
-            .encode(buf)
-            .expect("a Vec grows to hold any message");
     }
 }
 
@@ -150,6 +187,87 @@ mod tests {
             let want = 0.5 * (hex(VIRIDIS[0])[c] + hex(VIRIDIS[1])[c]);
             assert!((mid[c] - want).abs() < 1e-15);
         }
+    }
+
+    #[test]
+    fn hand_encoding_decodes_as_foxgloves_scene_update() {
+        use crate::model::Eval;
+        use crate::run::{Energy, Frame};
+        use crate::state::{Properties, State};
+        use foxglove::messages::{
+            Color, Pose, Quaternion, SceneEntity, SpherePrimitive, Timestamp, Vector3,
+        };
+        use prost::Message as _;
+        let mut scene = crate::Scene::new();
+        let steel = crate::Material::steel_4340();
+        let pos = [[0.0, 0.0, 0.0], [0.1, -0.2, 0.3], [-1.5, 2.5e-3, 7.0]];
+        for (k, p) in pos.iter().enumerate() {
+            scene
+                .add_particle(*p, [0.0; 3], 0.01 * (k + 1) as f64, &steel, 300.0)
+                .unwrap();
+        }
+        let props = Properties::from_scene(&scene);
+        let state = State::from_scene(&scene, &props);
+        let eval = Eval::new(&props);
+        let frame = Frame {
+            step: 3,
+            time: 1e-6,
+            state: &state,
+            eval: &eval,
+            props: &props,
+            energy: Energy {
+                kinetic: 0.0,
+                internal: 0.0,
+                total: 0.0,
+                relative_error: 0.0,
+            },
+        };
+        let temps = [290.0, 350.0, 1e9];
+        let mut enc = SceneEncoder::new(scene.radii(), 300.0, 400.0);
+        let mut buf = vec![0xff]; // appends after what is there
+        let log_time = 12_345_678_901;
+        enc.encode(&frame, &temps, log_time, &mut buf);
+        let got = SceneUpdate::decode(&buf[1..]).unwrap();
+
+        let spheres = (0..3)
+            .map(|i| {
+                let [r, g, b, a] = enc.colour(temps[i]);
+                let d = 2.0 * scene.radii()[i];
+                SpherePrimitive {
+                    pose: Some(Pose {
+                        position: Some(Vector3 {
+                            x: pos[i][0],
+                            y: pos[i][1],
+                            z: pos[i][2],
+                        }),
+                        orientation: Some(Quaternion {
+                            x: 0.0,
+                            y: 0.0,
+                            z: 0.0,
+                            w: 1.0,
+                        }),
+                    }),
+                    size: Some(Vector3 { x: d, y: d, z: d }),
+                    color: Some(Color { r, g, b, a }),
+                }
+            })
+            .collect();
+        let want = SceneUpdate {
+            deletions: vec![],
+            entities: vec![SceneEntity {
+                timestamp: Some(Timestamp::new(12, 345_678_901)),
+                frame_id: "world".into(),
+                id: "particles".into(),
+                spheres,
+                ..Default::default()
+            }],
+        };
+        assert_eq!(got, want);
+        // Below the range is the map's first colour, above it the last, in between the level.
+        let hex = |c: [u8; 3]| c.map(|v| f64::from(v) / 255.0);
+        assert_eq!(enc.colour(290.0)[..3], hex(VIRIDIS[0]));
+        assert_eq!(enc.colour(1e9)[..3], hex(VIRIDIS[4]));
+        assert_eq!(enc.colour(350.0)[..3], viridis(128.0 / 255.0));
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //!
 //! * `/particles` — `thermodem.Particles` (protobuf, packed arrays, [`protobuf`]);
 //! * `/energy` — JSON with a jsonschema: kinetic, internal, total, relative_error;
-//! * `/scene` — `foxglove.SceneUpdate`, one sphere per particle ([`foxglove`]).
+//! * `/scene` — `foxglove.SceneUpdate`, one sphere per particle, hand-encoded ([`foxglove`]).
 //!
 //! At the end it holds a `summary` metadata record (the run's [`Summary`]) or, when the run
 //! stopped on an error or an interrupt, an `error` record; either way the file is closed with
@@ -48,7 +48,7 @@ pub const FORMAT: &str = "thermodem-run/1";
 pub const SCENE_ATTACHMENT: &str = "scene.toml";
 /// Encoded frames are handed to the writer thread in batches of at least this many bytes (or one
 /// frame, when a frame is larger), so small frames cost no thread hand-off each.
-pub const BATCH_BYTES: usize = 256 * 1024;
+pub const BATCH_BYTES: usize = 64 * 1024;
 /// Target uncompressed size of a zstd chunk [bytes].
 pub const DEFAULT_CHUNK_SIZE: u64 = 1024 * 1024;
 

@@ -1,0 +1,140 @@
+//! Logging overhead: wall time of a run with an [`McapLogger`] on every channel (file creation
+//! and closing included) against the same run with no observer.
+//!
+//! ```text
+//! cargo run --release --example log_overhead [-- REPEATS]
+//! ```
+//!
+//! Cases (from issue 4): the paper's example recording 1000 frames (RK4, 1 ns, 25 μs, a frame
+//! every 25 steps) and a 32 000-sphere fcc bed (20³ cells, nearest neighbours pre-compressed
+//! by 10⁻⁴ of the diameter, velocity Verlet, automatic step) recording 100 frames over two
+//! contact times (a frame every 40 steps), and the same bed recording a frame every 10 steps
+//! as a stress case. Each case alternates plain and logged runs `REPEATS` times (default 5)
+//! and reports medians of wall time and of process CPU time (user + system, all threads: the
+//! logger's writer thread competes with the stepping threads for the same cores, so CPU time is
+//! the cost a loaded machine sees); overhead = logged / plain − 1.
+
+use std::time::Instant;
+use thermodem::log::{LogOptions, McapLogger};
+use thermodem::{simulate, Material, NoObserver, RunSettings, Scene, StepperKind};
+
+/// An fcc bed of `cells`³ cubic cells (4 spheres each), nearest neighbours overlapping by
+/// `overlap` of the diameter so elastic waves run through it, in a six-wall box.
+fn fcc_bed(cells: usize, radius: f64, overlap: f64) -> Scene {
+    let steel = Material::steel_4340();
+    let a = 2.0 * std::f64::consts::SQRT_2 * radius * (1.0 - overlap);
+    let gap = radius * (1.0 - overlap);
+    let mut s = Scene::new();
+    let basis = [
+        [0.0, 0.0, 0.0],
+        [0.5, 0.5, 0.0],
+        [0.5, 0.0, 0.5],
+        [0.0, 0.5, 0.5],
+    ];
+    for i in 0..cells {
+        for j in 0..cells {
+            for k in 0..cells {
+                for b in basis {
+                    let p = [
+                        gap + a * (i as f64 + b[0]),
+                        gap + a * (j as f64 + b[1]),
+                        gap + a * (k as f64 + b[2]),
+                    ];
+                    s.add_particle(p, [0.0; 3], radius, &steel, 298.15).unwrap();
+                }
+            }
+        }
+    }
+    let hi = gap + a * (cells as f64 - 0.5) + gap;
+    s.add_box([0.0; 3], [hi; 3]).unwrap();
+    s.allow_initial_overlap = true;
+    s
+}
+
+/// User + system CPU time of this process so far [s] (`/proc/self/stat`, clock ticks).
+fn cpu_time() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = stat.rsplit_once(')').map(|x| x.1).unwrap_or("");
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |k: usize| {
+        f.get(k)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    // Fields 14 and 15 of stat(5) are the 12th and 13th after the command name.
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn case(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize) {
+    let path = std::env::temp_dir().join(format!(
+        "thermodem-log-overhead-{}.mcap",
+        std::process::id()
+    ));
+    let (mut plain, mut logged) = (Vec::new(), Vec::new());
+    let (mut plain_cpu, mut logged_cpu) = (Vec::new(), Vec::new());
+    let mut frames = 0;
+    for _ in 0..repeats {
+        let (t, c) = (Instant::now(), cpu_time());
+        simulate(scene, settings, &mut NoObserver).unwrap();
+        plain.push(t.elapsed().as_secs_f64());
+        plain_cpu.push(cpu_time() - c);
+
+        let (t, c) = (Instant::now(), cpu_time());
+        let mut logger =
+            McapLogger::create(&path, scene, settings, &LogOptions::default()).unwrap();
+        simulate(scene, settings, &mut logger).unwrap();
+        frames = logger.frames();
+        drop(logger);
+        logged.push(t.elapsed().as_secs_f64());
+        logged_cpu.push(cpu_time() - c);
+    }
+    let size = std::fs::metadata(&path).unwrap().len();
+    std::fs::remove_file(&path).unwrap();
+    let (p, l) = (median(plain), median(logged));
+    let (pc, lc) = (median(plain_cpu), median(logged_cpu));
+    println!(
+        "{name}: {} particles, {} steps, {frames} frames, file {:.1} MB\n  \
+         wall: plain {p:.4} s, logged {l:.4} s, overhead {:+.1} %\n  \
+         cpu:  plain {pc:.2} s, logged {lc:.2} s, overhead {:+.1} %  ({:.2} ms of CPU per frame)",
+        scene.len(),
+        (settings.t_end / settings.dt.unwrap_or(f64::NAN)).round(),
+        size as f64 / 1e6,
+        100.0 * (l / p - 1.0),
+        100.0 * (lc / pc - 1.0),
+        1e3 * (lc - pc) / frames as f64,
+    );
+}
+
+fn main() {
+    let repeats: usize = std::env::args()
+        .nth(1)
+        .map(|s| s.parse().expect("REPEATS is a number"))
+        .unwrap_or(5);
+
+    let paper = Scene::paper();
+    let settings = RunSettings {
+        record_every: 25,
+        ..paper.run.clone()
+    };
+    case("paper, 1000 frames", &paper, &settings, repeats);
+
+    let bed = fcc_bed(20, 1e-3, 1e-4);
+    let dt = thermodem::auto_dt(&bed);
+    for record_every in [40, 10] {
+        let settings = RunSettings {
+            stepper: StepperKind::Verlet,
+            dt: Some(dt),
+            t_end: 100.0 * record_every as f64 * dt,
+            record_every,
+            energy_tolerance: None,
+            ..RunSettings::default()
+        };
+        let name = format!("fcc bed 20^3 cells, 100 frames, a frame every {record_every} steps");
+        case(&name, &bed, &settings, repeats);
+    }
+}
