@@ -3,17 +3,19 @@
 //! same work that `td.simulate(td.Scene.paper())` does from Python.
 //!
 //! ```text
-//! cargo run --release --example paper_timing -- [REPEATS]
+//! cargo run --release --example paper_timing -- [REPEATS] [--all]
 //! ```
 //!
-//! Prints one JSON line: `{"repeats": R, "median_s": ..., "min_s": ..., "frames": ...}`.
-//! `benches/python_overhead.py` compares it with the same run from Python.
+//! Prints one JSON line: `{"repeats": R, "median_s": ..., "min_s": ..., "frames": ...}`, plus
+//! `"times_s": [...]` with `--all`. `benches/python_overhead.py` compares it with the same run
+//! from Python.
 
 use std::time::Instant;
 use thermodem::{simulate, Recorder, Scene};
 
 fn main() {
-    let repeats: usize = match std::env::args().nth(1) {
+    let all = std::env::args().any(|a| a == "--all");
+    let repeats: usize = match std::env::args().nth(1).filter(|a| a != "--all") {
         None => 21,
         Some(a) => match a.parse() {
             Ok(n) if n > 0 => n,
@@ -44,10 +46,16 @@ fn main() {
             times.push(dt);
         }
     }
+    let listed = if all {
+        let t: Vec<String> = times.iter().map(|t| format!("{t:e}")).collect();
+        format!(", \"times_s\": [{}]", t.join(", "))
+    } else {
+        String::new()
+    };
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     println!(
-        "{{\"repeats\": {repeats}, \"median_s\": {median:e}, \"min_s\": {:e}, \"frames\": {frames}}}",
+        "{{\"repeats\": {repeats}, \"median_s\": {median:e}, \"min_s\": {:e}, \"frames\": {frames}{listed}}}",
         times[0]
     );
 }

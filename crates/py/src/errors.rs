@@ -67,9 +67,8 @@ for _c in (ThermodemError, SceneError, NumericalError, EosRangeError, FileError)
 pub fn exceptions(py: Python<'_>) -> PyResult<&Exceptions> {
     EXCEPTIONS.get_or_try_init(py, || {
         let m = PyModule::from_code(py, CLASSES, c"thermodem/_errors.py", c"thermodem._errors")?;
-        let get = |n: &str| -> PyResult<Py<PyType>> {
-            Ok(m.getattr(n)?.cast_into::<PyType>()?.unbind())
-        };
+        let get =
+            |n: &str| -> PyResult<Py<PyType>> { Ok(m.getattr(n)?.cast_into::<PyType>()?.unbind()) };
         Ok(Exceptions {
             base: get("ThermodemError")?,
             scene: get("SceneError")?,

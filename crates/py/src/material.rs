@@ -107,12 +107,9 @@ impl PyMaterial {
             .into_iter()
             .find(|(_, v)| !v.is_finite());
             match bad {
-                Some((f, v)) => scene_error(
-                    py,
-                    &format!("material {name:?}: {f}"),
-                    v,
-                    "must be finite",
-                ),
+                Some((f, v)) => {
+                    scene_error(py, &format!("material {name:?}: {f}"), v, "must be finite")
+                }
                 None => scene_error(py, "material", format!("{name:?}"), &e.to_string()),
             }
         })?;

@@ -1,0 +1,65 @@
+# thermodem's checks. `make test` needs only cargo/rustc (with clippy and rustfmt) and
+# python3 (>= 3.9, with venv) on PATH: it makes its own venv, installs the test dependencies,
+# builds and installs the package (once, in release), and runs every check.
+
+SHELL := bash
+.SHELLFLAGS := -euo pipefail -c
+.DEFAULT_GOAL := test
+
+PYTHON ?= python3
+VENV ?= .venv-test
+VPY := $(VENV)/bin/python
+
+.PHONY: test toolchain deps install cargo-test clippy fmt pytest bench clean
+
+test: toolchain fmt cargo-test clippy pytest
+	@echo "make test: cargo test, clippy, rustfmt and pytest all passed"
+
+toolchain:
+	@missing=0; \
+	for tool in cargo rustc $(PYTHON); do \
+	  if ! command -v $$tool >/dev/null 2>&1; then \
+	    echo "make test: '$$tool' is not on PATH." >&2; missing=1; fi; \
+	done; \
+	if [ $$missing = 1 ]; then \
+	  echo "make test: install Rust with rustup (https://rustup.rs) and Python >= 3.9 with venv." >&2; \
+	  exit 1; fi
+	@cargo clippy --version >/dev/null 2>&1 || { echo "make test: clippy is missing: rustup component add clippy" >&2; exit 1; }
+	@cargo fmt --version >/dev/null 2>&1 || { echo "make test: rustfmt is missing: rustup component add rustfmt" >&2; exit 1; }
+	@$(PYTHON) -c 'import sys, venv, ensurepip; sys.exit(sys.version_info < (3, 9))' 2>/dev/null || { \
+	  echo "make test: $(PYTHON) must be Python >= 3.9 with the venv and ensurepip modules (Debian: apt-get install python3-venv)" >&2; exit 1; }
+	@echo "make test: $$(cargo --version), $$(rustc --version), $$($(PYTHON) --version)"
+
+# The venv and the test dependencies, redone when requirements-test.txt changes.
+$(VENV)/.deps: requirements-test.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements-test.txt
+	touch $@
+
+deps: toolchain $(VENV)/.deps
+
+# Builds the extension in release (maturin, through pip) and installs it into the venv.
+install: deps
+	$(VPY) -m pip install --quiet --disable-pip-version-check --no-build-isolation --no-deps --force-reinstall .
+
+cargo-test: toolchain
+	cargo test --workspace
+
+clippy: toolchain
+	cargo clippy --workspace --all-targets -- -D warnings
+
+fmt: toolchain
+	cargo fmt --all --check
+
+# pytest exits 5 when it collects no test: that is a failure here too.
+pytest: install
+	@rc=0; $(VPY) -m pytest tests/python -q -p no:cacheprovider || rc=$$?; \
+	if [ $$rc = 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
+	exit $$rc
+
+# Python's overhead over Rust on the paper's run (not part of `test`: it measures time).
+bench: install
+	$(VPY) benches/python_overhead.py
+
+clean:
+	rm -rf $(VENV)
