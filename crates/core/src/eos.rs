@@ -172,6 +172,55 @@ impl MieGruneisen {
     }
 }
 
+/// Gauss–Legendre nodes and weights on [-1, 1], 8 points (exact for degree-15 polynomials).
+const GL8: [(f64, f64); 8] = [
+    (-0.960_289_856_497_536_3, 0.101_228_536_290_376_26),
+    (-0.796_666_477_413_626_7, 0.222_381_034_453_374_47),
+    (-0.525_532_409_916_329, 0.313_706_645_877_887_3),
+    (-0.183_434_642_495_649_8, 0.362_683_783_378_362),
+    (0.183_434_642_495_649_8, 0.362_683_783_378_362),
+    (0.525_532_409_916_329, 0.313_706_645_877_887_3),
+    (0.796_666_477_413_626_7, 0.222_381_034_453_374_47),
+    (0.960_289_856_497_536_3, 0.101_228_536_290_376_26),
+];
+
+impl MieGruneisen {
+    /// θ(mu) = exp(∫₀^mu Γ(m)/(1+m)² dm) = (1+mu)^b exp((γ0 - b) mu/(1+mu)): the factor by
+    /// which an isentrope's thermal energy grows with compression. Every isentrope of this EOS
+    /// is U(V) = U_s0(V) + σ θ(mu(V)) for a constant σ (the linear ODE dU/dV = -P_c - Γ U/V0).
+    pub fn theta(&self, mu: f64) -> f64 {
+        (1.0 + mu).powf(self.b) * ((self.gamma0 - self.b) * mu / (1.0 + mu)).exp()
+    }
+
+    /// U_s0: the internal energy [J] on the isentrope through the reference state (V0, U = 0),
+    /// at compression `mu`, for a particle of reference volume `v0`:
+    /// U_s0 = θ(mu) V0 ∫₀^mu P_c(m) / (θ(m) (1+m)²) dm (composite 8-point Gauss–Legendre,
+    /// panels of at most 0.02 in mu: exact to round-off for this smooth integrand).
+    pub fn reference_isentrope(&self, v0: f64, mu: f64) -> f64 {
+        if mu == 0.0 {
+            return 0.0;
+        }
+        let panels = (mu.abs() / 0.02).ceil().max(1.0) as usize;
+        let h = mu / panels as f64;
+        let mut sum = 0.0;
+        for k in 0..panels {
+            let mid = (k as f64 + 0.5) * h;
+            for (x, w) in GL8 {
+                let m = mid + 0.5 * h * x;
+                sum += w * self.cold(m).0 / (self.theta(m) * (1.0 + m) * (1.0 + m));
+            }
+        }
+        self.theta(mu) * v0 * 0.5 * h * sum
+    }
+
+    /// The entropy coordinate σ = (U - U_s0(V)) / θ(mu) [J]: constant along every isentrope,
+    /// so it changes only by dissipation, dσ = -q dV / θ ≥ 0 in compression.
+    pub fn entropy_coordinate(&self, v0: f64, v: f64, u: f64) -> f64 {
+        let mu = v0 / v - 1.0;
+        (u - self.reference_isentrope(v0, mu)) / self.theta(mu)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -221,6 +270,24 @@ mod tests {
     fn reference_sound_speed_is_c0() {
         let e = steel();
         assert!((e.sound_speed(0.0, 0.0) - 4578.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn entropy_coordinate_is_constant_along_isentropes() {
+        // Start off the reference isentrope (σ ≠ 0), compress along dU = -P dV: σ is unchanged.
+        let e = steel();
+        let v0 = 1e-5;
+        let u_start = 3.0;
+        let s0 = e.entropy_coordinate(v0, v0, u_start);
+        assert!((s0 - u_start).abs() < 1e-12);
+        for f in [0.99, 0.95, 0.9, 0.8] {
+            let u = e.isentrope(v0, v0, f * v0, u_start);
+            let s = e.entropy_coordinate(v0, f * v0, u);
+            assert!(
+                (s - s0).abs() < 1e-9 * u.abs().max(1.0),
+                "V = {f} V0: σ = {s} vs {s0} (U = {u})"
+            );
+        }
     }
 
     #[test]

@@ -94,7 +94,7 @@ impl Deriv {
         for i in 0..st.len() {
             self.dx[i] = st.momentum[i] * model.props.inv_mass[i];
             self.dp[i] = ev.force[i];
-            self.du[i] = -ev.pressure[i] * ev.volume_rate[i];
+            self.du[i] = -(ev.pressure[i] + ev.viscous[i]) * ev.volume_rate[i];
         }
     }
 }
@@ -102,6 +102,9 @@ impl Deriv {
 /// The evaluator over a fixed contact set.
 struct SetRhs<'m> {
     model: &'m Model,
+    /// Whether forces include the viscous pressure (Runge–Kutta) or leave it to a separate
+    /// dissipative sub-flow (symplectic steppers).
+    viscous_force: bool,
 }
 
 impl SetRhs<'_> {
@@ -188,7 +191,29 @@ impl SetRhs<'_> {
             }
         }
         ev.particles_in_contact = in_contact;
-        let walls = m.walls();
+        self.rates(set, st, ev);
+        // Optional bulk viscosity: q from the volume rates, acting in compression only.
+        m.viscous_pressures(ev);
+        let mut force = std::mem::take(&mut ev.force);
+        if self.viscous_force && m.dissipative() {
+            self.pair_forces(set, st, |i| ev.pressure[i] + ev.viscous[i], &mut force);
+        } else {
+            self.pair_forces(set, st, |i| ev.pressure[i], &mut force);
+        }
+        ev.force = force;
+        Ok(())
+    }
+
+    /// Forces of the contacts in `set` from per-particle pressures `pr`, added to `force`.
+    fn pair_forces(
+        &self,
+        set: &ContactSet,
+        st: &State,
+        pr: impl Fn(usize) -> f64,
+        force: &mut [Vector3<f64>],
+    ) {
+        let p = &self.model.props;
+        let walls = self.model.walls();
         for &(i, j) in &set.pairs {
             let (i, j) = (i as usize, j as usize);
             let r_sum = p.radius[i] + p.radius[j];
@@ -197,18 +222,48 @@ impl SetRhs<'_> {
             let nrm = dx / d;
             let ai = pair_volume_change(p.rest_volume[i], r_sum, d).1;
             let aj = pair_volume_change(p.rest_volume[j], r_sum, d).1;
-            let f = nrm * (ev.pressure[i] * ai + ev.pressure[j] * aj);
-            ev.force[i] += f;
-            ev.force[j] -= f;
+            let f = nrm * (pr(i) * ai + pr(j) * aj);
+            force[i] += f;
+            force[j] -= f;
         }
         for &(i, w) in &set.walls {
             let i = i as usize;
             let wall = &walls[w as usize];
             let h = wall.distance(&st.position[i]);
             let a = pair_volume_change(p.rest_volume[i], p.radius[i], h).1;
-            ev.force[i] += wall.normal.into_inner() * (ev.pressure[i] * a);
+            force[i] += wall.normal.into_inner() * (pr(i) * a);
         }
-        self.rates(set, st, ev);
+    }
+
+    /// The dissipative sub-flow D(h) over the contacts in `set` (see `Model::dissipate`);
+    /// `ev` holds the evaluation at `st` and is refreshed afterwards.
+    fn dissipate(
+        &self,
+        set: &ContactSet,
+        st: &mut State,
+        time: f64,
+        h: f64,
+        ev: &mut Eval,
+        f_q: &mut Vec<Vector3<f64>>,
+    ) -> Result<()> {
+        let m = self.model;
+        if !m.dissipative() || ev.particles_in_contact == 0 {
+            return Ok(());
+        }
+        f_q.clear();
+        f_q.resize(st.len(), Vector3::zeros());
+        self.pair_forces(set, st, |i| ev.viscous[i], f_q);
+        if crate::model::apply_dissipation(
+            &m.props,
+            &mut st.momentum,
+            &mut st.internal_energy,
+            h,
+            f_q,
+            &ev.viscous,
+            &ev.volume_rate,
+        ) {
+            self.finish(set, st, time, ev)?;
+        }
         Ok(())
     }
 
@@ -265,6 +320,7 @@ struct Integrator<'m> {
     stage: State,
     ev_stage: Eval,
     v_old: Vec<f64>,
+    f_q: Vec<Vector3<f64>>,
     evaluations: u64,
     /// Reference scales of the error norm: radius, momentum and energy per particle.
     scale_x: Vec<f64>,
@@ -276,6 +332,7 @@ struct Integrator<'m> {
 impl Integrator<'_> {
     /// One step of size h from (y0, ev0) into (y1, ev1). Returns the error norm (0 for
     /// fixed-step methods).
+    #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
         set: &ContactSet,
@@ -360,6 +417,10 @@ impl Integrator<'_> {
             Method::Symplectic(weights) => {
                 y1.clone_from(y0);
                 ev1.clone_from(ev0);
+                // Splitting D(h/2) ∘ Φ_h ∘ D(h/2) with the dissipative sub-flow outside the
+                // composition (a no-op for conservative scenes).
+                self.rhs
+                    .dissipate(set, y1, t, 0.5 * h, ev1, &mut self.f_q)?;
                 let mut tt = t;
                 let p = &self.rhs.model.props;
                 for &w in weights {
@@ -383,6 +444,11 @@ impl Integrator<'_> {
                 }
                 // Volume rates (for peak detection) at the final momenta.
                 self.rhs.rates(set, y1, ev1);
+                if self.rhs.model.dissipative() {
+                    self.rhs.model.viscous_pressures(ev1);
+                    self.rhs
+                        .dissipate(set, y1, t + h, 0.5 * h, ev1, &mut self.f_q)?;
+                }
                 Ok(0.0)
             }
         }
@@ -452,6 +518,7 @@ fn geometric_set(model: &Model, st: &State) -> ContactSet {
 /// Events whose function changed sign between (y0, ev0) and (y1, ev1), with a linear
 /// estimate of where in the step (0..1) each happened. Returns also couples that must be
 /// toggled at y0 already (a sign that was wrong at the start of the step).
+#[allow(clippy::too_many_arguments)]
 fn detect(
     model: &Model,
     set: &ContactSet,
@@ -609,13 +676,17 @@ pub fn run_events(
         Method::Symplectic(_) => 0,
     };
     let mut it = Integrator {
-        rhs: SetRhs { model: &model },
+        rhs: SetRhs {
+            model: &model,
+            viscous_force: !matches!(method, Method::Symplectic(_)),
+        },
         method,
         k: vec![Deriv::zeros(n); stages.max(1)],
         k_new: Deriv::zeros(n),
         stage: State::zeros(n),
         ev_stage: Eval::new(&props),
         v_old: props.rest_volume.clone(),
+        f_q: Vec::new(),
         evaluations: 0,
         scale_x: props.radius.clone(),
         scale_p: props.mass.iter().map(|m| m * v_ref).collect(),
@@ -777,7 +848,7 @@ pub fn run_events(
                 });
             }
         }
-        if steps % settings.record_every == 0 || t >= t_end {
+        if steps.is_multiple_of(settings.record_every) || t >= t_end {
             observer.frame(&Frame {
                 step: steps,
                 time: t,

@@ -32,6 +32,45 @@ pub struct Material {
     /// Where the numbers come from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
+    /// Optional bulk viscosity acting in compression only (`docs/MODEL.md` §Dissipation).
+    /// Off (`None`) by default: the paper's model is conservative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dissipation: Option<Dissipation>,
+}
+
+/// Von Neumann–Richtmyer bulk viscosity, linear plus quadratic in the volumetric strain rate
+/// ε̇ = V'/V, acting only in compression (ε̇ < 0):
+///
+/// ```text
+/// q = ρ L (quadratic · L ε̇² − linear · c_s ε̇),   L = r (the particle radius)
+/// ```
+///
+/// (von Neumann & Richtmyer, J. Appl. Phys. 21, 232 (1950); the linear term after Landshoff,
+/// LA-1930 (1955); LS-DYNA's defaults are quadratic = 1.5, linear = 0.06.) Its work −q V' goes
+/// into U, so kinetic plus internal energy is still an invariant, while the entropy
+/// coordinate σ (`MieGruneisen::entropy_coordinate`) can only grow.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Dissipation {
+    /// Coefficient of the linear term [-].
+    #[serde(default)]
+    pub linear: f64,
+    /// Coefficient of the quadratic term [-].
+    #[serde(default)]
+    pub quadratic: f64,
+}
+
+impl Dissipation {
+    /// The viscous pressure q [Pa] of a particle of density `rho`, length `l`, sound speed
+    /// `c` whose volumetric strain rate is `rate` = V'/V [1/s]. Zero in expansion.
+    #[inline]
+    pub fn pressure(&self, rho: f64, l: f64, c: f64, rate: f64) -> f64 {
+        if rate >= 0.0 {
+            0.0
+        } else {
+            rho * l * (self.quadratic * l * rate * rate - self.linear * c * rate)
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -95,6 +134,10 @@ impl Material {
             if !v.is_finite() {
                 return Err(Error::invalid(f(name), v, "must be finite"));
             }
+        }
+        if let Some(d) = &self.dissipation {
+            require_non_negative(f("dissipation.linear"), d.linear)?;
+            require_non_negative(f("dissipation.quadratic"), d.quadratic)?;
         }
         let mu_max = self.eos().mu_max();
         if mu_max < 1e-3 {

@@ -202,6 +202,13 @@ impl Frame<'_> {
     pub fn temperature(&self, i: usize) -> f64 {
         self.props.temperature(i, self.state.internal_energy[i])
     }
+    /// Entropy of particle `i` relative to its reference state [J/K]
+    /// ([`Properties::entropy`]).
+    #[inline]
+    pub fn entropy(&self, i: usize) -> f64 {
+        self.props
+            .entropy(i, self.eval.volume[i], self.state.internal_energy[i])
+    }
 }
 
 /// Receives recorded frames; implemented by the in-memory [`Recorder`], the MCAP logger and
@@ -266,6 +273,8 @@ pub struct Recorder {
     pub internal_energy: Vec<f64>,
     /// Temperatures, T × N [K].
     pub temperature: Vec<f64>,
+    /// Entropies relative to the reference state, T × N [J/K].
+    pub entropy: Vec<f64>,
     /// Kinetic energy, T [J].
     pub kinetic_energy: Vec<f64>,
     /// Internal energy total, T [J].
@@ -295,6 +304,7 @@ impl Observer for Recorder {
             self.pressure.push(f.eval.pressure[i]);
             self.internal_energy.push(f.state.internal_energy[i]);
             self.temperature.push(f.temperature(i));
+            self.entropy.push(f.entropy(i));
         }
         self.kinetic_energy.push(f.energy.kinetic);
         self.internal_energy_total.push(f.energy.internal);
@@ -481,7 +491,9 @@ pub fn simulate_with(
             StepperKind::Rk4 => run_loop::<Rk4>(scene, settings, model, observer),
             StepperKind::Verlet => run_loop::<Verlet>(scene, settings, model, observer),
             StepperKind::Yoshida4 => run_loop::<Yoshida4>(scene, settings, model, observer),
-            StepperKind::Dopri5 | StepperKind::Dop853 => unreachable!("adaptive steppers are event-driven"),
+            StepperKind::Dopri5 | StepperKind::Dop853 => {
+                unreachable!("adaptive steppers are event-driven")
+            }
         }
     })();
     let fin = observer.finish(outcome.as_ref());
@@ -576,13 +588,32 @@ fn run_loop<S: Stepper>(
     }
     let wall_time = clock.elapsed().as_secs_f64();
     let evaluations = n_steps * settings.stepper.evaluations_per_step() as u64;
-    Ok(tracker.into_summary(settings, dt, n_steps, evaluations, &st, &props_snapshot, wall_time, model.search_name()))
+    Ok(tracker.into_summary(
+        settings,
+        dt,
+        n_steps,
+        evaluations,
+        &st,
+        &props_snapshot,
+        wall_time,
+        model.search_name(),
+    ))
 }
 
 impl Tracker {
     /// The run's summary from what was tracked.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn into_summary(self, settings: &RunSettings, dt: f64, steps: u64, evaluations: u64, st: &State, props: &Properties, wall_time: f64, search: &str) -> Summary {
+    pub(crate) fn into_summary(
+        self,
+        settings: &RunSettings,
+        dt: f64,
+        steps: u64,
+        evaluations: u64,
+        st: &State,
+        props: &Properties,
+        wall_time: f64,
+        search: &str,
+    ) -> Summary {
         Summary {
             stepper: settings.stepper,
             dt,
@@ -600,7 +631,12 @@ impl Tracker {
             peak_density: self.peak_density,
             max_temperature: self.max_temperature,
             max_temperature_rise: self.max_temperature_rise,
-            final_velocities: st.momentum.iter().zip(&props.inv_mass).map(|(p, im)| (p * *im).into()).collect(),
+            final_velocities: st
+                .momentum
+                .iter()
+                .zip(&props.inv_mass)
+                .map(|(p, im)| (p * *im).into())
+                .collect(),
             max_energy_error: self.max_energy_error,
             max_momentum_error: self.max_momentum_error,
             initial_energy: self.e0,
@@ -610,4 +646,3 @@ impl Tracker {
         }
     }
 }
-

@@ -1,6 +1,7 @@
 //! Particle state (what the steppers advance) and constant per-particle properties, as
 //! structure-of-arrays so that every pass streams through contiguous memory.
 
+use crate::eos::MieGruneisen;
 use crate::scene::{rest_volume, Scene};
 use nalgebra::Vector3;
 
@@ -32,6 +33,8 @@ pub struct Properties {
     pub t0: Vec<f64>,
     /// Specific heat of each particle's material [J/(kg K)], copied for the temperature pass.
     pub specific_heat: Vec<f64>,
+    /// EOS of each material (indexed by `material`), for derived outputs such as entropy.
+    pub material_eos: Vec<MieGruneisen>,
 }
 
 impl Properties {
@@ -55,6 +58,7 @@ impl Properties {
                 .iter()
                 .map(|&m| mats[m as usize].specific_heat)
                 .collect(),
+            material_eos: mats.iter().map(|m| m.eos()).collect(),
         }
     }
 
@@ -66,6 +70,18 @@ impl Properties {
     pub fn is_empty(&self) -> bool {
         self.radius.is_empty()
     }
+    /// Entropy of particle `i` relative to its reference state [J/K], at volume `v` and
+    /// internal energy `u`: S = m c_p ln(1 + σ/(m c_p T0)), with σ the EOS's entropy
+    /// coordinate (constant on isentropes, `MieGruneisen::entropy_coordinate`) and the
+    /// constant heat capacity m c_p of the model's temperature law. Zero for every reversible
+    /// history; it grows only through dissipation.
+    pub fn entropy(&self, i: usize, v: f64, u: f64) -> f64 {
+        let eos = &self.material_eos[self.material[i] as usize];
+        let sigma = eos.entropy_coordinate(self.rest_volume[i], v, u);
+        let c = self.mass[i] * self.specific_heat[i];
+        c * (sigma / (c * self.t0[i])).ln_1p()
+    }
+
     /// Temperature T = T0 + U/(c_p m) (paper eq. 8).
     #[inline]
     pub fn temperature(&self, i: usize, u: f64) -> f64 {

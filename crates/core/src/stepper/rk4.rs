@@ -36,7 +36,7 @@ impl Rk4 {
         for i in 0..base.len() {
             let dx = kstate.momentum[i] * inv_m[i];
             let dp = ev.force[i];
-            let du = -ev.pressure[i] * ev.volume_rate[i];
+            let du = -(ev.pressure[i] + ev.viscous[i]) * ev.volume_rate[i];
             out.position[i] = base.position[i] + dx * h;
             out.momentum[i] = base.momentum[i] + dp * h;
             out.internal_energy[i] = base.internal_energy[i] + du * h;
@@ -87,7 +87,7 @@ impl Stepper for Rk4 {
             if self.ev_stage.particles_in_contact == 0 {
                 std::mem::swap(&mut st.position, &mut self.stage.position);
                 model.pressures(&st.internal_energy, t + dt, &mut self.ev_stage)?;
-                model.forces(&st.position, &st.momentum, true, &mut self.ev_stage);
+                model.dynamics(&st.position, &st.momentum, true, &mut self.ev_stage);
                 std::mem::swap(ev, &mut self.ev_stage);
                 return Ok(());
             }
@@ -146,7 +146,7 @@ impl Stepper for Rk4 {
         for i in 0..n {
             acc_x[i] += a.momentum[i] * inv_m[i];
             acc_p[i] += ev_stage.force[i];
-            acc_u[i] += -ev_stage.pressure[i] * ev_stage.volume_rate[i];
+            acc_u[i] += -(ev_stage.pressure[i] + ev_stage.viscous[i]) * ev_stage.volume_rate[i];
         }
         let h = dt / 6.0;
         for i in 0..n {

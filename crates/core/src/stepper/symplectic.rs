@@ -12,6 +12,11 @@
 //! alone and the scheme is the Störmer–Verlet map of a separable Hamiltonian: symplectic,
 //! time-reversible, energy error bounded. Compositions with the triple-jump weights raise the
 //! order to 4 (Yoshida 1990) while keeping those properties.
+//!
+//! With a bulk viscosity the flow is split as D(h/2) ∘ Φ_h ∘ D(h/2), Φ the conservative
+//! scheme above and D the dissipative sub-flow ([`Model::dissipate`]), which conserves
+//! kinetic plus internal energy to round-off. The scheme is then no longer symplectic (the
+//! flow is not Hamiltonian); it stays time-symmetric in its conservative part.
 
 use super::Stepper;
 use crate::error::Result;
@@ -21,13 +26,39 @@ use crate::state::State;
 /// Buffers shared by the kick–drift–kick kernel.
 struct Kdk {
     v_old: Vec<f64>,
+    scratch: Eval,
 }
 
 impl Kdk {
     fn new(model: &Model) -> Self {
         Kdk {
             v_old: model.props.rest_volume.clone(),
+            scratch: Eval::new(&model.props),
         }
+    }
+
+    /// The dissipative half-flow D(h) of the splitting D(h/2) ∘ Φ_h ∘ D(h/2), then forces
+    /// refreshed for the changed U (a no-op for conservative scenes).
+    fn dissipate(
+        &mut self,
+        model: &mut Model,
+        st: &mut State,
+        ev: &mut Eval,
+        t: f64,
+        h: f64,
+    ) -> Result<()> {
+        if model.dissipate(
+            &st.position,
+            &mut st.momentum,
+            &mut st.internal_energy,
+            h,
+            ev,
+            &mut self.scratch,
+        ) {
+            model.pressures(&st.internal_energy, t, ev)?;
+            model.forces(&st.position, &st.momentum, false, ev);
+        }
+        Ok(())
     }
 
     /// One kick–drift–kick of size `h` from time `t`. `ev` holds forces at the current state.
@@ -85,7 +116,9 @@ impl Stepper for Verlet {
         t: f64,
         dt: f64,
     ) -> Result<()> {
-        self.kdk.substep(model, st, ev, t, dt)
+        self.kdk.dissipate(model, st, ev, t, 0.5 * dt)?;
+        self.kdk.substep(model, st, ev, t, dt)?;
+        self.kdk.dissipate(model, st, ev, t + dt, 0.5 * dt)
     }
 }
 
@@ -121,11 +154,13 @@ impl Stepper for Yoshida4 {
         t: f64,
         dt: f64,
     ) -> Result<()> {
+        // Dissipation outside the composition, so that no sub-flow runs backwards in time.
+        self.kdk.dissipate(model, st, ev, t, 0.5 * dt)?;
         let mut tt = t;
         for w in yoshida4_weights() {
             self.kdk.substep(model, st, ev, tt, w * dt)?;
             tt += w * dt;
         }
-        Ok(())
+        self.kdk.dissipate(model, st, ev, t + dt, 0.5 * dt)
     }
 }

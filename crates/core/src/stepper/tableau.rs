@@ -25,7 +25,10 @@ pub enum ErrorEstimate {
     /// err = h Σ e_s k_s over the stages and the FSAL stage.
     Embedded(&'static [f64]),
     /// Hairer's DOP853 estimate from its 5th- and 3rd-order embedded weights.
-    Dop853 { e5: &'static [f64], e3: &'static [f64] },
+    Dop853 {
+        e5: &'static [f64],
+        e3: &'static [f64],
+    },
 }
 
 /// Classical RK4.
@@ -50,10 +53,28 @@ pub static DOPRI5: Tableau = Tableau {
         &[1.0 / 5.0],
         &[3.0 / 40.0, 9.0 / 40.0],
         &[44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0],
-        &[19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0],
-        &[9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0],
+        &[
+            19372.0 / 6561.0,
+            -25360.0 / 2187.0,
+            64448.0 / 6561.0,
+            -212.0 / 729.0,
+        ],
+        &[
+            9017.0 / 3168.0,
+            -355.0 / 33.0,
+            46732.0 / 5247.0,
+            49.0 / 176.0,
+            -5103.0 / 18656.0,
+        ],
     ],
-    b: &[35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+    b: &[
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
     // b - b*, with b* = (5179/57600, 0, 7571/16695, 393/640, -92097/339200, 187/2100, 1/40).
     error: ErrorEstimate::Embedded(&[
         35.0 / 384.0 - 5179.0 / 57600.0,
@@ -88,7 +109,10 @@ pub static DOP853: Tableau = Tableau {
         &dop853::A[11],
     ],
     b: &dop853::B,
-    error: ErrorEstimate::Dop853 { e5: &dop853::E5, e3: &dop853::E3 },
+    error: ErrorEstimate::Dop853 {
+        e5: &dop853::E5,
+        e3: &dop853::E3,
+    },
 };
 
 #[rustfmt::skip]
@@ -128,7 +152,12 @@ mod tests {
             assert!((sb - 1.0).abs() < 1e-14, "{}: Σb = {sb}", t.name);
             for (s, row) in t.a.iter().enumerate() {
                 let sa: f64 = row.iter().sum();
-                assert!((sa - t.c[s]).abs() < 1e-14, "{} row {s}: Σa = {sa} vs c = {}", t.name, t.c[s]);
+                assert!(
+                    (sa - t.c[s]).abs() < 1e-14,
+                    "{} row {s}: Σa = {sa} vs c = {}",
+                    t.name,
+                    t.c[s]
+                );
             }
             if let ErrorEstimate::Embedded(e) = t.error {
                 assert!(e.iter().sum::<f64>().abs() < 1e-14, "{}: Σe", t.name);
