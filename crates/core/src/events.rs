@@ -760,20 +760,31 @@ pub fn run_events(
                 };
             }
             let mut h = h_prop.min(t_end - t);
-            // Adaptive: retry until the error norm is below 1.
+            // Adaptive: retry until the error norm is below 1. A trial step that fails (a
+            // stage past the EOS's range, a non-finite value) or whose error estimate is not
+            // finite is rejected like a too-large one; if the step then collapses, the run
+            // stops with the trial's error.
             loop {
-                let err = it.step(&set, &st, &ev, t, h, &mut y1, &mut ev1)?;
+                let trial = it.step(&set, &st, &ev, t, h, &mut y1, &mut ev1);
                 if !adaptive {
+                    trial?;
                     break;
                 }
+                let (err, failure) = match trial {
+                    Ok(e) if e.is_finite() && y1.internal_energy.iter().all(|u| u.is_finite()) => (e, None),
+                    Ok(_) => (f64::INFINITY, None),
+                    Err(e) => (f64::INFINITY, Some(e)),
+                };
                 let q = match &it.method {
                     Method::Rk(tab) => tab.estimator_order as f64,
                     Method::Symplectic(_) => 1.0,
                 };
                 let fac = if err == 0.0 {
                     5.0
-                } else {
+                } else if err.is_finite() {
                     (0.9 * err.powf(-1.0 / (q + 1.0))).clamp(0.2, 5.0)
+                } else {
+                    0.2
                 };
                 if err <= 1.0 {
                     h_prop = h * fac;
@@ -781,11 +792,9 @@ pub fn run_events(
                 }
                 h *= fac.min(0.9);
                 if h < 1e-6 * f64::EPSILON * t_end.max(1e-30) {
-                    return Err(Error::invalid(
-                        "rtol",
-                        rtol,
-                        format!("step size underflow at t = {t:e} s"),
-                    ));
+                    return Err(failure.unwrap_or_else(|| {
+                        Error::invalid("rtol", rtol, format!("step size underflow at t = {t:e} s"))
+                    }));
                 }
             }
             detect(
