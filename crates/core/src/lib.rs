@@ -27,6 +27,7 @@ pub mod model;
 pub mod neighbours;
 pub mod run;
 pub mod scene;
+pub mod scenes;
 pub mod state;
 pub mod stepper;
 
