@@ -59,11 +59,9 @@ fn paper_run_round_trips_exactly() {
         assert_eq!(back.message_counts[topic], 1001, "{topic}");
     }
 
-    // The attachment reproduces the scene with the settings actually used.
+    // The attachment is the scene; `run.settings` the settings actually used.
     let toml = back.scene_toml.as_deref().unwrap();
-    let again = Scene::from_toml_str(toml).unwrap();
-    assert_eq!(again.run, settings);
-    assert_eq!(again.positions(), scene.positions());
+    assert_eq!(Scene::from_toml_str(toml).unwrap(), scene);
 
     let run = &back.metadata["run"];
     let num = |k: &str| run[k].parse::<f64>().unwrap();
@@ -73,6 +71,11 @@ fn paper_run_round_trips_exactly() {
     assert_eq!(num("record_interval"), 25.0 * 1e-9);
     assert_eq!(num("time_scale"), log::DEFAULT_TIME_SCALE);
     assert_eq!(run["stepper"], "\"rk4\"");
+    assert!(
+        run["settings"].contains("\"record_every\":25"),
+        "{}",
+        run["settings"]
+    );
     assert_eq!(run["version"], format!("\"{}\"", thermodem::VERSION));
     assert!(run.contains_key("git_revision"));
     assert!(run["materials"].contains("\"steel-4340\""));
@@ -256,28 +259,32 @@ fn memory_child() {
     let eval = thermodem::model::Eval::new(&props);
     let path = tmp("memory.mcap");
     let mut logger = McapLogger::create(&path, &scene, &scene.run, &LogOptions::default()).unwrap();
-    // Encoded size of one frame on every channel.
     let energy = Energy {
         kinetic: 1.0,
         internal: 0.0,
         total: 1.0,
         relative_error: 0.0,
     };
-    let probe = Frame {
-        step: 0,
-        time: 0.0,
-        state: &state,
-        eval: &eval,
-        props: &props,
-        energy,
+    // Encoded size of one frame on every channel.
+    let frame_bytes = {
+        let pos: Vec<[f64; 3]> = state.position.iter().map(|p| [p.x, p.y, p.z]).collect();
+        let per = vec![300.0; N];
+        let view = log::protobuf::FrameView {
+            step: 0,
+            time: 0.0,
+            position: &pos,
+            velocity: &pos,
+            density: &per,
+            pressure: &per,
+            internal_energy: &per,
+            temperature: &per,
+        };
+        let mut buf = Vec::new();
+        log::protobuf::encode_particles(&view, &mut buf);
+        let enc = log::foxglove::SceneEncoder::new(scene.radii(), 300.0, 400.0);
+        enc.encode(&pos, &per, 0, &mut buf);
+        buf.len() as u64
     };
-    let temps: Vec<f64> = (0..N).map(|i| probe.temperature(i)).collect();
-    let mut buf = Vec::new();
-    log::protobuf::encode_particles(&probe, &temps, &mut buf);
-    let mut enc = log::foxglove::SceneEncoder::new(scene.radii(), 300.0, 400.0);
-    enc.encode(&probe, &temps, 0, &mut buf);
-    let frame_bytes = buf.len() as u64;
-    drop((buf, enc, temps));
 
     let before = status_kib("VmRSS:");
     for k in 0..FRAMES {
@@ -342,9 +349,10 @@ fn logging_a_large_run_holds_a_bounded_number_of_frames() {
         f[k.len() + 1..].parse().unwrap()
     };
     let (frame, growth) = (field("frame_bytes"), field("growth_bytes"));
-    // 40 frames of 10⁵ particles are ~40 encoded frames; the logger may hold two batches (the
-    // one being encoded and the one being written) plus its sphere list and zstd's window.
-    let bound = 3 * frame + 32 * 1024 * 1024;
+    // 40 frames of 10⁵ particles are ~40 encoded frames (19 MB each); the logger holds two
+    // batches of captured frames (80 B a particle each, under half an encoded frame), one
+    // encoded message and zstd's window: the bound is two encoded frames and 32 MiB.
+    let bound = 2 * frame + 32 * 1024 * 1024;
     eprintln!("frame {frame} B, peak growth {growth} B, bound {bound} B");
     assert!(
         frame > 15_000_000,

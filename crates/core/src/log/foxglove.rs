@@ -6,7 +6,6 @@
 //! replaces it. Spheres are sized by their diameter and coloured by temperature on
 //! [`COLOUR_MAP`] over the logger's temperature range.
 
-use crate::run::Frame;
 use foxglove::messages::SceneUpdate;
 use foxglove::Encode;
 
@@ -126,17 +125,22 @@ impl SceneEncoder {
         (x * (COLOUR_LEVELS - 1) as f64).round() as usize
     }
 
-    /// Appends the `foxglove.SceneUpdate` of `frame`'s spheres, stamped with `log_time` [ns], to
-    /// `buf`. `temperature` holds the frame's temperatures [K].
+    /// Appends the `foxglove.SceneUpdate` of spheres at `position` [m] with `temperature` [K],
+    /// stamped with `log_time` [ns], to `buf`.
     pub fn encode(
-        &mut self,
-        frame: &Frame<'_>,
+        &self,
+        position: &[[f64; 3]],
         temperature: &[f64],
         log_time: u64,
         buf: &mut Vec<u8>,
     ) {
         let n = self.diameter.len();
-        assert_eq!(frame.state.len(), n, "the scene encoder was built for {n} particles");
+        assert_eq!(
+            position.len(),
+            n,
+            "the scene encoder was built for {n} particles"
+        );
+        assert_eq!(temperature.len(), n, "one temperature per particle");
         // SceneEntity: timestamp (1), frame_id (2), id (3), spheres (9).
         let mut head = Vec::with_capacity(32);
         let mut ts = Vec::with_capacity(12);
@@ -155,11 +159,11 @@ impl SceneEncoder {
         buf.extend_from_slice(&head);
         for i in 0..n {
             let start = buf.len();
-            let p = &frame.state.position[i];
+            let [x, y, z] = position[i];
             let d = self.diameter[i];
             // spheres (9): pose (1) {position (1), orientation (2) {w (4) = 1}}, size (2), color (3).
             buf.extend_from_slice(&[0x4a, 109, 0x0a, 40]);
-            put_vector3(buf, 0x0a, p.x, p.y, p.z);
+            put_vector3(buf, 0x0a, x, y, z);
             buf.extend_from_slice(&[0x12, 9]);
             put_f64(buf, 0x21, 1.0);
             put_vector3(buf, 0x12, d, d, d);
@@ -191,48 +195,23 @@ mod tests {
 
     #[test]
     fn hand_encoding_decodes_as_foxgloves_scene_update() {
-        use crate::model::Eval;
-        use crate::run::{Energy, Frame};
-        use crate::state::{Properties, State};
         use foxglove::messages::{
             Color, Pose, Quaternion, SceneEntity, SpherePrimitive, Timestamp, Vector3,
         };
         use prost::Message as _;
-        let mut scene = crate::Scene::new();
-        let steel = crate::Material::steel_4340();
         let pos = [[0.0, 0.0, 0.0], [0.1, -0.2, 0.3], [-1.5, 2.5e-3, 7.0]];
-        for (k, p) in pos.iter().enumerate() {
-            scene
-                .add_particle(*p, [0.0; 3], 0.01 * (k + 1) as f64, &steel, 300.0)
-                .unwrap();
-        }
-        let props = Properties::from_scene(&scene);
-        let state = State::from_scene(&scene, &props);
-        let eval = Eval::new(&props);
-        let frame = Frame {
-            step: 3,
-            time: 1e-6,
-            state: &state,
-            eval: &eval,
-            props: &props,
-            energy: Energy {
-                kinetic: 0.0,
-                internal: 0.0,
-                total: 0.0,
-                relative_error: 0.0,
-            },
-        };
+        let radii = [0.01, 0.02, 0.03];
         let temps = [290.0, 350.0, 1e9];
-        let mut enc = SceneEncoder::new(scene.radii(), 300.0, 400.0);
+        let enc = SceneEncoder::new(&radii, 300.0, 400.0);
         let mut buf = vec![0xff]; // appends after what is there
         let log_time = 12_345_678_901;
-        enc.encode(&frame, &temps, log_time, &mut buf);
+        enc.encode(&pos, &temps, log_time, &mut buf);
         let got = SceneUpdate::decode(&buf[1..]).unwrap();
 
         let spheres = (0..3)
             .map(|i| {
                 let [r, g, b, a] = enc.colour(temps[i]);
-                let d = 2.0 * scene.radii()[i];
+                let d = 2.0 * radii[i];
                 SpherePrimitive {
                     pose: Some(Pose {
                         position: Some(Vector3 {

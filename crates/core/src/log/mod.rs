@@ -17,9 +17,11 @@
 //! Log time is simulation time × [`LogOptions::time_scale`] (default [`DEFAULT_TIME_SCALE`]
 //! = 10⁵: the paper's 25 μs run plays back in 2.5 s), in integer nanoseconds.
 //!
-//! Memory stays bounded: the frame being encoded and at most one batch being compressed and
-//! written by a background thread are all that is held ([`BATCH_BYTES`]), whatever the run's
-//! length.
+//! Memory stays bounded whatever the run's length: the stepping thread copies each frame's
+//! values (only those the chosen channels need) into a batch of at least [`BATCH_BYTES`] or one
+//! frame; a background thread encodes, compresses and writes the other batch. Two batches of
+//! captured frames, one encoded message and zstd's window are all that is held: for N
+//! particles about 80 N bytes per captured frame and 111 N per encoded `/scene` message.
 
 pub mod foxglove;
 pub mod protobuf;
@@ -28,9 +30,10 @@ mod read;
 pub use read::{inspect, read, ChannelInfo, Inspection, RunLog};
 
 use crate::error::{Error, Result};
-use crate::run::{auto_dt, Frame, Observer, RunSettings, Summary};
+use crate::run::{auto_dt, Energy, Frame, Observer, RunSettings, Summary};
 use crate::scene::Scene;
 use mcap::records::{MessageHeader, Metadata};
+use protobuf::FrameView;
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
@@ -48,7 +51,7 @@ pub const FORMAT: &str = "thermodem-run/1";
 pub const SCENE_ATTACHMENT: &str = "scene.toml";
 /// Encoded frames are handed to the writer thread in batches of at least this many bytes (or one
 /// frame, when a frame is larger), so small frames cost no thread hand-off each.
-pub const BATCH_BYTES: usize = 64 * 1024;
+pub const BATCH_BYTES: usize = 16 * 1024;
 /// Target uncompressed size of a zstd chunk [bytes].
 pub const DEFAULT_CHUNK_SIZE: u64 = 1024 * 1024;
 
@@ -205,17 +208,71 @@ pub fn default_temperature_range(scene: &Scene) -> [f64; 2] {
     [t_lo, t_lo + rise]
 }
 
-/// Messages of one or more frames, encoded back to back in `data`.
+/// Per-frame scalars of a captured frame.
+#[derive(Clone, Copy)]
+struct Head {
+    step: u64,
+    time: f64,
+    log_time: u64,
+    sequence: u32,
+    energy: Energy,
+}
+
+/// Frames captured on the stepping thread, as struct-of-arrays (frame-major): only what the
+/// channels that are on need. The writer thread encodes them.
 #[derive(Default)]
 struct Batch {
-    data: Vec<u8>,
-    msgs: Vec<(MessageHeader, std::ops::Range<usize>)>,
+    n: usize,
+    heads: Vec<Head>,
+    position: Vec<[f64; 3]>,
+    velocity: Vec<[f64; 3]>,
+    density: Vec<f64>,
+    pressure: Vec<f64>,
+    internal_energy: Vec<f64>,
+    temperature: Vec<f64>,
 }
 
 impl Batch {
     fn clear(&mut self) {
-        self.data.clear();
-        self.msgs.clear();
+        self.heads.clear();
+        self.position.clear();
+        self.velocity.clear();
+        self.density.clear();
+        self.pressure.clear();
+        self.internal_energy.clear();
+        self.temperature.clear();
+    }
+
+    /// Bytes held (length, not capacity).
+    fn bytes(&self) -> usize {
+        self.heads.len() * std::mem::size_of::<Head>()
+            + 24 * (self.position.len() + self.velocity.len())
+            + 8 * (self.density.len()
+                + self.pressure.len()
+                + self.internal_energy.len()
+                + self.temperature.len())
+    }
+
+    /// Frame `k` of the batch.
+    fn view(&self, k: usize) -> FrameView<'_> {
+        fn part<T>(v: &[T], k: usize, n: usize) -> &[T] {
+            if v.is_empty() {
+                v
+            } else {
+                &v[k * n..(k + 1) * n]
+            }
+        }
+        let n = self.n;
+        FrameView {
+            step: self.heads[k].step,
+            time: self.heads[k].time,
+            position: part(&self.position, k, n),
+            velocity: part(&self.velocity, k, n),
+            density: part(&self.density, k, n),
+            pressure: part(&self.pressure, k, n),
+            internal_energy: part(&self.internal_energy, k, n),
+            temperature: part(&self.temperature, k, n),
+        }
     }
 }
 
@@ -226,12 +283,12 @@ enum Job {
 
 type McapWriter = mcap::Writer<BufWriter<File>>;
 
-/// Channel ids of the channels that are on.
-#[derive(Default, Clone, Copy)]
-struct Ids {
-    particles: Option<u16>,
-    energy: Option<u16>,
-    scene: Option<u16>,
+/// What the writer thread writes before the first frame.
+struct Start {
+    scene: Scene,
+    settings: RunSettings,
+    options: LogOptions,
+    temperature_range: [f64; 2],
 }
 
 #[derive(Serialize)]
@@ -246,18 +303,19 @@ struct EnergyMessage {
 
 /// An [`Observer`] that streams the run to an MCAP file.
 ///
-/// The file is created, and its header, `run` metadata and scene attachment written and flushed,
-/// in [`McapLogger::create`], so an unwritable path or a full disk is reported before stepping
-/// starts. Frames are encoded on the calling thread and compressed and written by a background
-/// thread. [`Observer::finish`] (called by [`crate::simulate`] with the outcome) writes the
-/// `summary` or `error` record and closes the file; dropping an unfinished logger does the same
-/// with an `error` record saying so.
+/// [`McapLogger::create`] creates the file and writes and flushes its header, so an unwritable
+/// path or a full disk is reported before stepping starts. Each frame is copied on the stepping
+/// thread (only the quantities the chosen channels need) into a batch; a background thread
+/// writes the `run` metadata and the scene attachment, then encodes, compresses and writes the
+/// batches. Exactly two batches exist (one filling, one being written), so memory stays at
+/// about two captured frames plus one encoded message, whatever the run's length.
+/// [`Observer::finish`] (called by [`crate::simulate`] with the outcome) writes the `summary`
+/// or `error` record and closes the file; dropping an unfinished logger does the same with an
+/// `error` record saying so.
 pub struct McapLogger {
     path: String,
-    ids: Ids,
+    channels: Channels,
     time_scale: f64,
-    scene: Option<foxglove::SceneEncoder>,
-    temperature: Vec<f64>,
     batch: Batch,
     tx: Option<SyncSender<Job>>,
     recycled: Receiver<Batch>,
@@ -289,6 +347,11 @@ pub(crate) fn chain(e: &dyn std::error::Error) -> String {
     s
 }
 
+/// Log time [ns] of simulation time `t` [s]: round(t × `time_scale` × 10⁹).
+pub fn log_time(t: f64, time_scale: f64) -> u64 {
+    (t * time_scale * 1e9).round().max(0.0) as u64
+}
+
 fn git_revision() -> Option<&'static str> {
     option_env!("THERMODEM_GIT_REVISION")
 }
@@ -299,8 +362,8 @@ fn js<T: Serialize + ?Sized>(v: &T) -> String {
 }
 
 impl McapLogger {
-    /// Creates `path` and writes the header, the `run` metadata and the scene attachment, for a
-    /// run of `scene` with `settings`.
+    /// Creates `path` and writes its header, for a run of `scene` with `settings`; the `run`
+    /// metadata and the scene attachment follow from the writer thread.
     pub fn create(
         path: impl AsRef<Path>,
         scene: &Scene,
@@ -311,7 +374,7 @@ impl McapLogger {
         let path = path_ref.display().to_string();
         options.validate()?;
         settings.validate()?;
-        let file = File::create(path_ref).map_err(|e| io_error(&path, chain(&e)))?;
+        let file = File::create(path_ref).map_err(|e| io_error(&path, e))?;
         let opts = mcap::WriteOptions::new()
             .library(format!("thermodem {}", crate::VERSION))
             .profile("")
@@ -322,33 +385,27 @@ impl McapLogger {
         let mut w = opts
             .create(BufWriter::with_capacity(1 << 16, file))
             .map_err(|e| io_error(&path, chain(&e)))?;
-        let ids = Self::start(&mut w, scene, settings, options)
-            .map_err(|e| io_error(&path, chain(&e)))?;
-        // Push everything so far to the file: a full disk shows up here, before stepping.
+        // Push the header to the file: a full disk shows up here, before stepping.
         w.flush().map_err(|e| io_error(&path, chain(&e)))?;
 
-        let channels = options.channels;
-        let [t_lo, t_hi] = options
-            .temperature_range
-            .unwrap_or_else(|| default_temperature_range(scene));
+        let start = Start {
+            scene: scene.clone(),
+            settings: settings.clone(),
+            options: options.clone(),
+            temperature_range: options
+                .temperature_range
+                .unwrap_or_else(|| default_temperature_range(scene)),
+        };
         let (tx, rx) = mpsc::sync_channel::<Job>(0);
         let (back_tx, back_rx) = mpsc::channel::<Batch>();
-        // The second of the two batches starts out idle.
-        back_tx
-            .send(Batch::default())
-            .expect("the receiver is alive");
         let worker = std::thread::Builder::new()
             .name("thermodem-mcap".into())
-            .spawn(move || write_loop(w, rx, back_tx))
+            .spawn(move || write_loop(w, start, rx, back_tx))
             .map_err(|e| io_error(&path, format!("cannot start the writer thread: {e}")))?;
         Ok(McapLogger {
             path,
-            ids,
+            channels: options.channels,
             time_scale: options.time_scale,
-            scene: channels
-                .scene
-                .then(|| foxglove::SceneEncoder::new(scene.radii(), t_lo, t_hi)),
-            temperature: Vec::new(),
             batch: Batch::default(),
             tx: Some(tx),
             recycled: back_rx,
@@ -357,49 +414,6 @@ impl McapLogger {
             last: None,
             finished: false,
         })
-    }
-
-    /// Registers the channels and writes the `run` metadata and the scene attachment.
-    fn start(
-        w: &mut McapWriter,
-        scene: &Scene,
-        settings: &RunSettings,
-        options: &LogOptions,
-    ) -> mcap::McapResult<Ids> {
-        let c = options.channels;
-        let mut ids = Ids::default();
-        if c.particles {
-            let sid = w.add_schema(
-                protobuf::PARTICLES_SCHEMA_NAME,
-                "protobuf",
-                &protobuf::particles_descriptor_set(),
-            )?;
-            ids.particles = Some(w.add_channel(sid, "/particles", "protobuf", &BTreeMap::new())?);
-        }
-        if c.energy {
-            let sid = w.add_schema("thermodem.Energy", "jsonschema", ENERGY_SCHEMA.as_bytes())?;
-            ids.energy = Some(w.add_channel(sid, "/energy", "json", &BTreeMap::new())?);
-        }
-        if c.scene {
-            let (name, enc, data) = foxglove::scene_update_schema();
-            let sid = w.add_schema(&name, &enc, &data)?;
-            ids.scene = Some(w.add_channel(sid, "/scene", "protobuf", &BTreeMap::new())?);
-        }
-        w.write_metadata(&Metadata {
-            name: "run".into(),
-            metadata: run_metadata(scene, settings, options),
-        })?;
-        let mut reproducible = scene.clone();
-        reproducible.run = settings.clone();
-        let toml = reproducible.to_toml_string();
-        w.attach(&mcap::Attachment {
-            log_time: 0,
-            create_time: 0,
-            name: SCENE_ATTACHMENT.into(),
-            media_type: "application/toml".into(),
-            data: std::borrow::Cow::Borrowed(toml.as_bytes()),
-        })?;
-        Ok(ids)
     }
 
     /// The file's path.
@@ -412,23 +426,22 @@ impl McapLogger {
         self.frames
     }
 
-    fn log_time(&self, t: f64) -> u64 {
-        (t * self.time_scale * 1e9).round().max(0.0) as u64
+    /// The writer thread stopped: its error.
+    fn writer_error(&mut self) -> Error {
+        self.tx = None;
+        self.join()
+            .err()
+            .unwrap_or_else(|| io_error(&self.path, "the log writer stopped unexpectedly"))
     }
 
     /// Hands the current batch to the writer thread. Exactly two batches exist: this one and
     /// the one the writer is on, so this waits until the writer hands that one back.
     fn send_batch(&mut self) -> Result<()> {
-        if self.batch.msgs.is_empty() {
+        if self.batch.heads.is_empty() {
             return Ok(());
         }
         let Ok(next) = self.recycled.recv() else {
-            // The writer thread stopped on an error: report it.
-            self.tx = None;
-            return Err(self
-                .join()
-                .err()
-                .unwrap_or_else(|| io_error(&self.path, "the log writer stopped unexpectedly")));
+            return Err(self.writer_error());
         };
         let batch = std::mem::replace(&mut self.batch, next);
         self.send(Job::Batch(batch))
@@ -442,12 +455,7 @@ impl McapLogger {
         if sent {
             Ok(())
         } else {
-            // The writer thread stopped on an error: report it.
-            self.tx = None;
-            Err(self
-                .join()
-                .err()
-                .unwrap_or_else(|| io_error(&self.path, "the log writer stopped unexpectedly")))
+            Err(self.writer_error())
         }
     }
 
@@ -504,51 +512,41 @@ impl Observer for McapLogger {
             ));
         }
         let n = f.state.len();
-        let sequence = self.frames as u32;
-        let log_time = self.log_time(f.time);
-        let header = |channel_id| MessageHeader {
-            channel_id,
-            sequence,
-            log_time,
-            publish_time: log_time,
-        };
-        if self.ids.particles.is_some() || self.ids.scene.is_some() {
-            self.temperature.clear();
-            self.temperature.extend((0..n).map(|i| f.temperature(i)));
+        let b = &mut self.batch;
+        if b.heads.is_empty() {
+            b.n = n;
+        } else if b.n != n {
+            return Err(io_error(
+                &self.path,
+                "the particle count changed during the run",
+            ));
         }
-        if let Some(id) = self.ids.particles {
-            let start = self.batch.data.len();
-            protobuf::encode_particles(f, &self.temperature, &mut self.batch.data);
-            let end = self.batch.data.len();
-            self.batch.msgs.push((header(id), start..end));
+        b.heads.push(Head {
+            step: f.step,
+            time: f.time,
+            log_time: log_time(f.time, self.time_scale),
+            sequence: self.frames as u32,
+            energy: f.energy,
+        });
+        let c = self.channels;
+        if c.particles || c.scene {
+            b.position
+                .extend(f.state.position.iter().map(|p| [p.x, p.y, p.z]));
+            b.temperature.extend((0..n).map(|i| f.temperature(i)));
         }
-        if let Some(id) = self.ids.energy {
-            let start = self.batch.data.len();
-            let e = &f.energy;
-            serde_json::to_writer(
-                &mut self.batch.data,
-                &EnergyMessage {
-                    step: f.step,
-                    time: f.time,
-                    kinetic: e.kinetic,
-                    internal: e.internal,
-                    total: e.total,
-                    relative_error: e.relative_error,
-                },
-            )
-            .map_err(|e| io_error(&self.path, e))?;
-            let end = self.batch.data.len();
-            self.batch.msgs.push((header(id), start..end));
-        }
-        if let (Some(id), Some(enc)) = (self.ids.scene, self.scene.as_mut()) {
-            let start = self.batch.data.len();
-            enc.encode(f, &self.temperature, log_time, &mut self.batch.data);
-            let end = self.batch.data.len();
-            self.batch.msgs.push((header(id), start..end));
+        if c.particles {
+            b.velocity.extend((0..n).map(|i| {
+                let v = f.velocity(i);
+                [v.x, v.y, v.z]
+            }));
+            b.density.extend((0..n).map(|i| f.density(i)));
+            b.pressure.extend_from_slice(&f.eval.pressure);
+            b.internal_energy
+                .extend_from_slice(&f.state.internal_energy);
         }
         self.frames += 1;
         self.last = Some((f.step, f.time));
-        if self.batch.data.len() >= BATCH_BYTES {
+        if self.batch.bytes() >= BATCH_BYTES {
             self.send_batch()?;
         }
         Ok(())
@@ -587,34 +585,233 @@ impl Drop for McapLogger {
     }
 }
 
-/// The writer thread: writes batches and records until the sender hangs up, then closes the
-/// file (summary section, footer) and flushes it.
+/// Channel ids of the channels that are on.
+#[derive(Default, Clone, Copy)]
+struct Ids {
+    particles: Option<u16>,
+    energy: Option<u16>,
+    scene: Option<u16>,
+}
+
+/// Registers the channels and writes the `run` metadata and the scene attachment.
+fn write_start(w: &mut McapWriter, s: &Start) -> mcap::McapResult<Ids> {
+    let c = s.options.channels;
+    let mut ids = Ids::default();
+    if c.particles {
+        let sid = w.add_schema(
+            protobuf::PARTICLES_SCHEMA_NAME,
+            "protobuf",
+            &protobuf::particles_descriptor_set(),
+        )?;
+        ids.particles = Some(w.add_channel(sid, "/particles", "protobuf", &BTreeMap::new())?);
+    }
+    if c.energy {
+        let sid = w.add_schema("thermodem.Energy", "jsonschema", ENERGY_SCHEMA.as_bytes())?;
+        ids.energy = Some(w.add_channel(sid, "/energy", "json", &BTreeMap::new())?);
+    }
+    if c.scene {
+        let (name, enc, data) = foxglove::scene_update_schema();
+        let sid = w.add_schema(&name, &enc, &data)?;
+        ids.scene = Some(w.add_channel(sid, "/scene", "protobuf", &BTreeMap::new())?);
+    }
+    w.write_metadata(&Metadata {
+        name: "run".into(),
+        metadata: run_metadata(&s.scene, &s.settings, &s.options, s.temperature_range),
+    })?;
+    // The scene's TOML, streamed: `Scene::to_toml_string` builds a document tree of a few KB
+    // per particle, too much for 10⁶ particles.
+    let len = {
+        let mut count = CountingSink(0);
+        write_scene_toml(&s.scene, &mut count).expect("counting cannot fail");
+        count.0
+    };
+    w.start_attachment(
+        len,
+        mcap::records::AttachmentHeader {
+            log_time: 0,
+            create_time: 0,
+            name: SCENE_ATTACHMENT.into(),
+            media_type: "application/toml".into(),
+        },
+    )?;
+    {
+        let mut sink = AttachmentSink {
+            w: &mut *w,
+            buf: Vec::with_capacity(1 << 16),
+            err: None,
+        };
+        let r = write_scene_toml(&s.scene, &mut sink).and_then(|()| sink.flush_buf());
+        if let Some(e) = sink.err.take() {
+            return Err(e);
+        }
+        r.map_err(mcap::McapError::Io)?;
+    }
+    w.finish_attachment()?;
+    Ok(ids)
+}
+
+/// Counts bytes.
+struct CountingSink(u64);
+impl std::io::Write for CountingSink {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0 += b.len() as u64;
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Buffers bytes into an open attachment.
+struct AttachmentSink<'a> {
+    w: &'a mut McapWriter,
+    buf: Vec<u8>,
+    err: Option<mcap::McapError>,
+}
+impl AttachmentSink<'_> {
+    fn flush_buf(&mut self) -> std::io::Result<()> {
+        if self.buf.is_empty() {
+            return Ok(());
+        }
+        let r = self.w.put_attachment_bytes(&self.buf);
+        self.buf.clear();
+        r.map_err(|e| {
+            let msg = chain(&e);
+            self.err = Some(e);
+            std::io::Error::other(msg)
+        })
+    }
+}
+impl std::io::Write for AttachmentSink<'_> {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.buf.extend_from_slice(b);
+        if self.buf.len() >= 1 << 16 {
+            self.flush_buf()?;
+        }
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.flush_buf()
+    }
+}
+
+/// Writes `scene` as TOML that [`Scene::from_toml_str`] reads back to an equal scene: the
+/// scene without its particles through [`Scene::to_toml_string`], then one `[[particles]]`
+/// table per particle, streamed (floats in Rust's shortest round-trip form).
+pub(crate) fn write_scene_toml(scene: &Scene, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+    let mut head = scene.clone();
+    head.position.clear();
+    head.velocity.clear();
+    head.radius.clear();
+    head.material.clear();
+    head.temperature.clear();
+    let text = head.to_toml_string();
+    for line in text.lines().filter(|l| l.trim() != "particles = []") {
+        writeln!(out, "{line}")?;
+    }
+    let names: Vec<String> = scene.materials().iter().map(|m| js(&m.name)).collect();
+    let v3 = |v: &nalgebra::Vector3<f64>| format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z);
+    for i in 0..scene.len() {
+        write!(
+            out,
+            "\n[[particles]]\nposition = {}\nvelocity = {}\nradius = {:?}\nmaterial = {}\ntemperature = {:?}\n",
+            v3(&scene.position[i]),
+            v3(&scene.velocity[i]),
+            scene.radius[i],
+            names[scene.material[i] as usize],
+            scene.temperature[i],
+        )?;
+    }
+    Ok(())
+}
+
+/// Encodes and writes every frame of `b`.
+fn write_batch(
+    w: &mut McapWriter,
+    ids: Ids,
+    scene: Option<&foxglove::SceneEncoder>,
+    b: &Batch,
+    buf: &mut Vec<u8>,
+) -> mcap::McapResult<()> {
+    for (k, h) in b.heads.iter().enumerate() {
+        let header = |channel_id| MessageHeader {
+            channel_id,
+            sequence: h.sequence,
+            log_time: h.log_time,
+            publish_time: h.log_time,
+        };
+        let view = b.view(k);
+        if let Some(id) = ids.particles {
+            buf.clear();
+            protobuf::encode_particles(&view, buf);
+            w.write_to_known_channel(&header(id), buf)?;
+        }
+        if let Some(id) = ids.energy {
+            buf.clear();
+            let e = &h.energy;
+            serde_json::to_writer(
+                &mut *buf,
+                &EnergyMessage {
+                    step: h.step,
+                    time: h.time,
+                    kinetic: e.kinetic,
+                    internal: e.internal,
+                    total: e.total,
+                    relative_error: e.relative_error,
+                },
+            )
+            .expect("energy messages serialise");
+            w.write_to_known_channel(&header(id), buf)?;
+        }
+        if let (Some(id), Some(enc)) = (ids.scene, scene) {
+            buf.clear();
+            enc.encode(view.position, view.temperature, h.log_time, buf);
+            w.write_to_known_channel(&header(id), buf)?;
+        }
+    }
+    Ok(())
+}
+
+/// The writer thread: writes the start records, then batches and records until the sender
+/// hangs up, then closes the file (summary section, footer) and flushes it.
 fn write_loop(
     mut w: McapWriter,
+    start: Start,
     rx: Receiver<Job>,
     back: mpsc::Sender<Batch>,
 ) -> std::result::Result<(), String> {
     let mut result = Ok(());
-    for job in rx.iter() {
-        let r = match job {
-            Job::Batch(mut b) => {
-                let r = b
-                    .msgs
-                    .iter()
-                    .try_for_each(|(h, range)| w.write_to_known_channel(h, &b.data[range.clone()]));
-                b.clear();
-                let _ = back.send(b);
-                r
+    match write_start(&mut w, &start) {
+        Ok(ids) => {
+            let [t_lo, t_hi] = start.temperature_range;
+            let scene = ids
+                .scene
+                .map(|_| foxglove::SceneEncoder::new(start.scene.radii(), t_lo, t_hi));
+            drop(start);
+            // The second of the two batches starts out idle.
+            let _ = back.send(Batch::default());
+            let mut buf = Vec::new();
+            for job in rx.iter() {
+                let r = match job {
+                    Job::Batch(mut b) => {
+                        let r = write_batch(&mut w, ids, scene.as_ref(), &b, &mut buf);
+                        b.clear();
+                        let _ = back.send(b);
+                        r
+                    }
+                    Job::Metadata(m) => w.write_metadata(&m),
+                };
+                if let Err(e) = r {
+                    result = Err(chain(&e));
+                    break;
+                }
             }
-            Job::Metadata(m) => w.write_metadata(&m),
-        };
-        if let Err(e) = r {
-            result = Err(chain(&e));
-            break;
         }
+        Err(e) => result = Err(chain(&e)),
     }
     // Close the file whatever happened: a valid file with every frame written so far.
     drop(rx);
+    drop(back);
     let closed = w
         .finish()
         .map(|_| ())
@@ -632,11 +829,9 @@ fn run_metadata(
     scene: &Scene,
     settings: &RunSettings,
     options: &LogOptions,
+    [t_lo, t_hi]: [f64; 2],
 ) -> BTreeMap<String, String> {
     let dt = settings.dt.unwrap_or_else(|| auto_dt(scene));
-    let [t_lo, t_hi] = options
-        .temperature_range
-        .unwrap_or_else(|| default_temperature_range(scene));
     let n = scene.len();
     let mut m = BTreeMap::new();
     let mut put = |k: &str, v: String| {
@@ -667,14 +862,21 @@ fn run_metadata(
     put("temperature_range", js(&[t_lo, t_hi]));
     put("particle_count", js(&n));
     put("materials", js(scene.materials()));
+    #[derive(Serialize)]
+    struct ParticleParameters<'a> {
+        radius: &'a [f64],
+        mass: Vec<f64>,
+        material: &'a [u32],
+        reference_temperature: &'a [f64],
+    }
     put(
         "particles",
-        js(&json!({
-            "radius": scene.radii(),
-            "mass": (0..n).map(|i| scene.mass(i)).collect::<Vec<_>>(),
-            "material": scene.material_indices(),
-            "reference_temperature": scene.temperatures(),
-        })),
+        js(&ParticleParameters {
+            radius: scene.radii(),
+            mass: (0..n).map(|i| scene.mass(i)).collect(),
+            material: scene.material_indices(),
+            reference_temperature: scene.temperatures(),
+        }),
     );
     put(
         "walls",
@@ -727,6 +929,29 @@ mod tests {
         assert_eq!(lo, crate::scene::DEFAULT_TEMPERATURE);
         // ½ v² / c_p = 250² / (2 · 448) K: the paper's peak rise.
         assert!((hi - lo - 250.0f64.powi(2) / 896.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn streamed_scene_toml_reads_back_equal() {
+        let mut s = Scene::paper();
+        s.add_wall([0.0, 0.0, -1.0], [0.0, 0.5, 2.0]).unwrap();
+        let mut odd = crate::Material::steel_4340();
+        odd.name = "my \"odd\" steel\\1".into();
+        odd.density = 1.0 / 3.0;
+        s.add_particle(
+            [1e-9, -0.0, 1e20],
+            [1.0 / 7.0, 0.0, -3.5e-300],
+            0.1,
+            &odd,
+            301.0,
+        )
+        .unwrap();
+        s.allow_initial_overlap = true;
+        s.run.dt = None;
+        let mut out = Vec::new();
+        write_scene_toml(&s, &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert_eq!(Scene::from_toml_str(&text).unwrap(), s, "{text}");
     }
 
     #[test]

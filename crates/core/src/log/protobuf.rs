@@ -7,7 +7,6 @@
 //! at memory speed.
 
 use crate::error::{Error, Result};
-use crate::run::Frame;
 use prost::Message as _;
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::{
@@ -131,42 +130,43 @@ fn put_packed(buf: &mut Vec<u8>, field: u32, count: usize, values: impl Iterator
     debug_assert_eq!(buf.len() - start, 8 * count);
 }
 
-/// Appends the `thermodem.Particles` encoding of `frame` to `buf`. `temperature` holds the
-/// frame's per-particle temperatures (computed once per frame and shared with `/scene`).
-pub fn encode_particles(frame: &Frame<'_>, temperature: &[f64], buf: &mut Vec<u8>) {
-    let n = frame.state.len();
+/// One frame's values, as the logger captured them: what `/particles` (and `/scene`) encode.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameView<'a> {
+    /// Step index.
+    pub step: u64,
+    /// Simulation time [s].
+    pub time: f64,
+    /// Positions [m].
+    pub position: &'a [[f64; 3]],
+    /// Velocities [m/s] (empty when `/particles` is off).
+    pub velocity: &'a [[f64; 3]],
+    /// Densities [kg/m³] (empty when `/particles` is off).
+    pub density: &'a [f64],
+    /// Pressures [Pa] (empty when `/particles` is off).
+    pub pressure: &'a [f64],
+    /// Internal energies [J] (empty when `/particles` is off).
+    pub internal_energy: &'a [f64],
+    /// Temperatures [K].
+    pub temperature: &'a [f64],
+}
+
+/// Appends the `thermodem.Particles` encoding of `f` to `buf`.
+pub fn encode_particles(f: &FrameView<'_>, buf: &mut Vec<u8>) {
+    let n = f.position.len();
     buf.reserve(64 + 80 * n);
     put_tag(buf, F_STEP, 0);
-    put_varint(buf, frame.step);
+    put_varint(buf, f.step);
     put_tag(buf, F_TIME, 1);
-    buf.extend_from_slice(&frame.time.to_le_bytes());
+    buf.extend_from_slice(&f.time.to_le_bytes());
     put_tag(buf, F_COUNT, 0);
     put_varint(buf, n as u64);
-    let pos = &frame.state.position;
-    put_packed(
-        buf,
-        F_POSITION,
-        3 * n,
-        pos.iter().flat_map(|p| [p.x, p.y, p.z]),
-    );
-    put_packed(
-        buf,
-        F_VELOCITY,
-        3 * n,
-        (0..n).flat_map(|i| {
-            let v = frame.velocity(i);
-            [v.x, v.y, v.z]
-        }),
-    );
-    put_packed(buf, F_DENSITY, n, (0..n).map(|i| frame.density(i)));
-    put_packed(buf, F_PRESSURE, n, frame.eval.pressure.iter().copied());
-    put_packed(
-        buf,
-        F_INTERNAL_ENERGY,
-        n,
-        frame.state.internal_energy.iter().copied(),
-    );
-    put_packed(buf, F_TEMPERATURE, n, temperature.iter().copied());
+    put_packed(buf, F_POSITION, 3 * n, f.position.iter().flatten().copied());
+    put_packed(buf, F_VELOCITY, 3 * n, f.velocity.iter().flatten().copied());
+    put_packed(buf, F_DENSITY, n, f.density.iter().copied());
+    put_packed(buf, F_PRESSURE, n, f.pressure.iter().copied());
+    put_packed(buf, F_INTERNAL_ENERGY, n, f.internal_energy.iter().copied());
+    put_packed(buf, F_TEMPERATURE, n, f.temperature.iter().copied());
 }
 
 /// A decoded `thermodem.Particles` message.
