@@ -26,6 +26,7 @@ from ._core import (
     steppers,
 )
 from ._run import SCENE, Run, load_run, simulate
+from .log import read_mcap
 
 __all__ = [
     "DEFAULT_TEMPERATURE",
@@ -43,6 +44,7 @@ __all__ = [
     "auto_dt",
     "load_run",
     "materials",
+    "read_mcap",
     "simulate",
     "steppers",
 ]

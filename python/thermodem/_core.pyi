@@ -221,9 +221,19 @@ def run(
     scene: Scene,
     settings: Optional[RunSettings] = None,
     progress: Optional[Callable[[int, int], Any]] = None,
+    log: Optional[str] = None,
+    log_channels: Optional[List[str]] = None,
 ) -> Dict[str, Any]:
     """Runs `scene` with the GIL released; returns the recorded arrays, "summary" and
-    "settings". The public entry point is `thermodem.simulate`."""
+    "settings". `log` streams the run to an MCAP file. The public entry point is
+    `thermodem.simulate`."""
+
+def read_mcap(path: str) -> Dict[str, Any]:
+    """Reads an MCAP run log: `run`'s dict plus "scene_toml", "metadata", "error",
+    "relative_error", "library", "message_counts". Public: `thermodem.read_mcap`."""
+
+def inspect_mcap(path: str) -> Dict[str, Any]:
+    """An MCAP run log's header, channels, attachments, metadata and summary."""
 
 def steppers() -> List[str]:
     """Names of the time steppers."""

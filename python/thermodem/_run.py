@@ -33,7 +33,7 @@ ARRAYS: Dict[str, tuple] = {
 }
 
 #: Suffixes `simulate(..., log=PATH)` and `Run.save` write.
-LOG_FORMATS = (".npz",)
+LOG_FORMATS = (".npz", ".mcap")
 
 _NPZ_FORMAT = "thermodem-run-npz/1"
 
@@ -81,6 +81,10 @@ class Run:
     total_energy: np.ndarray
     scene: Scene
     settings: RunSettings
+    #: Metadata records of the MCAP log (`read_mcap`, or `simulate(log="x.mcap")`), else None.
+    metadata: Optional[Dict[str, Any]] = None
+    #: The log's `error` record when its run stopped early (`read_mcap`), else None.
+    error: Optional[Dict[str, Any]] = None
 
     def __init__(
         self,
@@ -212,6 +216,7 @@ def simulate(
     energy_tolerance: Any = SCENE,
     settings: Optional[RunSettings] = None,
     log: Optional[PathLike] = None,
+    log_channels: Optional[Any] = None,
     progress: Union[bool, Callable[[int, int], None]] = False,
 ) -> Run:
     """Runs `scene` and returns the recorded `Run`.
@@ -227,7 +232,10 @@ def simulate(
     - `record_every`: record a frame every this many steps (plus the first and last state).
     - `energy_tolerance`: stop with `NumericalError` once |E - E0|/E0 exceeds it (None: never).
 
-    `log=PATH` also writes the run to a file whose suffix picks the format (`.npz`).
+    `log=PATH` also writes the run to a file whose suffix picks the format: `.npz` (saved at
+    the end), or `.mcap` (streamed while stepping, openable in Foxglove, read back with
+    `thermodem.read_mcap`; docs/LOG_FORMAT.md), whose channels `log_channels` selects among
+    "particles", "energy" and "scene" (default: all).
     `progress=True` shows a progress bar (tqdm when installed); a callable
     `f(steps_done, steps_total)` is called instead. The GIL is released while stepping, and
     Ctrl-C stops the run with `KeyboardInterrupt`.
@@ -250,10 +258,19 @@ def simulate(
     }
     run_settings = base.replace(**changes) if changes else base
     log_path = None if log is None else _log_path(log)
+    mcap = log_path is not None and log_path.suffix.lower() == ".mcap"
+    if log_channels is not None and not mcap:
+        raise TypeError("log_channels: only for an .mcap log")
+    channels = None if log_channels is None else list(log_channels)
     with Progress(progress) as callback:
-        data = _core.run(scene, run_settings, callback)
+        if mcap:
+            data = _core.run(scene, run_settings, callback, str(log_path), channels)
+        else:
+            data = _core.run(scene, run_settings, callback)
     summary = data.pop("summary")
     run = Run(data, summary, scene.copy(), data.pop("settings"))
-    if log_path is not None:
+    if mcap:
+        run.metadata = _core.inspect_mcap(str(log_path))["metadata"]
+    elif log_path is not None:
         run.save(log_path)
     return run

@@ -2,6 +2,7 @@
 
     thermodem paper [--stepper S] [--dt DT] [--json] [--plot DIR] [--log FILE]
     thermodem run SCENE.toml [--stepper S] [--dt DT] [--t-end T] [--json] [--log FILE]
+    thermodem inspect FILE.mcap
 
 User errors (bad input, missing files, unstable runs, Ctrl-C) print one line on stderr and exit
 non-zero without a traceback: 1 for an error, 2 for a bad command line, 130 for Ctrl-C.
@@ -54,7 +55,15 @@ def _add_run_options(p: argparse.ArgumentParser, dt_help: str) -> None:
     p.add_argument(
         "--log",
         metavar="FILE",
-        help="also write the run to FILE (format by suffix: .npz)",
+        help="also write the run to FILE (format by suffix: .npz, or .mcap streamed while "
+        "stepping, for Foxglove and thermodem.read_mcap)",
+    )
+    p.add_argument(
+        "--log-channels",
+        metavar="CH,...",
+        type=lambda s: [c for c in s.split(",") if c],
+        default=None,
+        help="channels of an .mcap log: particles,energy,scene (default: all)",
     )
     p.add_argument(
         "--progress", action="store_true", help="show a progress bar on stderr"
@@ -97,7 +106,23 @@ def _parser() -> argparse.ArgumentParser:
         "--t-end", type=_seconds, default=SCENE, metavar="T", help="end time [s] (default: the scene's)"
     )
     run.set_defaults(func=_cmd_run)
+
+    inspect = sub.add_parser(
+        "inspect",
+        help="print what an MCAP run log holds",
+        description="Prints an MCAP run log's header, channels with their message counts, "
+        "attachments, metadata and the run's summary (or the error that stopped it).",
+    )
+    inspect.add_argument("file", metavar="FILE.mcap", help="the run log")
+    inspect.set_defaults(func=_cmd_inspect)
     return parser
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .log import inspect_text
+
+    print(inspect_text(args.file))
+    return 0
 
 
 def _simulate(scene: _core.Scene, args: argparse.Namespace) -> Run:
@@ -107,6 +132,7 @@ def _simulate(scene: _core.Scene, args: argparse.Namespace) -> Run:
         dt=args.dt,
         t_end=getattr(args, "t_end", SCENE),
         log=args.log,
+        log_channels=args.log_channels,
         progress=args.progress,
     )
 

@@ -95,7 +95,7 @@ def test_user_errors_are_one_line(tmp_path: Path) -> None:
     assert_one_line_error(cli("paper", "--dt", "0"), "dt = 0")
     assert_one_line_error(cli("paper", "--dt", "1e-7", "--stepper", "verlet"),
                           "relative energy error")
-    assert_one_line_error(cli("paper", "--log", str(tmp_path / "run.mcap")), "log", ".npz")
+    assert_one_line_error(cli("paper", "--log", str(tmp_path / "run.csv")), "log", ".npz", ".mcap")
     overlap = tmp_path / "overlap.toml"
     overlap.write_text("[[particles]]\nposition = [0.0, 0.0, 0.0]\nradius = 0.01\nmaterial = 'steel-4340'\n"
                        "[[particles]]\nposition = [0.015, 0.0, 0.0]\nradius = 0.01\nmaterial = 'steel-4340'\n")

@@ -6,6 +6,7 @@
 
 mod convert;
 mod errors;
+mod log;
 mod material;
 mod run;
 mod scene;
@@ -47,6 +48,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scene::PyScene>()?;
     m.add_class::<settings::PyRunSettings>()?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(log::read_mcap, m)?)?;
+    m.add_function(wrap_pyfunction!(log::inspect_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(steppers, m)?)?;
     m.add_function(wrap_pyfunction!(materials, m)?)?;
     m.add_function(wrap_pyfunction!(auto_dt, m)?)?;

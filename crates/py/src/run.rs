@@ -11,7 +11,7 @@ use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::time::{Duration, Instant};
-use thermodem_core::{simulate, Frame, Observer, Recorder, Result as CoreResult};
+use thermodem_core::{simulate, Frame, Observer, Recorder, Result as CoreResult, Tee};
 
 /// How often the stepping thread re-attaches to Python to check for signals and report
 /// progress.
@@ -119,13 +119,18 @@ fn estimate_steps(scene: &thermodem_core::Scene, s: &thermodem_core::RunSettings
 ///
 /// `progress(steps_done, steps_total)` is called before the first step, about every 50 ms
 /// while stepping, and after the last step.
+///
+/// `log=PATH` also streams the run to an MCAP file (`docs/LOG_FORMAT.md`), created before
+/// stepping starts; `log_channels` picks its channels (default: all).
 #[pyfunction]
-#[pyo3(signature = (scene, settings = None, progress = None))]
+#[pyo3(signature = (scene, settings = None, progress = None, log = None, log_channels = None))]
 pub fn run<'py>(
     py: Python<'py>,
     scene: PyRef<'py, PyScene>,
     settings: Option<PyRef<'py, PyRunSettings>>,
     progress: Option<Py<PyAny>>,
+    log: Option<String>,
+    log_channels: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let settings = match settings {
         Some(s) => s.inner.clone(),
@@ -136,8 +141,21 @@ pub fn run<'py>(
     if let Some(cb) = &progress {
         cb.call1(py, (0u64, total))?;
     }
+    let mut logger = match &log {
+        Some(path) => Some(crate::log::create_logger(
+            py,
+            path,
+            core_scene,
+            &settings,
+            log_channels,
+        )?),
+        None => None,
+    };
     let mut obs = PyObserver::new(progress, total);
-    let outcome = py.detach(|| simulate(core_scene, &settings, &mut obs));
+    let outcome = py.detach(|| match logger.as_mut() {
+        Some(l) => simulate(core_scene, &settings, &mut Tee(&mut obs, l)),
+        None => simulate(core_scene, &settings, &mut obs),
+    });
     let summary = match outcome {
         Ok(s) => s,
         Err(e) => {
@@ -151,11 +169,20 @@ pub fn run<'py>(
         cb.call1(py, (summary.steps, summary.steps))?;
     }
     let rec = std::mem::take(&mut obs.rec);
+    let d = PyDict::new(py);
+    frames_into(py, &d, rec)?;
+    d.set_item("summary", to_py(py, &summary)?)?;
+    d.set_item("settings", PyRunSettings { inner: settings })?;
+    Ok(d)
+}
+
+/// Puts the recorded frames into `d` as numpy arrays that take over the recorder's buffers
+/// (also used by `read_mcap`, so a logged run reads back as the same arrays).
+pub(crate) fn frames_into(py: Python<'_>, d: &Bound<'_, PyDict>, rec: Recorder) -> PyResult<()> {
     let (t, n) = (rec.frames(), rec.n);
     let shape_err = |e: numpy::ndarray::ShapeError| {
         pyo3::exceptions::PyRuntimeError::new_err(format!("recorder arrays: {e}"))
     };
-    let d = PyDict::new(py);
     let vec3 = |v: Vec<f64>| Array3::from_shape_vec((t, n, 3), v).map_err(shape_err);
     let per = |v: Vec<f64>| Array2::from_shape_vec((t, n), v).map_err(shape_err);
     d.set_item("time", Array1::from(rec.time).into_pyarray(py))?;
@@ -182,7 +209,5 @@ pub fn run<'py>(
         "total_energy",
         Array1::from(rec.total_energy).into_pyarray(py),
     )?;
-    d.set_item("summary", to_py(py, &summary)?)?;
-    d.set_item("settings", PyRunSettings { inner: settings })?;
-    Ok(d)
+    Ok(())
 }
