@@ -3,6 +3,7 @@
     thermodem paper [--stepper S] [--dt DT] [--json] [--plot DIR] [--log FILE]
     thermodem run SCENE.toml [--stepper S] [--dt DT] [--t-end T] [--json] [--log FILE]
     thermodem inspect FILE.mcap
+    thermodem bench work-precision [--out DIR] [--quick]
 
 User errors (bad input, missing files, unstable runs, Ctrl-C) print one line on stderr and exit
 non-zero without a traceback: 1 for an error, 2 for a bad command line, 130 for Ctrl-C.
@@ -115,6 +116,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     inspect.add_argument("file", metavar="FILE.mcap", help="the run log")
     inspect.set_defaults(func=_cmd_inspect)
+    from .bench import add_parser as add_bench_parser  # `thermodem bench work-precision`
+
+    add_bench_parser(sub)
     return parser
 
 
