@@ -59,7 +59,7 @@ def test_embedded_reference_is_the_stored_one() -> None:
 def test_every_thermodem_method_runs_and_converges(quick: Tuple[str, Path]) -> None:
     stdout, out = quick
     by = series(out)
-    assert len(methods("thermodem")) == 14
+    assert len(methods("thermodem")) == 12  # 3 fixed, 3 events-dt, 3 events-rtol, 2 adaptive, dop853 dt
     for case in bench.CASES:
         assert f"== {case.key}:" in stdout
         for m in methods("thermodem"):
