@@ -107,6 +107,9 @@ class RunSettings:
         t_end: float = 25e-6,
         record_every: int = 10,
         energy_tolerance: Optional[float] = 1e-3,
+        events: bool = False,
+        rtol: Optional[float] = None,
+        threads: Optional[int] = None,
     ) -> None: ...
     def replace(
         self,
@@ -116,7 +119,16 @@ class RunSettings:
         t_end: float = ...,
         record_every: int = ...,
         energy_tolerance: Optional[float] = ...,
+        events: bool = ...,
+        rtol: Optional[float] = ...,
+        threads: Optional[int] = ...,
     ) -> RunSettings: ...
+    @property
+    def events(self) -> bool:
+        """Whether contact events are located (always for dopri5/dop853, and with rtol and dt=None)."""
+    @property
+    def rtol(self) -> Optional[float]:
+        """Relative tolerance of event-driven runs; None = 1e-9 there."""
     @property
     def stepper(self) -> str: ...
     @property
@@ -131,6 +143,9 @@ class RunSettings:
     @property
     def energy_tolerance(self) -> Optional[float]:
         """NumericalError once |E - E0|/E0 exceeds this; None disables the check."""
+    @property
+    def threads(self) -> Optional[int]:
+        """Threads of the pair loop; None = RAYON_NUM_THREADS, else one per logical CPU."""
     def to_dict(self) -> Dict[str, Any]: ...
     def __eq__(self, other: object) -> bool: ...
     def __getnewargs_ex__(self) -> Tuple[Tuple[()], Dict[str, Any]]: ...

@@ -27,6 +27,7 @@ ARRAYS: Dict[str, tuple] = {
     "pressure": ("(T, N)", "Pa"),
     "internal_energy": ("(T, N)", "J"),
     "temperature": ("(T, N)", "K"),
+    "entropy": ("(T, N)", "J/K"),
     "kinetic_energy": ("(T,)", "J"),
     "internal_energy_total": ("(T,)", "J"),
     "total_energy": ("(T,)", "J"),
@@ -64,7 +65,8 @@ class Run:
 
     Frames are every `record_every`-th step plus the initial and the final state. With T frames
     and N particles: `time` (T,) [s], `step` (T,), `position`/`velocity` (T, N, 3) [m, m/s],
-    `density` [kg/m³], `pressure` [Pa], `internal_energy` [J], `temperature` [K] (T, N), and
+    `density` [kg/m³], `pressure` [Pa], `internal_energy` [J], `temperature` [K],
+    `entropy` [J/K] (T, N; relative to the reference state, zero without dissipation), and
     `kinetic_energy`, `internal_energy_total`, `total_energy` (T,) [J].
     """
 
@@ -76,6 +78,7 @@ class Run:
     pressure: np.ndarray
     internal_energy: np.ndarray
     temperature: np.ndarray
+    entropy: np.ndarray
     kinetic_energy: np.ndarray
     internal_energy_total: np.ndarray
     total_energy: np.ndarray
@@ -214,10 +217,13 @@ def simulate(
     stepper: Any = SCENE,
     record_every: Any = SCENE,
     energy_tolerance: Any = SCENE,
+    events: Any = SCENE,
+    rtol: Any = SCENE,
     settings: Optional[RunSettings] = None,
     log: Optional[PathLike] = None,
     log_channels: Optional[Any] = None,
     progress: Union[bool, Callable[[int, int], None]] = False,
+    **more_settings: Any,
 ) -> Run:
     """Runs `scene` and returns the recorded `Run`.
 
@@ -231,6 +237,14 @@ def simulate(
     - `stepper`: one of `thermodem.steppers()` ("rk4", "verlet", "yoshida4").
     - `record_every`: record a frame every this many steps (plus the first and last state).
     - `energy_tolerance`: stop with `NumericalError` once |E - E0|/E0 exceeds it (None: never).
+    - `events`: locate contact onsets, separations and pressure peaks and land steps on them;
+      contact-free stretches become one exact drift (`docs/MODEL.md` §Events).
+    - `rtol`: relative tolerance. With `dt=None` it makes the run event-driven and picks the
+      step from the tolerance; given without a `stepper`, it also selects "dop853", the
+      cheapest configuration at every tolerance in the work-precision benchmark.
+
+    Any other keyword is a field of `RunSettings` (e.g. `threads`), applied the same way; an
+    unknown one is a TypeError.
 
     `log=PATH` also writes the run to a file whose suffix picks the format: `.npz` (saved at
     the end), or `.mcap` (streamed while stepping, openable in Foxglove, read back with
@@ -253,9 +267,15 @@ def simulate(
             ("stepper", stepper),
             ("record_every", record_every),
             ("energy_tolerance", energy_tolerance),
+            ("events", events),
+            ("rtol", rtol),
         )
         if v is not SCENE
     }
+    changes.update(more_settings)
+    if rtol is not SCENE and rtol is not None and stepper is SCENE and dt in (SCENE, None):
+        changes["stepper"] = "dop853"
+        changes["dt"] = None
     run_settings = base.replace(**changes) if changes else base
     log_path = None if log is None else _log_path(log)
     mcap = log_path is not None and log_path.suffix.lower() == ".mcap"

@@ -85,9 +85,10 @@ impl RunSettings {
         Ok(())
     }
 
-    /// Whether the run is event-driven.
+    /// Whether the run is event-driven: asked for, an adaptive stepper, or a tolerance with
+    /// no fixed step (the cheapest way to meet a tolerance is always event-driven).
     pub fn event_driven(&self) -> bool {
-        self.events || self.stepper.adaptive()
+        self.events || self.stepper.adaptive() || (self.rtol.is_some() && self.dt.is_none())
     }
 }
 
@@ -206,8 +207,10 @@ impl Frame<'_> {
     /// ([`Properties::entropy`]).
     #[inline]
     pub fn entropy(&self, i: usize) -> f64 {
-        self.props
-            .entropy(i, self.eval.volume[i], self.state.internal_energy[i])
+        // From the density as recorded (not the volume), so that a log, which stores
+        // densities, reproduces the value bit for bit.
+        let v = self.props.mass[i] / self.density(i);
+        self.props.entropy(i, v, self.state.internal_energy[i])
     }
 }
 

@@ -197,6 +197,8 @@ pub(crate) fn frames_into(py: Python<'_>, d: &Bound<'_, PyDict>, rec: Recorder) 
         per(rec.internal_energy)?.into_pyarray(py),
     )?;
     d.set_item("temperature", per(rec.temperature)?.into_pyarray(py))?;
+    // Entropy relative to the reference state [J/K] (zero without dissipation).
+    d.set_item("entropy", per(rec.entropy)?.into_pyarray(py))?;
     d.set_item(
         "kinetic_energy",
         Array1::from(rec.kinetic_energy).into_pyarray(py),

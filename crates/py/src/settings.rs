@@ -1,19 +1,116 @@
 //! `thermodem.RunSettings`: how to run a scene, as one immutable value.
 //!
 //! `thermodem.simulate(scene, **keywords)` starts from the scene's stored settings and applies
-//! its keywords through [`PyRunSettings::replace`]. A new setting of the core is exposed by one
-//! arm in [`apply`], one getter, and one keyword in the Python `simulate` signature.
+//! its keywords through [`PyRunSettings::replace`]. Every field of the core's `RunSettings` is
+//! a keyword: the common ones have their own arm in [`apply`] (for messages that name the
+//! expected type), any other goes through serde, so a setting the core adds works from Python
+//! at once; give it a getter here and a line in `_core.pyi`.
 
 use crate::convert::{float, to_py, type_name};
 use crate::errors::{scene_error, to_pyerr};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt, PyTuple};
+use std::sync::OnceLock;
 use thermodem_core::{RunSettings, StepperKind};
 
-/// Names accepted by [`apply`], in documentation order.
-pub const KEYS: [&str; 5] = ["stepper", "dt", "t_end", "record_every", "energy_tolerance"];
+/// The core's setting names in declaration order, read once off serde's own list (the message
+/// for an unknown field under `deny_unknown_fields`).
+pub fn keys() -> &'static [String] {
+    static KEYS: OnceLock<Vec<String>> = OnceLock::new();
+    KEYS.get_or_init(|| {
+        let probe = serde_json::json!({ "?": 0 });
+        let msg = match serde_json::from_value::<RunSettings>(probe) {
+            Err(e) => e.to_string(),
+            Ok(_) => String::new(),
+        };
+        let listed: Vec<String> = msg
+            .split_once("expected one of ")
+            .map(|(_, rest)| {
+                rest.split(',')
+                    .map(|k| k.trim().trim_matches('`').to_string())
+                    .filter(|k| !k.is_empty())
+                    .collect()
+            })
+            .unwrap_or_default();
+        if !listed.is_empty() {
+            return listed;
+        }
+        // serde's wording changed: fall back to what the defaults serialise
+        match serde_json::to_value(RunSettings::default()) {
+            Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
+            _ => Vec::new(),
+        }
+    })
+}
 
+/// A Python value as JSON, for the settings that go through serde.
+fn py_to_json(v: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
+    use pyo3::types::{PyBool, PyFloat, PyList, PyString};
+    use serde_json::Value;
+    Ok(if v.is_none() {
+        Value::Null
+    } else if let Ok(b) = v.cast::<PyBool>() {
+        Value::Bool(b.is_true())
+    } else if v.is_instance_of::<PyInt>() {
+        let i: i128 = v.extract()?;
+        match (u64::try_from(i), i64::try_from(i)) {
+            (Ok(u), _) => Value::from(u),
+            (_, Ok(n)) => Value::from(n),
+            _ => Value::from(i as f64),
+        }
+    } else if let Ok(f) = v.cast::<PyFloat>() {
+        serde_json::Number::from_f64(f.value()).map_or(Value::Null, Value::Number)
+    } else if let Ok(s) = v.cast::<PyString>() {
+        Value::String(s.to_string())
+    } else if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        Value::Array(
+            v.try_iter()?
+                .map(|x| py_to_json(&x?))
+                .collect::<PyResult<Vec<_>>>()?,
+        )
+    } else {
+        return Err(PyTypeError::new_err(format!(
+            "expected None, a bool, a number, a str or a list, got {}",
+            type_name(v)
+        )));
+    })
+}
+
+/// Sets `key` through serde: the core's own types decide what is valid.
+fn apply_generic(
+    py: Python<'_>,
+    s: &mut RunSettings,
+    key: &str,
+    v: &Bound<'_, PyAny>,
+) -> PyResult<()> {
+    if !keys().iter().any(|k| k == key) {
+        return Err(PyTypeError::new_err(format!(
+            "unknown run setting {key:?} (settings: {})",
+            keys().join(", ")
+        )));
+    }
+    let value = py_to_json(v).map_err(|e| PyTypeError::new_err(format!("{key}: {e}")))?;
+    let mut obj = match serde_json::to_value(&*s) {
+        Ok(serde_json::Value::Object(m)) => m,
+        _ => {
+            return Err(PyTypeError::new_err(
+                "run settings do not serialise to a table",
+            ))
+        }
+    };
+    // Unset optionals are left out of the serialised form; left out they would come back as
+    // their defaults (energy_tolerance's is Some), so say None explicitly.
+    for k in keys() {
+        obj.entry(k.clone()).or_insert(serde_json::Value::Null);
+    }
+    obj.insert(key.to_string(), value);
+    *s = serde_json::from_value(serde_json::Value::Object(obj)).map_err(|e| {
+        let shown = v.repr().map(|r| r.to_string()).unwrap_or_default();
+        scene_error(py, key, shown, &e.to_string())
+    })?;
+    Ok(())
+}
 /// Run settings: stepper, step size, end time, recording interval, energy tolerance (SI units).
 #[pyclass(module = "thermodem", name = "RunSettings", frozen, eq)]
 #[derive(Clone, PartialEq)]
@@ -64,12 +161,16 @@ pub fn apply(
                     s.record_every = n as u64;
                 }
                 "energy_tolerance" => s.energy_tolerance = optional_float(&v, "energy_tolerance")?,
-                other => {
-                    return Err(PyTypeError::new_err(format!(
-                        "unknown run setting {other:?} (settings: {})",
-                        KEYS.join(", ")
-                    )))
+                "events" => {
+                    s.events = v.extract().map_err(|_| {
+                        PyTypeError::new_err(format!(
+                            "events: expected a bool, got {}",
+                            type_name(&v)
+                        ))
+                    })?
                 }
+                "rtol" => s.rtol = optional_float(&v, "rtol")?,
+                other => apply_generic(py, s, other, &v)?,
             }
         }
     }
@@ -78,8 +179,8 @@ pub fn apply(
 
 #[pymethods]
 impl PyRunSettings {
-    /// Settings from keywords (`stepper`, `dt`, `t_end`, `record_every`, `energy_tolerance`);
-    /// the rest take the core's defaults.
+    /// Settings from keywords (`stepper`, `dt`, `t_end`, `record_every`, `energy_tolerance`,
+    /// `events`, `rtol`, `threads`, ...); the rest take the core's defaults.
     #[new]
     #[pyo3(signature = (**settings))]
     fn new(py: Python<'_>, settings: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
@@ -122,13 +223,39 @@ impl PyRunSettings {
         self.inner.energy_tolerance
     }
 
-    /// The settings as a dict (the constructor's keywords).
+    /// Whether contact events are located and steps land on them (always for the adaptive
+    /// steppers, and whenever `rtol` is set with `dt = None`).
+    #[getter]
+    fn events(&self) -> bool {
+        self.inner.events
+    }
+    /// Relative tolerance of event-driven runs; None = 1e-9 there.
+    #[getter]
+    fn rtol(&self) -> Option<f64> {
+        self.inner.rtol
+    }
+
+    /// Threads of the pair loop; None = RAYON_NUM_THREADS, else one per logical CPU.
+    #[getter]
+    fn threads(&self) -> Option<usize> {
+        self.inner.threads
+    }
+
+    /// The settings as a dict (the constructor's keywords), every setting named, in order.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = to_py(py, &self.inner)?.cast_into::<PyDict>()?;
-        // The file form omits unset optionals; the dict names every setting.
-        for k in ["dt", "energy_tolerance"] {
-            if !d.contains(k)? {
-                d.set_item(k, py.None())?;
+        let given = to_py(py, &self.inner)?.cast_into::<PyDict>()?;
+        // The file form omits unset optionals: they are None here.
+        let d = PyDict::new(py);
+        for k in keys() {
+            let v = match given.get_item(k)? {
+                Some(v) => v,
+                None => py.None().into_bound(py),
+            };
+            d.set_item(k, v)?;
+        }
+        for (k, v) in given.iter() {
+            if !d.contains(&k)? {
+                d.set_item(k, v)?;
             }
         }
         Ok(d)
@@ -137,10 +264,8 @@ impl PyRunSettings {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let d = self.to_dict(py)?;
         let mut parts = Vec::new();
-        for k in KEYS {
-            if let Some(v) = d.get_item(k)? {
-                parts.push(format!("{k}={}", v.repr()?));
-            }
+        for (k, v) in d.iter() {
+            parts.push(format!("{k}={}", v.repr()?));
         }
         Ok(format!("RunSettings({})", parts.join(", ")))
     }

@@ -65,8 +65,13 @@ pub enum StepperKind {
 
 impl StepperKind {
     /// Every stepper, in documentation order.
-    pub const ALL: [StepperKind; 3] =
-        [StepperKind::Rk4, StepperKind::Verlet, StepperKind::Yoshida4];
+    pub const ALL: [StepperKind; 5] = [
+        StepperKind::Rk4,
+        StepperKind::Verlet,
+        StepperKind::Yoshida4,
+        StepperKind::Dopri5,
+        StepperKind::Dop853,
+    ];
 
     /// The stepper's name.
     pub fn name(self) -> &'static str {
