@@ -161,9 +161,11 @@ def test_run_settings() -> None:
     assert (d.stepper, d.dt, d.t_end, d.record_every) == ("rk4", None, 25e-6, 10)
     r = d.replace(stepper="verlet", dt=2e-9)
     assert (r.stepper, r.dt) == ("verlet", 2e-9) and d.stepper == "rk4"
-    assert r.to_dict() == dict(stepper="verlet", dt=2e-9, t_end=25e-6, record_every=10,
-                               energy_tolerance=d.energy_tolerance)
-    assert td.RunSettings(**r.to_dict()) == r
+    as_dict = r.to_dict()
+    assert list(as_dict)[:5] == ["stepper", "dt", "t_end", "record_every", "energy_tolerance"]
+    assert as_dict["stepper"] == "verlet" and as_dict["dt"] == 2e-9
+    assert td.RunSettings(**as_dict) == r
+    assert td.RunSettings(**d.replace(energy_tolerance=None).to_dict()).energy_tolerance is None
     with pytest.raises(AttributeError):
         r.dt = 1.0  # type: ignore[misc]  # immutable: use replace
     s = td.Scene()
@@ -171,6 +173,22 @@ def test_run_settings() -> None:
     assert s.run == r
     with pytest.raises(TypeError):
         s.run = {"dt": 1e-9}  # type: ignore[assignment]
+
+
+def test_every_core_setting_is_a_keyword() -> None:
+    """Settings without an arm of their own go through serde, with the core's types."""
+    r = td.RunSettings(threads=2)
+    assert r.threads == 2 and r.to_dict()["threads"] == 2
+    assert r.replace(threads=None).threads is None
+    with pytest.raises(td.SceneError, match="invalid threads = 0"):
+        td.RunSettings(threads=0)
+    with pytest.raises(td.SceneError) as e:
+        td.RunSettings(threads="two")
+    assert e.value.field == "threads" and "invalid type" in str(e.value)
+    run = td.simulate(td.Scene.paper(), t_end=1e-6, threads=1)
+    assert run.settings.threads == 1
+    with pytest.raises(TypeError, match='unknown run setting "treads"'):
+        td.simulate(td.Scene.paper(), t_end=1e-6, treads=1)
 
 
 def test_auto_dt_rule() -> None:
