@@ -6,50 +6,18 @@
 //! ```
 //!
 //! Cases (from issue 4): the paper's example recording 1000 frames (RK4, 1 ns, 25 μs, a frame
-//! every 25 steps) and a 32 000-sphere fcc bed (20³ cells, nearest neighbours pre-compressed
-//! by 10⁻⁴ of the diameter, velocity Verlet, automatic step) recording 100 frames over two
-//! contact times (a frame every 40 steps), and the same bed recording a frame every 10 steps
-//! as a stress case. Each case alternates plain and logged runs `REPEATS` times (default 5)
+//! every 25 steps) and a 32 000-sphere fcc bed (`scenes::FccBed` with 20³ cells: nearest
+//! neighbours pre-compressed by 10⁻⁴ of the diameter, in a box; velocity Verlet at the
+//! automatic step) recording 100 frames a frame every 40 steps, and the same bed recording a
+//! frame every 10 steps as a stress case. Each case alternates plain and logged runs `REPEATS` times (default 5)
 //! and reports medians of wall time and of process CPU time (user + system, all threads: the
 //! logger's writer thread competes with the stepping threads for the same cores, so CPU time is
 //! the cost a loaded machine sees); overhead = logged / plain − 1.
 
 use std::time::Instant;
 use thermodem::log::{LogOptions, McapLogger};
-use thermodem::{simulate, Material, NoObserver, RunSettings, Scene, StepperKind};
-
-/// An fcc bed of `cells`³ cubic cells (4 spheres each), nearest neighbours overlapping by
-/// `overlap` of the diameter so elastic waves run through it, in a six-wall box.
-fn fcc_bed(cells: usize, radius: f64, overlap: f64) -> Scene {
-    let steel = Material::steel_4340();
-    let a = 2.0 * std::f64::consts::SQRT_2 * radius * (1.0 - overlap);
-    let gap = radius * (1.0 - overlap);
-    let mut s = Scene::new();
-    let basis = [
-        [0.0, 0.0, 0.0],
-        [0.5, 0.5, 0.0],
-        [0.5, 0.0, 0.5],
-        [0.0, 0.5, 0.5],
-    ];
-    for i in 0..cells {
-        for j in 0..cells {
-            for k in 0..cells {
-                for b in basis {
-                    let p = [
-                        gap + a * (i as f64 + b[0]),
-                        gap + a * (j as f64 + b[1]),
-                        gap + a * (k as f64 + b[2]),
-                    ];
-                    s.add_particle(p, [0.0; 3], radius, &steel, 298.15).unwrap();
-                }
-            }
-        }
-    }
-    let hi = gap + a * (cells as f64 - 0.5) + gap;
-    s.add_box([0.0; 3], [hi; 3]).unwrap();
-    s.allow_initial_overlap = true;
-    s
-}
+use thermodem::scenes::FccBed;
+use thermodem::{simulate, NoObserver, RunSettings, Scene, StepperKind};
 
 /// User + system CPU time of this process so far [s] (`/proc/self/stat`, clock ticks).
 fn cpu_time() -> f64 {
@@ -71,6 +39,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn case(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize) {
+    let _ = case_stats(name, scene, settings, repeats);
+}
+
+fn case_stats(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize) -> (f64, f64) {
     let path = std::env::temp_dir().join(format!(
         "thermodem-log-overhead-{}.mcap",
         std::process::id()
@@ -84,6 +56,8 @@ fn case(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize) {
         plain.push(t.elapsed().as_secs_f64());
         plain_cpu.push(cpu_time() - c);
 
+        // A fresh file each time: truncating the last run's file is the filesystem's cost.
+        let _ = std::fs::remove_file(&path);
         let (t, c) = (Instant::now(), cpu_time());
         let mut logger =
             McapLogger::create(&path, scene, settings, &LogOptions::default()).unwrap();
@@ -95,6 +69,10 @@ fn case(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize) {
     }
     let size = std::fs::metadata(&path).unwrap().len();
     std::fs::remove_file(&path).unwrap();
+    let best = (
+        plain.iter().copied().fold(f64::INFINITY, f64::min),
+        logged.iter().copied().fold(f64::INFINITY, f64::min),
+    );
     let (p, l) = (median(plain), median(logged));
     let (pc, lc) = (median(plain_cpu), median(logged_cpu));
     println!(
@@ -108,6 +86,13 @@ fn case(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize) {
         100.0 * (lc / pc - 1.0),
         1e3 * (lc - pc) / frames as f64,
     );
+    println!(
+        "  best: plain {:.4} s, logged {:.4} s, overhead {:+.1} %",
+        best.0,
+        best.1,
+        100.0 * (best.1 / best.0 - 1.0)
+    );
+    best
 }
 
 fn main() {
@@ -121,9 +106,15 @@ fn main() {
         record_every: 25,
         ..paper.run.clone()
     };
-    case("paper, 1000 frames", &paper, &settings, repeats);
+    // A paper run takes milliseconds: many repeats, so that CPU time (clock ticks) resolves.
+    case("paper, 1000 frames", &paper, &settings, 40 * repeats);
 
-    let bed = fcc_bed(20, 1e-3, 1e-4);
+    let bed = FccBed {
+        cells: [20, 20, 20],
+        ..FccBed::default()
+    }
+    .build()
+    .unwrap();
     let dt = thermodem::auto_dt(&bed);
     for record_every in [40, 10] {
         let settings = RunSettings {

@@ -90,8 +90,10 @@ def test_particles_decode_through_their_embedded_schema(logged) -> None:
         assert p.step == run.step[k] and p.time == run.time[k] and p.count == 2
         np.testing.assert_array_equal(np.reshape(p.position, (-1, 3)), run.position[k])
         np.testing.assert_array_equal(np.reshape(p.velocity, (-1, 3)), run.velocity[k])
-        for name in ("density", "pressure", "internal_energy", "temperature"):
-            np.testing.assert_array_equal(np.array(getattr(p, name)), getattr(run, name)[k])
+        for name in ("density", "pressure", "internal_energy", "temperature", "entropy"):
+            if hasattr(run, name):
+                np.testing.assert_array_equal(np.array(getattr(p, name)), getattr(run, name)[k])
+        assert len(p.entropy) == 2
 
 
 def test_scene_decodes_as_foxglove_scene_update(logged) -> None:

@@ -21,7 +21,7 @@
 //! values (only those the chosen channels need) into a batch of at least [`BATCH_BYTES`] or one
 //! frame; a background thread encodes, compresses and writes the other batch. Two batches of
 //! captured frames, one encoded message and zstd's window are all that is held: for N
-//! particles about 80 N bytes per captured frame and 111 N per encoded `/scene` message.
+//! particles about 88 N bytes per captured frame and 111 N per encoded `/scene` message.
 
 pub mod foxglove;
 pub mod protobuf;
@@ -230,6 +230,7 @@ struct Batch {
     pressure: Vec<f64>,
     internal_energy: Vec<f64>,
     temperature: Vec<f64>,
+    entropy: Vec<f64>,
 }
 
 impl Batch {
@@ -241,6 +242,7 @@ impl Batch {
         self.pressure.clear();
         self.internal_energy.clear();
         self.temperature.clear();
+        self.entropy.clear();
     }
 
     /// Bytes held (length, not capacity).
@@ -250,7 +252,8 @@ impl Batch {
             + 8 * (self.density.len()
                 + self.pressure.len()
                 + self.internal_energy.len()
-                + self.temperature.len())
+                + self.temperature.len()
+                + self.entropy.len())
     }
 
     /// Frame `k` of the batch.
@@ -272,6 +275,7 @@ impl Batch {
             pressure: part(&self.pressure, k, n),
             internal_energy: part(&self.internal_energy, k, n),
             temperature: part(&self.temperature, k, n),
+            entropy: part(&self.entropy, k, n),
         }
     }
 }
@@ -396,7 +400,9 @@ impl McapLogger {
                 .temperature_range
                 .unwrap_or_else(|| default_temperature_range(scene)),
         };
-        let (tx, rx) = mpsc::sync_channel::<Job>(0);
+        // One slot: handing a batch over never waits for the writer to wake up; the two-batch
+        // pool (`recycled`) is what bounds memory.
+        let (tx, rx) = mpsc::sync_channel::<Job>(1);
         let (back_tx, back_rx) = mpsc::channel::<Batch>();
         let worker = std::thread::Builder::new()
             .name("thermodem-mcap".into())
@@ -543,6 +549,7 @@ impl Observer for McapLogger {
             b.pressure.extend_from_slice(&f.eval.pressure);
             b.internal_energy
                 .extend_from_slice(&f.state.internal_energy);
+            b.entropy.extend((0..n).map(|i| f.entropy(i)));
         }
         self.frames += 1;
         self.last = Some((f.step, f.time));

@@ -3,7 +3,7 @@
 //! decoder. The `.proto` text it describes is [`PARTICLES_PROTO`], also in `docs/LOG_FORMAT.md`.
 //!
 //! Every per-particle quantity is a packed `repeated double`: on the wire that is one tag, one
-//! length and 8 N (or 24 N) little-endian bytes, so a 10⁵-particle frame is ~8 MB and encodes
+//! length and 8 N (or 24 N) little-endian bytes, so a 10⁵-particle frame is ~9 MB and encodes
 //! at memory speed.
 
 use crate::error::{Error, Result};
@@ -32,6 +32,7 @@ message Particles {
   repeated double pressure = 7 [packed = true];         // [Pa], N
   repeated double internal_energy = 8 [packed = true];  // [J], N
   repeated double temperature = 9 [packed = true];      // [K], N
+  repeated double entropy = 10 [packed = true];         // [J/K] relative to the reference state, N
 }
 "#;
 
@@ -44,6 +45,7 @@ const F_DENSITY: u32 = 6;
 const F_PRESSURE: u32 = 7;
 const F_INTERNAL_ENERGY: u32 = 8;
 const F_TEMPERATURE: u32 = 9;
+const F_ENTROPY: u32 = 10;
 
 /// The serialized `FileDescriptorSet` of `thermodem/particles.proto`: the MCAP schema data.
 pub fn particles_descriptor_set() -> Vec<u8> {
@@ -75,6 +77,7 @@ pub fn particles_descriptor_set() -> Vec<u8> {
             packed("pressure", F_PRESSURE),
             packed("internal_energy", F_INTERNAL_ENERGY),
             packed("temperature", F_TEMPERATURE),
+            packed("entropy", F_ENTROPY),
         ],
         ..Default::default()
     };
@@ -149,12 +152,14 @@ pub struct FrameView<'a> {
     pub internal_energy: &'a [f64],
     /// Temperatures [K].
     pub temperature: &'a [f64],
+    /// Entropies relative to the reference state [J/K] (empty when `/particles` is off).
+    pub entropy: &'a [f64],
 }
 
 /// Appends the `thermodem.Particles` encoding of `f` to `buf`.
 pub fn encode_particles(f: &FrameView<'_>, buf: &mut Vec<u8>) {
     let n = f.position.len();
-    buf.reserve(64 + 80 * n);
+    buf.reserve(64 + 88 * n);
     put_tag(buf, F_STEP, 0);
     put_varint(buf, f.step);
     put_tag(buf, F_TIME, 1);
@@ -167,6 +172,7 @@ pub fn encode_particles(f: &FrameView<'_>, buf: &mut Vec<u8>) {
     put_packed(buf, F_PRESSURE, n, f.pressure.iter().copied());
     put_packed(buf, F_INTERNAL_ENERGY, n, f.internal_energy.iter().copied());
     put_packed(buf, F_TEMPERATURE, n, f.temperature.iter().copied());
+    put_packed(buf, F_ENTROPY, n, f.entropy.iter().copied());
 }
 
 /// A decoded `thermodem.Particles` message.
@@ -190,6 +196,8 @@ pub struct Particles {
     pub internal_energy: Vec<f64>,
     /// Temperatures, N [K].
     pub temperature: Vec<f64>,
+    /// Entropies, N [J/K].
+    pub entropy: Vec<f64>,
 }
 
 fn bad(what: impl std::fmt::Display) -> Error {
@@ -251,6 +259,7 @@ pub fn decode_particles(data: &[u8]) -> Result<Particles> {
             F_PRESSURE => Some(&mut m.pressure),
             F_INTERNAL_ENERGY => Some(&mut m.internal_energy),
             F_TEMPERATURE => Some(&mut m.temperature),
+            F_ENTROPY => Some(&mut m.entropy),
             _ => None,
         };
         match (field, wire, target) {
@@ -290,6 +299,7 @@ pub fn decode_particles(data: &[u8]) -> Result<Particles> {
         ("pressure", m.pressure.len(), n),
         ("internal_energy", m.internal_energy.len(), n),
         ("temperature", m.temperature.len(), n),
+        ("entropy", m.entropy.len(), n),
     ] {
         if len != want {
             return Err(bad(format!(
@@ -321,7 +331,7 @@ mod tests {
             .iter()
             .filter(|x| x.label() == Label::Repeated)
             .collect();
-        assert_eq!(repeated.len(), 6);
+        assert_eq!(repeated.len(), 7);
         for x in repeated {
             assert_eq!(x.r#type(), Type::Double, "{}", x.name());
             assert!(x.options.as_ref().unwrap().packed(), "{}", x.name());

@@ -119,6 +119,7 @@ pub fn read(path: impl AsRef<Path>) -> Result<RunLog> {
                                 rec.pressure.extend_from_slice(&p.pressure);
                                 rec.internal_energy.extend_from_slice(&p.internal_energy);
                                 rec.temperature.extend_from_slice(&p.temperature);
+                                rec.entropy.extend_from_slice(&p.entropy);
                                 // Times come from /particles when it is logged, else /energy.
                                 rec.time.push(p.time);
                                 rec.step.push(p.step);
@@ -164,22 +165,6 @@ pub fn read(path: impl AsRef<Path>) -> Result<RunLog> {
     }
     if let Some(m) = out.metadata.get("summary") {
         out.summary = Some(summary_from_record(m).map_err(|e| io(path, super::chain(&e)))?);
-    }
-    // Entropy is a function of density and internal energy: recompute it exactly as the run
-    // did (`Frame::entropy`) rather than storing it.
-    if let (Some(text), false) = (&out.scene_toml, out.recorder.density.is_empty()) {
-        let scene = crate::scene::Scene::from_toml_str(text).map_err(|e| io(path, e))?;
-        let props = crate::state::Properties::from_scene(&scene);
-        let r = &mut out.recorder;
-        let n = r.n;
-        if props.len() == n {
-            r.entropy = (0..r.density.len())
-                .map(|k| {
-                    let i = k % n;
-                    props.entropy(i, props.mass[i] / r.density[k], r.internal_energy[k])
-                })
-                .collect();
-        }
     }
     Ok(out)
 }
