@@ -27,6 +27,7 @@ from ._core import (
 )
 from ._run import SCENE, Run, load_run, simulate
 from .log import read_mcap
+from .sweep import sweep  # needs thermodem[sweep] (dask, pandas) only when called
 
 __all__ = [
     "DEFAULT_TEMPERATURE",
@@ -47,4 +48,5 @@ __all__ = [
     "read_mcap",
     "simulate",
     "steppers",
+    "sweep",
 ]

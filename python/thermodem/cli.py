@@ -4,6 +4,7 @@
     thermodem run SCENE.toml [--stepper S] [--dt DT] [--t-end T] [--json] [--log FILE]
     thermodem inspect FILE.mcap
     thermodem bench work-precision [--out DIR] [--quick]
+    thermodem sweep SCENE.toml --vary PATH=start:stop:count|a,b,c ... [--scheduler ADDR] [--out DIR]
 
 User errors (bad input, missing files, unstable runs, Ctrl-C) print one line on stderr and exit
 non-zero without a traceback: 1 for an error, 2 for a bad command line, 130 for Ctrl-C.
@@ -119,6 +120,9 @@ def _parser() -> argparse.ArgumentParser:
     from .bench import add_parser as add_bench_parser  # `thermodem bench work-precision`
 
     add_bench_parser(sub)
+    from ._sweep_cli import add_parser as add_sweep_parser  # `thermodem sweep` (thermodem.sweep)
+
+    add_sweep_parser(sub)
     return parser
 
 
