@@ -50,7 +50,7 @@ import platform
 import statistics
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -194,9 +194,12 @@ class Point:
     param: str
     value: float
     status: str = "ok"  # "ok" or the error's one-line message
-    time_s: float = math.nan  # median of the timed repeats
+    time_s: float = math.nan  # median of the timed repeats on the run's clock (`clock`)
     time_min_s: float = math.nan
     repeats: int = 0
+    clock: str = "wall"  # "wall" (time.perf_counter) or "cpu" (time.process_time)
+    wall_s: float = math.nan  # median wall time
+    cpu_s: float = math.nan  # median CPU time of the process
     loop_s: float = math.nan  # thermodem: the stepping loop (summary wall_time); scipy: solve_ivp
     steps: int = 0
     evaluations: int = 0
@@ -217,19 +220,41 @@ class Budget:
     max_repeats: int
 
 
-def _timed(fn: Callable[[], Any], budget: Budget) -> Tuple[Any, List[float]]:
+@dataclass
+class Times:
+    """Wall and process-CPU times of repeated calls."""
+
+    wall: List[float] = field(default_factory=list)
+    cpu: List[float] = field(default_factory=list)
+
+    def add(self, fn: Callable[[], Any]) -> None:
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        c1, w1 = time.process_time(), time.perf_counter()
+        self.wall.append(w1 - w0)
+        self.cpu.append(c1 - c0)
+
+    def set(self, p: "Point", clock: str, per_call: int = 1) -> None:
+        p.clock = clock
+        p.wall_s = statistics.median(self.wall)
+        p.cpu_s = statistics.median(self.cpu)
+        chosen = self.cpu if clock == "cpu" else self.wall
+        p.time_s = statistics.median(chosen)
+        p.time_min_s = min(chosen)
+        p.repeats = len(chosen) * per_call
+
+
+def _timed(fn: Callable[[], Any], budget: Budget) -> Tuple[Any, Times]:
     """One untimed warm-up call (its result is returned), then timed repeats, GC off."""
     result = fn()
-    times: List[float] = []
+    times = Times()
     enabled = gc.isenabled()
     gc.disable()
     try:
-        while len(times) < budget.max_repeats and (
-            len(times) < budget.min_repeats or sum(times) < budget.seconds
+        while len(times.wall) < budget.max_repeats and (
+            len(times.wall) < budget.min_repeats or sum(times.wall) < budget.seconds
         ):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
+            times.add(fn)
     finally:
         if enabled:
             gc.enable()
@@ -261,7 +286,7 @@ def _thermodem_call(case: Case, s: Series, value: float) -> Callable[[], Any]:
 
 
 def _thermodem_point(case: Case, s: Series, value: float, ref: Dict[str, Any],
-                     budget: Budget) -> Point:
+                     budget: Budget, clock: str) -> Point:
     scene = case.scene()
     p = Point(case.key, s.method, s.family, s.mode, s.param, value, call=s.call(value))
     try:
@@ -276,9 +301,7 @@ def _thermodem_point(case: Case, s: Series, value: float, ref: Dict[str, Any],
     p.steps = int(sm["steps"])
     p.evaluations = int(sm.get("evaluations", 0))
     p.loop_s = float(sm["wall_time"])
-    p.time_s = statistics.median(times)
-    p.time_min_s = min(times)
-    p.repeats = len(times)
+    times.set(p, clock)
     return p
 
 
@@ -321,7 +344,7 @@ class Peers:
         return lambda: self.scipy.run(case.peer_case, value)
 
     def point(self, case: Case, s: Series, value: float, ref: Dict[str, Any],
-              budget: Budget) -> Point:
+              budget: Budget, clock: str) -> Point:
         p = Point(case.key, s.method, s.family, s.mode, s.param, value, call=s.call(value))
         v_impact = float(np.max(np.linalg.norm(case.scene().velocities, axis=1)))
         t_end = float(case.scene().run.t_end)
@@ -343,9 +366,7 @@ class Peers:
             return p
         p.dv, p.dP = _errors(v, peak, ref, v_impact)
         p.dE = float(de)
-        p.time_s = statistics.median(times)
-        p.time_min_s = min(times)
-        p.repeats = len(times)
+        times.set(p, clock)
         return p
 
 
@@ -427,7 +448,7 @@ def headline(points: Sequence[Point], case: str = "paper") -> Dict[str, Any]:
 
 
 def confirm(points: Sequence[Point], h: Dict[str, Any], series: Sequence[Series],
-            peers: "Peers", rounds: int, inner: int) -> Dict[str, Any]:
+            peers: "Peers", rounds: int, inner: int, clock: str) -> Dict[str, Any]:
     """Re-times the headline's points in alternating rounds, so that thermodem and the peers
     see the same machine load: per round, each thermodem point `inner` times (median kept)
     and each peer point once. Returns the headline recomputed from the medians over rounds."""
@@ -448,7 +469,7 @@ def confirm(points: Sequence[Point], h: Dict[str, Any], series: Sequence[Series]
         s = by_method[m]
         calls[(m, v)] = peers.call(case, s, v) if s.family == "peer" else \
             _thermodem_call(case, s, v)
-    times: Dict[Tuple[str, float], List[float]] = {k: [] for k in keys}
+    times: Dict[Tuple[str, float], Times] = {k: Times() for k in keys}
     enabled = gc.isenabled()
     gc.disable()
     try:
@@ -457,12 +478,11 @@ def confirm(points: Sequence[Point], h: Dict[str, Any], series: Sequence[Series]
         for _ in range(rounds):
             for k, f in calls.items():
                 n = 1 if by_method[k[0]].family == "peer" else inner
-                ts = []
+                inner_times = Times()
                 for _ in range(n):
-                    t0 = time.perf_counter()
-                    f()
-                    ts.append(time.perf_counter() - t0)
-                times[k].append(statistics.median(ts))
+                    inner_times.add(f)
+                times[k].wall.append(statistics.median(inner_times.wall))
+                times[k].cpu.append(statistics.median(inner_times.cpu))
     finally:
         if enabled:
             gc.enable()
@@ -471,15 +491,31 @@ def confirm(points: Sequence[Point], h: Dict[str, Any], series: Sequence[Series]
         k = (p.method, p.value)
         if p.case == case.key and k in times:
             q = Point(**asdict(p))
-            q.time_s = statistics.median(times[k])
-            q.time_min_s = min(times[k])
-            q.repeats = len(times[k]) * (1 if p.family == "peer" else inner)
+            times[k].set(q, clock, 1 if p.family == "peer" else inner)
             new_points.append(q)
     # Only the re-timed points take part: the fastest thermodem point and the peers' brackets.
     out = headline(new_points, case.key)
     for m, r in h["peers"].items():
         out["peers"].setdefault(m, r)  # a peer that never met the goal: nothing to re-time
-    out["confirmed"] = {"rounds": rounds, "inner": inner}
+    out["confirmed"] = {"rounds": rounds, "inner": inner, "clock": clock}
+    other = "cpu" if clock == "wall" else "wall"
+    alt = headline(with_clock(new_points, other), case.key)
+    out["other_clock"] = {
+        "clock": other,
+        "thermodem_s": None if alt["thermodem"] is None else alt["thermodem"]["time_s"],
+        "ratios_interpolated": {m: r["ratio_interpolated"] for m, r in alt["peers"].items()},
+        "ratios_cheapest": {m: r["ratio_cheapest"] for m, r in alt["peers"].items()},
+    }
+    return out
+
+
+def with_clock(points: Sequence[Point], clock: str) -> List[Point]:
+    """Copies of `points` timed on the other clock."""
+    out = []
+    for p in points:
+        q = Point(**asdict(p))
+        q.clock, q.time_s = clock, (p.cpu_s if clock == "cpu" else p.wall_s)
+        out.append(q)
     return out
 
 
@@ -491,7 +527,8 @@ def _e(x: float) -> str:
 def format_table(points: Sequence[Point], case: Case) -> str:
     rows = [p for p in points if p.case == case.key]
     w = max([len(p.method) for p in rows] + [6])
-    head = (f"{'method':<{w}}  {'param':>12}  {'steps':>8}  {'evals':>8}  {'time [s]':>9}  "
+    clock = rows[0].clock if rows else "wall"
+    head = (f"{'method':<{w}}  {'param':>12}  {'steps':>8}  {'evals':>8}  {clock + ' [s]':>9}  "
             f"{'dv_rel':>9}  {'dP_rel':>9}  {'max dE/E':>9}")
     lines = [f"== {case.key}: {case.title}", head, "-" * len(head)]
     for p in rows:
@@ -552,11 +589,18 @@ def format_headline(h: Dict[str, Any]) -> str:
             f"({c['param']} = {c['value']:g}, dv {c['dv']:.2e}): {c['time_s'] * 1e3:.3f} ms "
             f"-> {r['ratio_cheapest']:.0f}x"
         )
+    o = h.get("other_clock")
+    if o is not None and o["ratios_interpolated"]:
+        lines.append(f"  the same calls on the {o['clock']} clock: thermodem "
+                     f"{o['thermodem_s'] * 1e6:.1f} μs; " + "; ".join(
+                         f"{m} {r:.0f}x interpolated, {o['ratios_cheapest'][m]:.0f}x cheapest"
+                         for m, r in o["ratios_interpolated"].items() if r is not None))
     c = h.get("confirmed")
     lines.append(
-        "  times: " + ("medians of the sweep" if c is None else
-                       f"re-measured in {c['rounds']} alternating rounds (thermodem {c['inner']} "
-                       "calls per round, peers 1), medians")
+        f"  {'wall' if b['clock'] == 'wall' else 'process CPU'} times: "
+        + ("medians of the sweep" if c is None else
+           f"re-measured in {c['rounds']} alternating rounds (thermodem {c['inner']} "
+           "calls per round, peers 1), medians")
         + "; interpolated = the peer's time on its log-log curve (in order of cost) between "
         "its last point above the goal and its first point meeting it"
     )
@@ -602,7 +646,9 @@ def plot(points: Sequence[Point], case: Case, series: Sequence[Series], path: Pa
         ax.axvline(GOAL_ERROR, color="0.8", lw=1.0, zorder=0)
         ax.text(GOAL_ERROR, ax.get_ylim()[1], " goal: 1e-8", color="0.5", va="top", fontsize=8)
     ax.set_xlabel("final-velocity error (max over particles, relative to the impact speed)")
-    ax.set_ylabel("time of the whole call from Python [s] (median)")
+    clock = next((p.clock for p in points if p.case == case.key), "wall")
+    ax.set_ylabel(f"{'wall' if clock == 'wall' else 'CPU'} time of the whole call from Python "
+                  "[s] (median)")
     title = f"Work-precision: {case.title}"
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="major", alpha=0.35)
@@ -690,8 +736,12 @@ def environment() -> Dict[str, Any]:
 
 
 def run(out: Path, quick: bool = False, peers_dir: Optional[Path] = None,
-        log: Callable[[str], None] = print) -> Dict[str, Any]:
-    """Runs the benchmark, writes its files into `out` and returns what it found."""
+        log: Callable[[str], None] = print, clock: str = "wall") -> Dict[str, Any]:
+    """Runs the benchmark, writes its files into `out` and returns what it found. `clock`
+    is what `time_s` (table, plots, headline) measures: "wall" (perf_counter) or "cpu"
+    (process_time, for a machine shared with other work); both are in the CSV."""
+    if clock not in ("wall", "cpu"):
+        raise ValueError(f"clock: expected 'wall' or 'cpu', got {clock!r}")
     out.mkdir(parents=True, exist_ok=True)
     peers_dir = peers_dir if peers_dir is not None else find_peers()
     refs, ref_source = load_reference(peers_dir)
@@ -701,7 +751,9 @@ def run(out: Path, quick: bool = False, peers_dir: Optional[Path] = None,
     series = _series(quick)
     points: List[Point] = []
     log(f"thermodem {_core.__version__} work-precision benchmark{' (quick)' if quick else ''}; "
-        f"reference: {ref_source}")
+        f"reference: {ref_source}; clock: {clock}"
+        + (f"; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
+           if hasattr(os, "getloadavg") else ""))
     for m, why in peers.missing.items():
         log(f"  {m}: skipped ({why})")
     t_start = time.perf_counter()
@@ -712,9 +764,9 @@ def run(out: Path, quick: bool = False, peers_dir: Optional[Path] = None,
                 continue
             for value in s.values[case.key]:
                 if s.family == "peer":
-                    p = peers.point(case, s, value, ref, peer_budget)
+                    p = peers.point(case, s, value, ref, peer_budget, clock)
                 else:
-                    p = _thermodem_point(case, s, value, ref, budget)
+                    p = _thermodem_point(case, s, value, ref, budget, clock)
                 points.append(p)
         log("")
         log(format_table(points, case))
@@ -740,7 +792,8 @@ def run(out: Path, quick: bool = False, peers_dir: Optional[Path] = None,
     log(format_orders(orders))
     h = h_sweep = headline(points, "paper")
     if h["thermodem"] is not None and h["peers"]:
-        h = confirm(points, h, series, peers, rounds=1 if quick else 15, inner=1 if quick else 21)
+        h = confirm(points, h, series, peers, rounds=1 if quick else 15,
+                    inner=1 if quick else 21, clock=clock)
     log("")
     log(format_headline(h))
     files = [write_csv(points, out / "work_precision.csv")]
@@ -753,6 +806,8 @@ def run(out: Path, quick: bool = False, peers_dir: Optional[Path] = None,
         log("matplotlib is not installed: no PNG (pip install 'thermodem[bench]')")
     result = {
         "quick": quick,
+        "clock": clock,
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         "reference": ref_source,
         "environment": environment(),
         "headline": h,
@@ -788,13 +843,20 @@ def add_parser(sub: Any) -> None:
     )
     wp.add_argument("--out", metavar="DIR", default="work-precision",
                     help="output directory (default: ./work-precision)")
-    wp.add_argument("--quick", action="store_true",
-                    help="a few points per curve and one repeat: a smoke test, not a measurement")
+    _common_options(wp)
     wp.set_defaults(func=_cmd_work_precision)
 
 
+def _common_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quick", action="store_true",
+                   help="a few points per curve and one repeat: a smoke test, not a measurement")
+    p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                   help="what the table, plots and headline time: wall-clock (default) or the "
+                   "process's CPU time (for a machine shared with other work); the CSV has both")
+
+
 def _cmd_work_precision(args: argparse.Namespace) -> int:
-    run(Path(args.out), quick=args.quick)
+    run(Path(args.out), quick=args.quick, clock=args.clock)
     sys.stdout.flush()
     return 0
 
@@ -803,7 +865,7 @@ def main(argv: Optional[Sequence[str]] = None, default_out: str = "work-precisio
     """`python benches/work_precision.py`: the same as `thermodem bench work-precision`."""
     p = argparse.ArgumentParser(prog="work_precision.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", metavar="DIR", default=default_out)
-    p.add_argument("--quick", action="store_true")
+    _common_options(p)
     args = p.parse_args(argv)
-    run(Path(args.out), quick=args.quick)
+    run(Path(args.out), quick=args.quick, clock=args.clock)
     return 0
