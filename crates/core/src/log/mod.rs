@@ -32,6 +32,7 @@ pub use read::{inspect, read, ChannelInfo, Inspection, RunLog};
 use crate::error::{Error, Result};
 use crate::run::{auto_dt, Energy, Frame, Observer, RunSettings, Summary};
 use crate::scene::Scene;
+use crate::state::Properties;
 use mcap::records::{MessageHeader, Metadata};
 use protobuf::FrameView;
 use serde::Serialize;
@@ -230,7 +231,7 @@ struct Batch {
     pressure: Vec<f64>,
     internal_energy: Vec<f64>,
     temperature: Vec<f64>,
-    entropy: Vec<f64>,
+    volume: Vec<f64>,
 }
 
 impl Batch {
@@ -242,7 +243,7 @@ impl Batch {
         self.pressure.clear();
         self.internal_energy.clear();
         self.temperature.clear();
-        self.entropy.clear();
+        self.volume.clear();
     }
 
     /// Bytes held (length, not capacity).
@@ -253,11 +254,11 @@ impl Batch {
                 + self.pressure.len()
                 + self.internal_energy.len()
                 + self.temperature.len()
-                + self.entropy.len())
+                + self.volume.len())
     }
 
-    /// Frame `k` of the batch.
-    fn view(&self, k: usize) -> FrameView<'_> {
+    /// Frame `k` of the batch; `entropy` is its entropies (empty when `/particles` is off).
+    fn view<'a>(&'a self, k: usize, entropy: &'a [f64]) -> FrameView<'a> {
         fn part<T>(v: &[T], k: usize, n: usize) -> &[T] {
             if v.is_empty() {
                 v
@@ -275,7 +276,7 @@ impl Batch {
             pressure: part(&self.pressure, k, n),
             internal_energy: part(&self.internal_energy, k, n),
             temperature: part(&self.temperature, k, n),
-            entropy: part(&self.entropy, k, n),
+            entropy,
         }
     }
 }
@@ -549,7 +550,9 @@ impl Observer for McapLogger {
             b.pressure.extend_from_slice(&f.eval.pressure);
             b.internal_energy
                 .extend_from_slice(&f.state.internal_energy);
-            b.entropy.extend((0..n).map(|i| f.entropy(i)));
+            // Entropy (a logarithm and the EOS's reference isentrope) is computed by the
+            // writer thread from the volume, with the same function on the same inputs.
+            b.volume.extend_from_slice(&f.eval.volume);
         }
         self.frames += 1;
         self.last = Some((f.step, f.time));
@@ -732,22 +735,34 @@ pub(crate) fn write_scene_toml(scene: &Scene, out: &mut dyn std::io::Write) -> s
     Ok(())
 }
 
-/// Encodes and writes every frame of `b`.
+/// Encodes and writes every frame of `b`. `props` are the run's particle constants (for the
+/// entropy), `entropy` a scratch buffer.
 fn write_batch(
     w: &mut McapWriter,
     ids: Ids,
     scene: Option<&foxglove::SceneEncoder>,
+    props: &Properties,
     b: &Batch,
     buf: &mut Vec<u8>,
+    entropy: &mut Vec<f64>,
 ) -> mcap::McapResult<()> {
     for (k, h) in b.heads.iter().enumerate() {
+        entropy.clear();
+        if !b.volume.is_empty() {
+            let n = b.n;
+            let (vol, u) = (
+                &b.volume[k * n..(k + 1) * n],
+                &b.internal_energy[k * n..(k + 1) * n],
+            );
+            entropy.extend((0..n).map(|i| props.entropy(i, vol[i], u[i])));
+        }
         let header = |channel_id| MessageHeader {
             channel_id,
             sequence: h.sequence,
             log_time: h.log_time,
             publish_time: h.log_time,
         };
-        let view = b.view(k);
+        let view = b.view(k, entropy);
         if let Some(id) = ids.particles {
             buf.clear();
             protobuf::encode_particles(&view, buf);
@@ -794,14 +809,23 @@ fn write_loop(
             let scene = ids
                 .scene
                 .map(|_| foxglove::SceneEncoder::new(start.scene.radii(), t_lo, t_hi));
+            let props = Properties::from_scene(&start.scene);
             drop(start);
             // The second of the two batches starts out idle.
             let _ = back.send(Batch::default());
-            let mut buf = Vec::new();
+            let (mut buf, mut entropy) = (Vec::new(), Vec::new());
             for job in rx.iter() {
                 let r = match job {
                     Job::Batch(mut b) => {
-                        let r = write_batch(&mut w, ids, scene.as_ref(), &b, &mut buf);
+                        let r = write_batch(
+                            &mut w,
+                            ids,
+                            scene.as_ref(),
+                            &props,
+                            &b,
+                            &mut buf,
+                            &mut entropy,
+                        );
                         b.clear();
                         let _ = back.send(b);
                         r
