@@ -53,7 +53,8 @@ def paper_at(velocity: float) -> td.Scene:
 def serial(velocities: np.ndarray) -> float:
     t = time.perf_counter()
     for v in velocities:
-        td.simulate(paper_at(float(v)), settings=paper_at(float(v)).run.replace(threads=1))
+        scene = paper_at(float(v))
+        td.simulate(scene, settings=scene.run.replace(threads=1))
     return time.perf_counter() - t
 
 
@@ -74,7 +75,9 @@ def main() -> int:
     velocities = np.linspace(100.0, 1000.0, args.points)
     params = {"velocity": velocities}
     cores = machine_cores()
-    print(f"{args.points} points, v = 100..1000 m/s; {cores} cores; {args.repeats} repeats")
+    load0 = os.getloadavg()
+    print(f"{args.points} points, v = 100..1000 m/s; {cores} cores; {args.repeats} repeats; "
+          f"load average before: {load0[0]:.2f}")
 
     configs = [(mode, n) for mode in ("threads", "processes") for n in (1, 2)]
     clusters: Dict[Any, Any] = {}
@@ -136,6 +139,10 @@ def main() -> int:
     print(f"cluster start-up (2 workers, median): threads {su['threads']:.2f} s, "
           f"processes {su['processes']:.2f} s")
     print(f"tables equal across clusters (but wall_time): {same}; every point ok: {ok}")
+    load1 = os.getloadavg()
+    figs["load_average"] = {"before": load0[0], "after_1min": load1[0]}
+    print(f"load average (1 min) before {load0[0]:.2f}, after {load1[0]:.2f}: the other "
+          "processes on the machine share its cores with the workers")
 
     if args.plot:
         import matplotlib

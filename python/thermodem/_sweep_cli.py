@@ -117,6 +117,7 @@ def add_parser(sub: Any) -> None:
 
 
 _SHOWN = ("status", "peak_pressure", "max_temperature_rise", "contact_duration", "error")
+_UNITS = {"peak_pressure": "Pa", "max_temperature_rise": "K", "contact_duration": "s"}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -159,7 +160,10 @@ def run(args: argparse.Namespace) -> int:
         if args.csv is not None:
             table.to_csv(args.csv, index=False)
         cols = ["point", *params, *(c for c in _SHOWN if c in table.columns)]
-        print(table[cols].to_string(index=False))
+        shown = table[cols].copy()
+        shown["error"] = shown["error"].map(lambda e: "" if e is None else e)
+        shown = shown.rename(columns={c: f"{c} [{u}]" for c, u in _UNITS.items()})
+        print(shown.to_string(index=False, float_format=lambda x: f"{x:.6g}"))
     failed = int((table["status"] != "ok").sum())
     cached = int(table["cached"].sum())
     note = f"{len(table)} points: {len(table) - failed} ok, {failed} failed"

@@ -720,6 +720,7 @@ def sweep(
     workers: Optional[int] = None,
     processes: Optional[bool] = None,
     run_threads: Optional[int] = 1,
+    batch_size: Optional[int] = None,
     **simulate_kwargs: Any,
 ) -> Any:
     """Runs `simulate(scene_fn(**point), **simulate_kwargs)` for every parameter point on dask
@@ -749,6 +750,9 @@ def sweep(
       terminal; a callable f(points_done, points_total) is called instead.
     - `run_threads`: pair-loop threads of each run (default 1: the sweep runs points in
       parallel); None keeps the scene's setting.
+    - `batch_size`: points per dask task; None picks about 8 tasks per worker thread, at most
+      16 points each (`auto_batch_size`). Results are stored as each task ends, so for runs
+      of minutes pass 1: an interrupted sweep then loses only the runs in progress.
     - `simulate_kwargs`: `simulate`'s keywords (t_end, dt, stepper, record_every,
       energy_tolerance, settings, ...), the same for every point.
 
@@ -769,6 +773,8 @@ def sweep(
     early = {k: v for k, v in simulate_kwargs.items() if k in settings_fields and k != "rtol"}
     if early:
         _core.RunSettings().replace(**early)  # bad values fail here, naming the field
+    if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 1):
+        raise _scene_error(f"invalid batch_size = {batch_size!r}: must be >= 1 or None", "batch_size", batch_size)
     if run_threads is not None and (not isinstance(run_threads, int) or run_threads < 1):
         raise _scene_error(f"invalid run_threads = {run_threads!r}: must be >= 1 or None", "run_threads", run_threads)
 
@@ -839,17 +845,24 @@ def sweep(
     bar = _PointBar(progress, len(points), len(points) - sum(len(v) for v in todo.values()))
     try:
         if todo:
-            _compute(scene_fn, points, keys, todo, results, files, out_dir, suffix,
-                     sim_json, simulate_kwargs, run_threads, client, workers, processes, bar)
+            _compute(scene_fn, points, todo, results, files, out_dir, suffix, sim_json,
+                     simulate_kwargs, run_threads, client, workers, processes, batch_size, bar)
     finally:
         bar.close()
     return _table(points, results, files)  # type: ignore[arg-type]
 
 
+def auto_batch_size(n_points: int, n_threads: int) -> int:
+    """Points per dask task when `batch_size=None`: about 8 tasks per worker thread, at most
+    16 points each. A task costs dask about a millisecond of scheduling, as much as a short run
+    (the paper's example at dt = 10 ns); batching keeps that off the sweep's time, while enough
+    tasks per thread keep the workers evenly loaded."""
+    return max(1, min(16, n_points // (8 * max(1, n_threads))))
+
+
 def _compute(
     scene_fn: Callable[..., Scene],
     points: List[Dict[str, Any]],
-    keys: List[str],
     todo: Dict[str, List[int]],
     results: List[Optional[Dict[str, Any]]],
     files: Optional[List[Path]],
@@ -861,80 +874,88 @@ def _compute(
     client: Any,
     workers: Optional[int],
     processes: Optional[bool],
+    batch_size: Optional[int],
     bar: _PointBar,
 ) -> None:
     from distributed import as_completed
 
+    from .cli import one_line
+
     order = list(todo)
-    first = [todo[k][0] for k in order]
-    log_paths = [
-        str(out_dir / f"point-{k}{suffix}") if (suffix and out_dir is not None) else None
-        for k in order
-    ]
-    metas = [
-        {"parameters": points[i], "key": k, "simulate": sim_json, "thermodem": _core.__version__}
-        for k, i in zip(order, first)
-    ]
+
+    def job(k: str) -> Tuple[Dict[str, Any], Optional[str], Dict[str, Any]]:
+        i = todo[k][0]
+        log_path = str(out_dir / f"point-{k}{suffix}") if (suffix and out_dir is not None) else None
+        meta = {"parameters": points[i], "key": k, "simulate": sim_json, "thermodem": _core.__version__}
+        return points[i], log_path, meta
+
+    def store(k: str, res: Dict[str, Any], persist: bool) -> None:
+        i0 = todo[k][0]
+        if persist and files is not None:
+            rec = {
+                "format": RESULT_FORMAT,
+                "thermodem": _core.__version__,
+                "key": k,
+                "parameters": points[i0],
+                "simulate": sim_json,
+                "status": res["status"],
+                "error": res["error"],
+                "error_type": res["error_type"],
+                "summary": res["summary"],
+                "log": res.get("log"),
+            }
+            _write_json(files[i0], rec)
+        for i in todo[k]:
+            results[i] = dict(res, cached=False)
+            bar.step()
+
     token = uuid.uuid4().hex[:8]
     with _connect(client, workers, processes) as c:
+        if batch_size is None:
+            batch_size = auto_batch_size(len(order), sum(c.nthreads().values()))
+        n_tasks = -(-len(order) // batch_size)
+        # Strided batches: each mixes points from the whole sweep, so tasks cost about the same.
+        batches = [order[j::n_tasks] for j in range(n_tasks)]
         futures = c.map(
-            _run_point_task,
-            [points[i] for i in first],
-            log_paths,
-            metas,
-            key=[f"thermodem-sweep-{k}-{token}" for k in order],
+            _run_points_task,
+            [[job(k) for k in b] for b in batches],
+            key=[f"thermodem-sweep-{b[0]}-{len(b)}-{token}" for b in batches],
             scene_fn=scene_fn,
             simulate_kwargs=simulate_kwargs,
             run_threads=run_threads,
         )
-        key_of = {f.key: k for f, k in zip(futures, order)}
+        batch_of = {f.key: b for f, b in zip(futures, batches)}
         try:
             for fut in as_completed(futures, loop=c.loop):
-                k = key_of[fut.key]
+                batch = batch_of[fut.key]
                 try:
-                    res = fut.result()
-                    persist = True
+                    got = fut.result()
                 except Exception as e:  # the task itself failed on the cluster (e.g. KilledWorker)
-                    from .cli import one_line
-
-                    res = {
+                    err = {
                         "status": "error", "error": one_line(e), "error_type": type(e).__name__,
                         "summary": None, "log": None,
                     }
-                    persist = False  # not the point's own failure: a restart tries it again
+                    for k in batch:  # not the points' own failure: a restart tries them again
+                        store(k, err, persist=False)
+                else:
+                    for k, res in zip(batch, got):
+                        store(k, res, persist=True)
                 fut.release()
-                i0 = todo[k][0]
-                if persist and files is not None:
-                    rec = {
-                        "format": RESULT_FORMAT,
-                        "thermodem": _core.__version__,
-                        "key": k,
-                        "parameters": points[i0],
-                        "simulate": sim_json,
-                        "status": res["status"],
-                        "error": res["error"],
-                        "error_type": res["error_type"],
-                        "summary": res["summary"],
-                        "log": res.get("log"),
-                    }
-                    _write_json(files[i0], rec)
-                for i in todo[k]:
-                    results[i] = dict(res, cached=False)
-                    bar.step()
         except BaseException:
             c.cancel(futures)
             raise
 
 
-def _run_point_task(
-    point: Dict[str, Any],
-    log_path: Optional[str],
-    meta: Dict[str, Any],
+def _run_points_task(
+    jobs: List[Tuple[Dict[str, Any], Optional[str], Dict[str, Any]]],
     *,
     scene_fn: Callable[..., Scene],
     simulate_kwargs: Dict[str, Any],
     run_threads: Optional[int],
-) -> Dict[str, Any]:
-    return run_point(
-        scene_fn, point, log_path, simulate_kwargs=simulate_kwargs, run_threads=run_threads, meta=meta
-    )
+) -> List[Dict[str, Any]]:
+    """One dask task: a batch of points, (point, log path, log metadata) each."""
+    return [
+        run_point(scene_fn, point, log_path, simulate_kwargs=simulate_kwargs,
+                  run_threads=run_threads, meta=meta)
+        for point, log_path, meta in jobs
+    ]

@@ -144,9 +144,8 @@ def dask_pair(tmp_path: Path) -> Iterator[str]:
             c.wait_for_workers(1, timeout=60)
         yield address
     finally:
-        for p in reversed(procs):
+        for p in reversed(procs):  # the worker first, then the scheduler, each in turn
             p.terminate()
-        for p in reversed(procs):
             try:
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
@@ -209,6 +208,22 @@ def test_a_failing_point_is_recorded_and_the_others_run(two_workers: "distribute
     assert math.isnan(t["peak_pressure"][1]) and math.isnan(t["peak_pressure"][2])
     assert t["peak_pressure"][3] > t["peak_pressure"][0] > 0
     assert t["steps"].dtype == "Int64" and t["steps"][0] == 2500
+    # In one dask task (a batch of all four points) the failures stay the points' own.
+    same_table(td.sweep(td.Scene.paper(), points, client=two_workers, dt=DT, batch_size=4,
+                        progress=False), t)
+
+
+def test_batches_of_points_give_the_same_table(two_workers: "distributed.Client") -> None:
+    from thermodem.sweep import auto_batch_size
+
+    params = {"velocity": list(np.linspace(100.0, 1000.0, 7))}
+    one = td.sweep(paper_at, params, client=two_workers, dt=DT, batch_size=1, progress=False)
+    for n in (2, 3, 7):
+        same_table(td.sweep(paper_at, params, client=two_workers, dt=DT, batch_size=n,
+                            progress=False), one)
+    assert [auto_batch_size(n, 2) for n in (1, 15, 16, 200, 10**5)] == [1, 1, 1, 12, 16]
+    with pytest.raises(td.SceneError, match="batch_size"):
+        td.sweep(paper_at, params, batch_size=0)
 
 
 def test_scene_fn_errors_and_wrong_return_types_are_recorded(two_workers: "distributed.Client") -> None:
