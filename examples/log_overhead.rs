@@ -8,11 +8,12 @@
 //! Cases (from issue 4): the paper's example recording 1000 frames (RK4, 1 ns, 25 μs, a frame
 //! every 25 steps) and a 32 000-sphere fcc bed (`scenes::FccBed` with 20³ cells: nearest
 //! neighbours pre-compressed by 10⁻⁴ of the diameter, in a box; velocity Verlet at the
-//! automatic step) recording 100 frames a frame every 40 steps, and the same bed recording a
-//! frame every 10 steps as a stress case. Each case alternates plain and logged runs `REPEATS` times (default 5)
-//! and reports medians of wall time and of process CPU time (user + system, all threads: the
-//! logger's writer thread competes with the stepping threads for the same cores, so CPU time is
-//! the cost a loaded machine sees); overhead = logged / plain − 1.
+//! automatic step) recording 100 frames, a frame every 40 steps, and the same bed recording a
+//! frame every 10 steps as a stress case. Each case alternates plain and logged runs `REPEATS`
+//! times (default 5; the paper 40 times as many) and reports medians and minima of the wall
+//! time and means of the process CPU time (user + system, all threads: the logger's writer
+//! thread competes with the stepping threads for the same cores, so CPU time is the cost a
+//! loaded machine sees); overhead = logged / plain − 1.
 
 use std::time::Instant;
 use thermodem::log::{LogOptions, McapLogger};
@@ -74,11 +75,13 @@ fn case_stats(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize)
         logged.iter().copied().fold(f64::INFINITY, f64::min),
     );
     let (p, l) = (median(plain), median(logged));
-    let (pc, lc) = (median(plain_cpu), median(logged_cpu));
+    // CPU time is read in clock ticks (10 ms): average over the repeats rather than a median.
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (pc, lc) = (mean(&plain_cpu), mean(&logged_cpu));
     println!(
         "{name}: {} particles, {} steps, {frames} frames, file {:.1} MB\n  \
          wall: plain {p:.4} s, logged {l:.4} s, overhead {:+.1} %\n  \
-         cpu:  plain {pc:.2} s, logged {lc:.2} s, overhead {:+.1} %  ({:.2} ms of CPU per frame)",
+         cpu:  plain {pc:.4} s, logged {lc:.4} s (means), overhead {:+.1} %  ({:.2} ms of CPU per frame)",
         scene.len(),
         (settings.t_end / settings.dt.unwrap_or(f64::NAN)).round(),
         size as f64 / 1e6,
