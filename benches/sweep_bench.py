@@ -11,7 +11,9 @@ the closing speed is 2v), run until 10 μs after first contact (t_end = 5 mm / 2
 
 Four embedded LocalClusters are started side by side — {1, 2} workers x {threads, processes},
 one thread per worker — and each repeat sweeps the 200 points once on every cluster, in turn,
-so that all four see the same machine load; the median over the repeats is reported. Also
+so that all four see the same machine load (plus once more on 2 threads with one point per
+dask task, to show what td.sweep's batching of points saves); the median over the repeats is
+reported. Also
 timed: the same 200 runs in a plain loop without dask (the floor), and the start-up of each
 kind of cluster (what `td.sweep(..., client=None)` pays on top). All tables must be equal but
 for the wall_time column, else the script exits 1.
@@ -68,7 +70,14 @@ def main() -> int:
 
     from distributed import Client, LocalCluster
 
-    from thermodem.sweep import embedded_cluster_options, machine_cores
+    from thermodem.sweep import auto_batch_size, embedded_cluster_options, machine_cores
+
+    def name(k: Any) -> str:
+        if isinstance(k, str):
+            return k
+        mode, n, batch = k
+        b = auto_batch_size(args.points, n) if batch is None else batch
+        return f"{n} worker{'s' if n > 1 else ''}, {mode}, {b} points/task"
 
     logging.getLogger("distributed").setLevel(logging.ERROR)  # several clusters: no INFO on close
 
@@ -79,10 +88,12 @@ def main() -> int:
     print(f"{args.points} points, v = 100..1000 m/s; {cores} cores; {args.repeats} repeats; "
           f"load average before: {load0[0]:.2f}")
 
-    configs = [(mode, n) for mode in ("threads", "processes") for n in (1, 2)]
+    # (kind of worker, workers, points per task: None = td.sweep's default)
+    configs = [(mode, n, None) for mode in ("threads", "processes") for n in (1, 2)]
+    configs.append(("threads", 2, 1))  # what batching saves
     clusters: Dict[Any, Any] = {}
     startup: Dict[str, List[float]] = {"threads": [], "processes": []}
-    for mode, n in configs:
+    for mode, n in sorted({c[:2] for c in configs}):
         t = time.perf_counter()
         cluster = LocalCluster(**embedded_cluster_options(n, mode == "processes"))
         client = Client(cluster, set_as_default=False)
@@ -99,11 +110,10 @@ def main() -> int:
         times["serial"].append(serial(velocities))
         for c in configs:
             t = time.perf_counter()
-            tables[c] = td.sweep(paper_at, params, client=clusters[c][1], progress=False)
+            tables[c] = td.sweep(paper_at, params, client=clusters[c[:2]][1], batch_size=c[2],
+                                 progress=False)
             times[c].append(time.perf_counter() - t)
-        print(f"  repeat {r + 1}: " + ", ".join(
-            f"{k if isinstance(k, str) else f'{k[1]} {k[0]}'} {v[-1]:.2f} s" for k, v in times.items()
-        ))
+        print(f"  repeat {r + 1}: " + ", ".join(f"{name(k)} {v[-1]:.2f} s" for k, v in times.items()))
     for cluster, client in clusters.values():
         client.close()
         cluster.close()
@@ -122,17 +132,17 @@ def main() -> int:
     med = {k: statistics.median(v) for k, v in times.items()}
     figs: Dict[str, Any] = {
         "points": args.points, "repeats": args.repeats, "cores": cores,
-        "median_s": {k if isinstance(k, str) else f"{k[1]} {k[0]}": v for k, v in med.items()},
+        "median_s": {name(k): v for k, v in med.items()},
         "startup_2_workers_s": {m: statistics.median(v) for m, v in startup.items()},
-        "speedup_threads": med["threads", 1] / med["threads", 2],
-        "speedup_processes": med["processes", 1] / med["processes", 2],
+        "speedup_threads": med["threads", 1, None] / med["threads", 2, None],
+        "speedup_processes": med["processes", 1, None] / med["processes", 2, None],
+        "batch_size": {n: auto_batch_size(args.points, n) for n in (1, 2)},
         "tables_equal": same, "all_ok": ok,
     }
     print()
-    print(f"{'':24}{'median [s]':>12}{'per point [ms]':>16}")
+    print(f"{'':34}{'median [s]':>12}{'per point [ms]':>16}")
     for k, v in med.items():
-        name = k if isinstance(k, str) else f"{k[1]} worker{'s' if k[1] > 1 else ''}, {k[0]}"
-        print(f"{name:24}{v:12.3f}{v / args.points * 1e3:16.2f}")
+        print(f"{name(k):34}{v:12.3f}{v / args.points * 1e3:16.2f}")
     print(f"speedup 2 workers over 1: threads {figs['speedup_threads']:.2f}x, "
           f"processes {figs['speedup_processes']:.2f}x")
     su = figs["startup_2_workers_s"]
@@ -150,7 +160,7 @@ def main() -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        t = tables["threads", 2]
+        t = tables["threads", 2, None]
         fig, ax1 = plt.subplots(figsize=(6.4, 4.0), dpi=120)
         ax1.plot(t["velocity"], t["peak_pressure"] / 1e9, color="tab:blue")
         ax1.set_xlabel("impact velocity v of each sphere [m/s] (closing speed 2v)")
