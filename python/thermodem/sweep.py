@@ -1,15 +1,16 @@
 """Parameter sweeps on `dask.distributed`: `sweep` runs one simulation per parameter point and
 returns a tidy pandas DataFrame, one row per point (its parameters, then its run's summary).
 
->>> import numpy as np, thermodem as td
->>> table = td.sweep(td.Scene.paper(), {"particles.0.velocity.x": np.linspace(100, 1000, 10)})
->>> table[["particles.0.velocity.x", "peak_pressure", "max_temperature_rise"]]
+    import numpy as np, thermodem as td
+    table = td.sweep(td.Scene.paper(), {"particles.0.velocity.x": np.linspace(100, 1000, 10)})
+    table[["particles.0.velocity.x", "peak_pressure", "max_temperature_rise"]]
 
 Execution is dask's: with `client=None` an embedded `LocalCluster` sized to the machine, else
 the `distributed.Client`, scheduler address or cluster object given, used as it is. Nothing in
 this module schedules or distributes work itself. See docs/SWEEPS.md.
 
-Needs the `sweep` extra: `pip install 'thermodem[sweep]'` (dask[distributed], pandas).
+Needs the `sweep` extra: `pip install 'thermodem[sweep]'` (dask[distributed], pandas; mcap for
+the parameters in each MCAP log's metadata).
 """
 
 from __future__ import annotations
@@ -762,14 +763,19 @@ def sweep(
     keys (a summary key equal to a parameter name becomes `summary.<key>`), `cached` (the row
     came from an existing result file), and with `out` the `file` and (with `log`) `log` paths.
     """
-    allowed = set(inspect.signature(_run.simulate).parameters) - _NOT_FORWARDED
+    sig = inspect.signature(_run.simulate).parameters
+    settings_fields = set(_core.RunSettings().to_dict())
+    allowed = {k for k, p in sig.items() if p.kind is not p.VAR_KEYWORD} - _NOT_FORWARDED
+    if any(p.kind is p.VAR_KEYWORD for p in sig.values()):  # simulate takes any RunSettings field
+        allowed |= settings_fields
     for k in simulate_kwargs:
         if k not in allowed:
             raise TypeError(
                 f"sweep() got an unexpected keyword argument {k!r} (simulate's keywords: "
                 f"{', '.join(sorted(allowed))})"
             )
-    settings_fields = set(_core.RunSettings().to_dict())
+    if "log_channels" in simulate_kwargs and log_format(log) != ".mcap":
+        raise TypeError("log_channels: only with MCAP logs (log=True or log='mcap')")
     early = {k: v for k, v in simulate_kwargs.items() if k in settings_fields and k != "rtol"}
     if early:
         _core.RunSettings().replace(**early)  # bad values fail here, naming the field

@@ -301,6 +301,19 @@ def test_per_run_mcap_logs_carry_the_parameters(two_workers: "distributed.Client
     assert list(again["cached"]) == [False, True, True] and (tmp_path / t["log"][0]).is_file()
 
 
+def test_log_channels_select_what_each_mcap_log_holds(two_workers: "distributed.Client",
+                                                      tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    t = td.sweep(td.Scene.paper(), {VX: [200.0]}, client=two_workers, out=tmp_path, log=True,
+                 log_channels=["energy"], dt=DT, progress=False)
+    with open(tmp_path / t["log"][0], "rb") as f:
+        assert {ch.topic for _, ch, _ in make_reader(f).iter_messages()} == {"/energy"}
+    assert read_log_parameters(tmp_path / t["log"][0])["simulate"] == {
+        "dt": DT, "log_channels": ["energy"]
+    }
+
+
 def test_per_run_npz_logs_carry_the_parameters(two_workers: "distributed.Client",
                                                tmp_path: Path) -> None:
     t = td.sweep(td.Scene.paper(), {VX: [200.0]}, client=two_workers, out=tmp_path, log="npz",
@@ -342,6 +355,10 @@ def test_bad_arguments_name_the_field() -> None:
         td.sweep(paper_at, {"velocity": [1.0]}, client=42)
     with pytest.raises(TypeError, match="embedded"):
         td.sweep(paper_at, {"velocity": [1.0]}, client="tcp://127.0.0.1:1", workers=2)
+    with pytest.raises(TypeError, match="log_channels"):
+        td.sweep(paper_at, {"velocity": [1.0]}, log_channels=["energy"])
+    with pytest.raises(td.SceneError, match="threads"):
+        td.sweep(paper_at, {"velocity": [1.0]}, threads=0)  # a RunSettings field, checked early
     with pytest.raises(TypeError, match="velocity = <object"):
         td.sweep(paper_at, {"velocity": [object()]})
 
