@@ -440,6 +440,36 @@ def test_cli_sweep_writes_the_product_and_restarts(tmp_path: Path) -> None:
     assert "6 points: 6 ok, 0 failed; 6 from existing results" in r.stdout
 
 
+def test_cli_sweep_interrupted_then_restarted(tmp_path: Path) -> None:
+    import signal
+
+    from conftest import thermodem_command
+
+    out = tmp_path / "out"
+    args = ["sweep", str(EXAMPLES / "paper.toml"), "--vary", f"{VX}=100:1000:120",
+            "--out", str(out), "--no-progress"]  # dt = 1 ns: ~15 ms a point
+    p = subprocess.Popen(thermodem_command() + args, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(list(out.glob("point-*.json"))) < 20:
+            assert p.poll() is None, p.communicate()
+            assert time.monotonic() < deadline, "no result file in 60 s"
+            time.sleep(0.02)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130 and "interrupted" in err
+    done = len(list(out.glob("point-*.json")))
+    assert 20 <= done < 120 and not list(out.glob(".*partial*"))
+    r = cli(*args, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert f"120 points: 120 ok, 0 failed; {done} from existing results" in r.stdout
+
+
 def test_cli_sweep_bad_input() -> None:
     paper = str(EXAMPLES / "paper.toml")
     r = cli("sweep", paper, "--vary", f"{VX}=1:2")
