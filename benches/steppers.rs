@@ -16,9 +16,10 @@
 //! setup and the initial evaluation) to its last (after the last step), so scene building,
 //! the model's setup and the neighbour-list build are not counted but list rebuilds during
 //! the run are. Fixed-step runs (`events = false`) use the model's automatic neighbour search
-//! (brute force for 2, the cell list otherwise); event-driven runs (`rk4/verlet/yoshida4
-//! + events`, `dopri5`, `dop853`, all at the same fixed dt) go over all pairs (O(N²), see
-//! `docs/MODEL.md` §Events) and are benched on 2 and 100 particles only. One thread
+//! (brute force for 2, the cell list otherwise); event-driven runs (`rk4+events`,
+//! `verlet+events`, `yoshida4+events`, `dopri5`, `dop853`, all at the same fixed dt) go over
+//! all pairs (O(N²), see `docs/MODEL.md` §Events) and are benched on 2 and 100 particles
+//! only. One thread
 //! (`threads = 1`), so figures are per core. Throughput is in particles per second, i.e.
 //! the inverse of the cost per particle-step.
 //!
