@@ -17,6 +17,10 @@ reported. Also
 timed: the same 200 runs in a plain loop without dask (the floor), and the start-up of each
 kind of cluster (what `td.sweep(..., client=None)` pays on top). All tables must be equal but
 for the wall_time column, else the script exits 1.
+
+The speedup needs free cores: on a machine busy with other work (the load average is printed
+before and after) every configuration times about the same. docs/SWEEPS.md has the figures and
+how they were taken.
 """
 
 from __future__ import annotations

@@ -46,8 +46,9 @@ RESULT_FORMAT = "thermodem-sweep-point/1"
 
 #: Whether the embedded cluster (`client=None`) runs its workers as processes (True) or as
 #: threads of this process (False). Measured by benches/sweep_bench.py on the 2-core reference
-#: machine (docs/SWEEPS.md): threads win, because the engine releases the GIL while it steps and
-#: an in-process cluster starts in a fraction of the time and ships no results between processes.
+#: machine (docs/SWEEPS.md): threads win, because the engine releases the GIL while it steps (200
+#: paper runs on 2 workers: 0.75 s as threads, 1.01 s as processes), and an in-process cluster
+#: starts in 0.03 s against 0.56 s and serialises no task or result.
 DEFAULT_PROCESSES = False
 
 #: Columns of the table besides the parameters and the summary.
