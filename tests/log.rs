@@ -351,7 +351,7 @@ fn logging_a_large_run_holds_a_bounded_number_of_frames() {
     };
     let (frame, growth) = (field("frame_bytes"), field("growth_bytes"));
     // 40 frames of 10⁵ particles are ~40 encoded frames (19 MB each); the logger holds two
-    // batches of captured frames (88 B a particle each, under half an encoded frame), one
+    // batches of captured frames (80 B a particle each, under half an encoded frame), one
     // encoded message and zstd's window: the bound is two encoded frames and 32 MiB.
     let bound = 2 * frame + 32 * 1024 * 1024;
     eprintln!("frame {frame} B, peak growth {growth} B, bound {bound} B");

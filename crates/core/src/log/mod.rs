@@ -21,7 +21,7 @@
 //! values (only those the chosen channels need) into a batch of at least [`BATCH_BYTES`] or one
 //! frame; a background thread encodes, compresses and writes the other batch. Two batches of
 //! captured frames, one encoded message and zstd's window are all that is held: for N
-//! particles about 88 N bytes per captured frame and 111 N per encoded `/scene` message.
+//! particles about 80 N bytes per captured frame and 111 N per encoded `/scene` message.
 
 pub mod foxglove;
 pub mod protobuf;
@@ -231,7 +231,6 @@ struct Batch {
     pressure: Vec<f64>,
     internal_energy: Vec<f64>,
     temperature: Vec<f64>,
-    volume: Vec<f64>,
 }
 
 impl Batch {
@@ -243,7 +242,6 @@ impl Batch {
         self.pressure.clear();
         self.internal_energy.clear();
         self.temperature.clear();
-        self.volume.clear();
     }
 
     /// Bytes held (length, not capacity).
@@ -253,8 +251,7 @@ impl Batch {
             + 8 * (self.density.len()
                 + self.pressure.len()
                 + self.internal_energy.len()
-                + self.temperature.len()
-                + self.volume.len())
+                + self.temperature.len())
     }
 
     /// Frame `k` of the batch; `entropy` is its entropies (empty when `/particles` is off).
@@ -551,8 +548,7 @@ impl Observer for McapLogger {
             b.internal_energy
                 .extend_from_slice(&f.state.internal_energy);
             // Entropy (a logarithm and the EOS's reference isentrope) is computed by the
-            // writer thread from the volume, with the same function on the same inputs.
-            b.volume.extend_from_slice(&f.eval.volume);
+            // writer thread from the density, as `Frame::entropy` computes it.
         }
         self.frames += 1;
         self.last = Some((f.step, f.time));
@@ -748,13 +744,14 @@ fn write_batch(
 ) -> mcap::McapResult<()> {
     for (k, h) in b.heads.iter().enumerate() {
         entropy.clear();
-        if !b.volume.is_empty() {
+        if !b.density.is_empty() {
+            // As `Frame::entropy` does: from the recorded density, so the values match.
             let n = b.n;
-            let (vol, u) = (
-                &b.volume[k * n..(k + 1) * n],
+            let (rho, u) = (
+                &b.density[k * n..(k + 1) * n],
                 &b.internal_energy[k * n..(k + 1) * n],
             );
-            entropy.extend((0..n).map(|i| props.entropy(i, vol[i], u[i])));
+            entropy.extend((0..n).map(|i| props.entropy(i, props.mass[i] / rho[i], u[i])));
         }
         let header = |channel_id| MessageHeader {
             channel_id,
