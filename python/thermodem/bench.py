@@ -154,7 +154,7 @@ def _series(quick: bool) -> List[Series]:
     fixed_v = pick([1e-8, 5e-9, 2e-9, 1e-9, 5e-10, 2e-10, 1e-10, 5e-11], [1e-8, 5e-9, 2e-9])
     ev_dt = pick([2e-7, 1e-7, 5e-8, 2e-8, 1e-8, 5e-9, 2e-9], [1e-7, 5e-8, 2e-8])
     ev_dt_v = pick([2e-8, 1e-8, 5e-9, 2e-9, 1e-9, 5e-10, 2e-10], [1e-8, 5e-9, 2e-9])
-    dop_dt = pick([4e-7, 3e-7, 2e-7, 1.5e-7, 1e-7], [4e-7, 2e-7, 1e-7])
+    dop_dt = pick([1.2e-6, 1e-6, 8e-7, 6e-7, 4e-7, 3e-7, 2e-7], [1e-6, 6e-7, 4e-7])
     rtols = pick([10.0 ** -k for k in range(4, 14)], [1e-5, 1e-7, 1e-9])
     rtols_v = pick([10.0 ** -k for k in range(4, 12)], [1e-5, 1e-6, 1e-7])
     numba_dt = pick(
@@ -532,7 +532,7 @@ def format_table(points: Sequence[Point], case: Case) -> str:
             f"{'dv_rel':>9}  {'dP_rel':>9}  {'max dE/E':>9}")
     lines = [f"== {case.key}: {case.title}", head, "-" * len(head)]
     for p in rows:
-        par = f"{p.param}={p.value:.0e}".replace("e-0", "e-")
+        par = f"{p.param}={p.value:.3g}".replace("e-0", "e-")
         if not p.ok:
             lines.append(f"{p.method:<{w}}  {par:>12}  failed: {p.status}")
             continue
