@@ -289,8 +289,11 @@ def test_per_run_mcap_logs_carry_the_parameters(two_workers: "distributed.Client
         assert run.metadata["sweep"]["parameters"] == p
         if row["status"] == "ok":
             assert "summary" in records and run.summary()["peak_pressure"] == row["peak_pressure"]
-            assert run == td.simulate(ScenePaths(td.Scene.paper())(**p), dt=DT,
-                                      settings=run.settings)
+            # The copy with the `sweep` record reads back as the engine's own log of the run.
+            direct = tmp_path / f"direct-{row['point']}.mcap"
+            td.simulate(ScenePaths(td.Scene.paper())(**p), dt=DT, settings=run.settings,
+                        log=direct)
+            assert run == td.read_mcap(direct)
         else:
             assert "error" in records and run.error is not None and run.n_frames > 1
     assert not list(tmp_path.glob(".*partial*"))  # no temporary file left
