@@ -172,3 +172,47 @@ proptest! {
         }
     }
 }
+
+/// Event-driven runs of larger scenes watch the pairs of a cell list instead of all pairs: a
+/// 60-sphere Newton's cradle (gaps between spheres, so the pulse is a sequence of binary
+/// collisions) passes the striker's velocity to the last sphere and leaves the rest at rest,
+/// with no contact missed along the way.
+#[test]
+fn event_driven_cradle_of_sixty_uses_the_cell_list_and_misses_nothing() {
+    let scene = thermodem::scenes::Chain {
+        n: 60,
+        ..Default::default()
+    }
+    .build()
+    .unwrap();
+    assert!(scene.len() >= thermodem::neighbours::BRUTE_FORCE_BELOW);
+    let settings = RunSettings {
+        stepper: StepperKind::Dop853,
+        rtol: Some(1e-10),
+        record_every: u64::MAX,
+        energy_tolerance: None,
+        ..scene.run.clone()
+    };
+    let s = simulate(&scene, &settings, &mut NoObserver).unwrap();
+    let v = &s.final_velocities;
+    println!("cradle of 60, dop853 + events: last sphere {:.12} m/s, {} steps, {} evaluations, max |ΔE|/E {:e}", v[59][0], s.steps, s.evaluations, s.max_energy_error);
+    assert!(
+        (v[59][0] - 1.0).abs() < 1e-6,
+        "last sphere leaves at {} m/s",
+        v[59][0]
+    );
+    for (i, vi) in v.iter().enumerate().take(59) {
+        assert!(
+            vi[0].abs() < 1e-6,
+            "sphere {i} left moving at {} m/s",
+            vi[0]
+        );
+    }
+    // 59 binary collisions in sequence, each carrying the whole kinetic energy and each
+    // integrated to rtol: the energy error accumulates to at most about n·rtol.
+    assert!(
+        s.max_energy_error < 60.0 * 1e-10,
+        "max |ΔE|/E = {:e}",
+        s.max_energy_error
+    );
+}

@@ -24,6 +24,7 @@
 use crate::contact::pair_volume_change;
 use crate::error::{Error, Result};
 use crate::model::{Eval, Model};
+use crate::neighbours::{CellList, NeighbourSearch};
 use crate::run::{check_finite, Frame, Observer, RunSettings, Summary, Tracker};
 use crate::scene::Scene;
 use crate::state::State;
@@ -57,6 +58,51 @@ fn toggle(v: &mut Vec<(u32, u32)>, x: (u32, u32)) {
             v.remove(k);
         }
         Err(k) => v.insert(k, x),
+    }
+}
+
+/// The pairs whose gaps an event-driven run watches: every pair for small scenes, else the
+/// pairs of a cell list with a Verlet skin ([`CellList`]). The list holds every pair within
+/// r_i + r_j + skin of its build positions and is refreshed (rebuilt when a particle has moved
+/// half the skin) before each check; free-flight drifts are cut so that no particle moves
+/// more than a quarter of the skin in one, so no pair outside the list can touch unseen.
+struct Candidates {
+    cells: Option<CellList>,
+    n: usize,
+}
+
+impl Candidates {
+    fn new(radius: &[f64]) -> Self {
+        let n = radius.len();
+        let cells =
+            (n >= crate::neighbours::BRUTE_FORCE_BELOW).then(|| CellList::for_radii(radius));
+        Candidates { cells, n }
+    }
+    /// Brings the cell list up to date for `pos`.
+    fn refresh(&mut self, pos: &[Vector3<f64>], radius: &[f64]) {
+        if let Some(c) = &mut self.cells {
+            c.update(pos, radius, false);
+        }
+    }
+    /// Calls `f(i, j)` for every candidate pair, i < j.
+    fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
+        match &self.cells {
+            None => {
+                for i in 0..self.n {
+                    for j in i + 1..self.n {
+                        f(i, j);
+                    }
+                }
+            }
+            Some(c) => c.lists().pairs().for_each(|(i, j)| f(i, j)),
+        }
+    }
+    /// The longest free drift [s] that keeps the list valid, for particle speeds up to `v_max`.
+    fn max_drift(&self, v_max: f64) -> f64 {
+        match &self.cells {
+            Some(c) if v_max > 0.0 => 0.25 * c.skin() / v_max,
+            _ => f64::INFINITY,
+        }
     }
 }
 
@@ -311,6 +357,34 @@ fn gap(model: &Model, st: &State, e: EventKind, ev: &Eval) -> f64 {
     }
 }
 
+/// Whether couple `e` is in `set`.
+fn is_active(set: &ContactSet, e: EventKind) -> bool {
+    match e {
+        EventKind::Pair(i, j) => set.pairs.binary_search(&(i, j)).is_ok(),
+        EventKind::Wall(i, w) => set.walls.binary_search(&(i, w)).is_ok(),
+        EventKind::Peak(_) => false,
+    }
+}
+
+/// Whether the gap of couple `e` is shrinking at `st`.
+fn closing(model: &Model, st: &State, e: EventKind) -> bool {
+    let p = &model.props;
+    match e {
+        EventKind::Pair(i, j) => {
+            let (i, j) = (i as usize, j as usize);
+            let dv = st.momentum[i] * p.inv_mass[i] - st.momentum[j] * p.inv_mass[j];
+            (st.position[i] - st.position[j]).dot(&dv) < 0.0
+        }
+        EventKind::Wall(i, w) => {
+            model.walls()[w as usize]
+                .normal
+                .dot(&st.momentum[i as usize])
+                < 0.0
+        }
+        EventKind::Peak(_) => false,
+    }
+}
+
 /// Buffers and method of the event-driven loop.
 struct Integrator<'m> {
     rhs: SetRhs<'m>,
@@ -435,7 +509,10 @@ impl Integrator<'_> {
                     self.rhs
                         .model
                         .advance_isentropic(&self.v_old, ev1, &mut y1.internal_energy);
-                    self.rhs.finish(set, y1, tt + sub, ev1)?;
+                    // Failures are reported inside [t, t + h]: the triple jump's middle
+                    // sub-step runs backwards, so tt + sub can lie before t (negative times
+                    // in error messages at t = 0).
+                    self.rhs.finish(set, y1, (tt + sub).clamp(t, t + h), ev1)?;
                     self.evaluations += 1;
                     for i in 0..n {
                         y1.momentum[i] += ev1.force[i] * (0.5 * sub);
@@ -496,16 +573,16 @@ impl Comp {
 }
 
 /// Pairs and walls in contact geometrically (gap < 0) at `st`.
-fn geometric_set(model: &Model, st: &State) -> ContactSet {
+fn geometric_set(model: &Model, cand: &Candidates, st: &State) -> ContactSet {
     let p = &model.props;
-    let n = st.len();
     let mut set = ContactSet::default();
-    for i in 0..n {
-        for j in i + 1..n {
-            if (st.position[i] - st.position[j]).norm() < p.radius[i] + p.radius[j] {
-                set.pairs.push((i as u32, j as u32));
-            }
+    cand.for_each_pair(|i, j| {
+        if (st.position[i] - st.position[j]).norm() < p.radius[i] + p.radius[j] {
+            set.pairs.push((i as u32, j as u32));
         }
+    });
+    set.pairs.sort_unstable();
+    for i in 0..st.len() {
         for (w, wall) in model.walls().iter().enumerate() {
             if wall.distance(&st.position[i]) < p.radius[i] {
                 set.walls.push((i as u32, w as u32));
@@ -521,6 +598,7 @@ fn geometric_set(model: &Model, st: &State) -> ContactSet {
 #[allow(clippy::too_many_arguments)]
 fn detect(
     model: &Model,
+    cand: &Candidates,
     set: &ContactSet,
     y0: &State,
     ev0: &Eval,
@@ -537,7 +615,14 @@ fn detect(
         let g0 = gap(model, y0, e, ev0);
         let g1 = gap(model, y1, e, ev1);
         if active && g1 > 0.0 {
-            if g0 < 0.0 {
+            // An active couple that is still closing at the step start has just been
+            // switched on (its gap there is zero up to round-off, of either sign), so a step
+            // that ends past its separation stepped over the whole contact: a separation
+            // inside the step, not before it. Toggling it off at the start instead made the
+            // free flight switch it straight back on at the same instant, forever (a dt
+            // longer than the contact hung the run).
+            if g0 < 0.0 || closing(model, y0, e) {
+                let g0 = g0.min(0.0);
                 out.push((e, g0 / (g0 - g1)));
             } else {
                 at_start.push(e);
@@ -550,11 +635,11 @@ fn detect(
             }
         }
     };
+    cand.for_each_pair(|i, j| {
+        let e = EventKind::Pair(i as u32, j as u32);
+        consider(e, set.pairs.binary_search(&(i as u32, j as u32)).is_ok());
+    });
     for i in 0..n {
-        for j in i + 1..n {
-            let e = EventKind::Pair(i as u32, j as u32);
-            consider(e, set.pairs.binary_search(&(i as u32, j as u32)).is_ok());
-        }
         for w in 0..model.walls().len() {
             let e = EventKind::Wall(i as u32, w as u32);
             consider(e, set.walls.binary_search(&(i as u32, w as u32)).is_ok());
@@ -574,7 +659,7 @@ fn detect(
 }
 
 /// Earliest predicted onset in free flight: time from now, and the couples that touch then.
-fn earliest_onset(model: &Model, st: &State, hits: &mut Vec<EventKind>) -> f64 {
+fn earliest_onset(model: &Model, cand: &Candidates, st: &State, hits: &mut Vec<EventKind>) -> f64 {
     let p = &model.props;
     let n = st.len();
     let mut best = f64::INFINITY;
@@ -588,26 +673,27 @@ fn earliest_onset(model: &Model, st: &State, hits: &mut Vec<EventKind>) -> f64 {
             hits.push(e);
         }
     };
-    for i in 0..n {
-        let vi = st.momentum[i] * p.inv_mass[i];
-        for j in i + 1..n {
-            let dx = st.position[i] - st.position[j];
-            let dv = vi - st.momentum[j] * p.inv_mass[j];
-            let r = p.radius[i] + p.radius[j];
-            let b = dx.dot(&dv);
-            if b >= 0.0 {
-                continue; // separating
-            }
-            let a = dv.norm_squared();
-            let c = dx.norm_squared() - r * r;
-            let disc = b * b - a * c;
-            if disc < 0.0 {
-                continue; // misses
-            }
-            // Smaller root of a τ² + 2bτ + c = 0, in the cancellation-free form.
-            let tau = (c / (-b + disc.sqrt())).max(0.0);
-            offer(tau, EventKind::Pair(i as u32, j as u32), hits);
+    let vel = |i: usize| st.momentum[i] * p.inv_mass[i];
+    cand.for_each_pair(|i, j| {
+        let dx = st.position[i] - st.position[j];
+        let dv = vel(i) - vel(j);
+        let r = p.radius[i] + p.radius[j];
+        let b = dx.dot(&dv);
+        if b >= 0.0 {
+            return; // separating
         }
+        let a = dv.norm_squared();
+        let c = dx.norm_squared() - r * r;
+        let disc = b * b - a * c;
+        if disc < 0.0 {
+            return; // misses
+        }
+        // Smaller root of a τ² + 2bτ + c = 0, in the cancellation-free form.
+        let tau = (c / (-b + disc.sqrt())).max(0.0);
+        offer(tau, EventKind::Pair(i as u32, j as u32), hits);
+    });
+    for i in 0..n {
+        let vi = vel(i);
         for (w, wall) in model.walls().iter().enumerate() {
             let vn = wall.normal.dot(&vi);
             if vn < 0.0 {
@@ -695,13 +781,15 @@ pub fn run_events(
     };
 
     let mut st = State::from_scene(scene, &props);
-    let mut set = geometric_set(&model, &st);
+    let mut cand = Candidates::new(&props.radius);
+    cand.refresh(&st.position, &props.radius);
+    let mut set = geometric_set(&model, &cand, &st);
     if !scene.allow_initial_overlap && !set.is_empty() {
         scene.check_overlaps((0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))))?;
     }
     let mut ev = Eval::new(&props);
     it.rhs.eval(&set, &st, 0.0, &mut ev)?;
-    let mut tracker = Tracker::new(&st, &props);
+    let mut tracker = Tracker::new(&st, &props, &ev);
     let e = tracker.observe(0.0, &st, &ev, &props);
     observer.frame(&Frame {
         step: 0,
@@ -716,6 +804,10 @@ pub fn run_events(
     let mut t = 0.0;
     let mut steps = 0u64;
     let mut h_prop = f64::NAN;
+    // The step just taken (reported by an energy-error stop) and the largest step taken in
+    // contact (the summary's dt): `h_prop` is NaN between contact episodes.
+    let mut h_step = 0.0;
+    let mut h_contact_max = 0.0f64;
     let mut y1 = State::zeros(n);
     let mut ev1 = Eval::new(&props);
     let mut events: Vec<(EventKind, f64)> = Vec::new();
@@ -735,15 +827,23 @@ pub fn run_events(
             ));
         }
         if set.is_empty() {
-            // Free flight: one exact drift to the next onset (or the end).
-            let tau = earliest_onset(&model, &st, &mut hits);
+            // Free flight: one exact drift to the next onset (or the end), cut where the
+            // candidate list would go stale.
+            cand.refresh(&st.position, &props.radius);
+            let tau = earliest_onset(&model, &cand, &st, &mut hits);
+            let v_max = (0..n)
+                .map(|i| (st.momentum[i] * props.inv_mass[i]).norm())
+                .fold(0.0, f64::max);
+            let cut = cand.max_drift(v_max);
+            let (tau, hit) = if cut < tau { (cut, false) } else { (tau, true) };
             let t_next = if t + tau < t_end { t + tau } else { t_end };
             let dt = t_next - t;
+            h_step = dt;
             for i in 0..n {
                 st.position[i] += st.momentum[i] * (props.inv_mass[i] * dt);
             }
             t = t_next;
-            if t < t_end {
+            if t < t_end && hit {
                 for &e in &hits {
                     set.toggle(e);
                 }
@@ -771,7 +871,9 @@ pub fn run_events(
                     break;
                 }
                 let (err, failure) = match trial {
-                    Ok(e) if e.is_finite() && y1.internal_energy.iter().all(|u| u.is_finite()) => (e, None),
+                    Ok(e) if e.is_finite() && y1.internal_energy.iter().all(|u| u.is_finite()) => {
+                        (e, None)
+                    }
                     Ok(_) => (f64::INFINITY, None),
                     Err(e) => (f64::INFINITY, Some(e)),
                 };
@@ -797,8 +899,10 @@ pub fn run_events(
                     }));
                 }
             }
+            cand.refresh(&y1.position, &props.radius);
             detect(
                 &model,
+                &cand,
                 &set,
                 &st,
                 &ev,
@@ -821,6 +925,7 @@ pub fn run_events(
                 h = locate(
                     &mut it,
                     &model,
+                    &cand,
                     &set,
                     &st,
                     &ev,
@@ -837,6 +942,8 @@ pub fn run_events(
                     h_prop = f64::NAN;
                 }
             }
+            h_step = h;
+            h_contact_max = h_contact_max.max(h);
             t = if t + h >= t_end { t_end } else { t + h };
             std::mem::swap(&mut st, &mut y1);
             if set.is_empty() || !events.is_empty() {
@@ -849,12 +956,13 @@ pub fn run_events(
         let e = tracker.observe(t, &st, &ev, &props);
         if let Some(tol) = settings.energy_tolerance {
             if e.relative_error > tol {
-                return Err(Error::EnergyDrift {
-                    time: t,
-                    error: e.relative_error,
-                    tolerance: tol,
-                    dt: h_prop,
-                });
+                return Err(crate::run::energy_drift(
+                    &ev,
+                    t,
+                    e.relative_error,
+                    tol,
+                    h_step,
+                ));
             }
         }
         if steps.is_multiple_of(settings.record_every) || t >= t_end {
@@ -870,9 +978,14 @@ pub fn run_events(
     }
     let wall = clock.elapsed().as_secs_f64();
     let evaluations = it.evaluations;
+    let dt = match settings.dt {
+        Some(dt) => dt,
+        None if h_contact_max > 0.0 => h_contact_max,
+        None => h_step,
+    };
     Ok(tracker.into_summary(
         settings,
-        h_prop,
+        dt,
         steps,
         evaluations,
         &st,
@@ -889,6 +1002,7 @@ pub fn run_events(
 fn locate(
     it: &mut Integrator<'_>,
     model: &Model,
+    cand: &Candidates,
     set: &ContactSet,
     y0: &State,
     ev0: &Eval,
@@ -899,6 +1013,7 @@ fn locate(
     ev1: &mut Eval,
 ) -> Result<f64> {
     let mut h_hi = h;
+    let mut restarted = false;
     let mut scratch_events = Vec::new();
     let mut scratch_start = Vec::new();
     loop {
@@ -907,6 +1022,9 @@ fn locate(
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .expect("non-empty");
         let g0 = gap(model, y0, e, ev0);
+        // An active couple starts on the contact side even when its gap at its onset is a
+        // round-off positive (see `detect`).
+        let g0 = if is_active(set, e) { g0.min(0.0) } else { g0 };
         // Bracket [lo, hi] with sign(g(lo)) = sign(g0), sign(g(hi)) opposite.
         let (mut lo, mut hi) = (0.0, h_hi);
         let (mut glo, mut ghi) = (g0, {
@@ -948,6 +1066,7 @@ fn locate(
         it.step(set, y0, ev0, t, hi, y1, ev1)?;
         detect(
             model,
+            cand,
             set,
             y0,
             ev0,
@@ -959,9 +1078,14 @@ fn locate(
         );
         // Other events that also flipped within [0, hi]: if one is (numerically) at the same
         // time as e, it happens together with e; otherwise it is earlier and is located next.
+        // After a restart that could not move the landing point (the bracket is at the
+        // resolution of t), every flipped event happens there together: without this, two
+        // events each "earlier" than the other at the same landing (pressure peaks of two
+        // symmetric particles, V' at round-off level) restarted each other forever.
+        let same_landing = restarted && hi >= h_hi;
         let mut earlier = false;
         scratch_events.retain(|&(f, _)| {
-            if f == e {
+            if f == e || same_landing {
                 return true;
             }
             let gf = gap(model, y1, f, ev1).abs();
@@ -985,9 +1109,11 @@ fn locate(
             return Ok(hi);
         }
         // Restart with the earlier events inside [0, hi].
+        restarted = true;
         h_hi = hi;
         detect(
             model,
+            cand,
             set,
             y0,
             ev0,
