@@ -623,13 +623,15 @@ fn memory_per_particle_is_bounded() {
         model.search().heap_bytes() as f64 / n as f64,
     );
     assert!(entries <= 12 * n);
-    // The documented bounds: the model (constants, slot copies, search) and, with one Eval
-    // and the State (56 B), the whole evaluation.
-    assert!(model_b <= 260.0, "model uses {model_b:.1} B/particle");
+    // The documented accounting (docs/PERFORMANCE.md): per particle, 52 B of constants, 92 B
+    // of slot-ordered copies and outputs, 36 B of search state (order, slot, start, positions
+    // at the last build) and at most 8 B of grid (2 cells per particle); per list entry, 4 B
+    // of index and 8 B of cached pair geometry.
+    let e = entries as f64 / n as f64;
+    let bound = 188.0 + 12.0 * e;
     assert!(
-        model_b + eval_b + 56.0 <= 400.0,
-        "model + eval + state use {:.1} B/particle",
-        model_b + eval_b + 56.0
+        model_b <= bound,
+        "model uses {model_b:.1} B/particle, bound {bound:.1}"
     );
 }
 

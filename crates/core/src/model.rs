@@ -33,7 +33,7 @@
 //! pair forces cancel bitwise and momentum is conserved to the round-off of the per-particle
 //! sums.
 
-use crate::contact::{pair_volume_change, wall_volume_change, Wall};
+use crate::contact::{wall_volume_change, Wall};
 use crate::eos::MieGruneisen;
 use crate::error::{Error, Result};
 use crate::material::Dissipation;
@@ -107,11 +107,17 @@ struct Slots {
     contacts: Vec<u32>,
     force: Vec<Vector3<f64>>,
     rate: Vec<f64>,
+    /// Per list entry: 3 d/(r_i + r_j)³, the pair's (dΔV/dd)/(V0 d), or 0 when the pair is
+    /// not in contact; written by the volume pass, read by the force pass.
+    geom: Vec<f64>,
+    /// The positions (address, length) `xr` and `geom` were computed from.
+    geom_for: Option<(usize, usize)>,
 }
 
 impl Slots {
     fn heap_bytes(&self) -> usize {
-        32 * self.xr.capacity()
+        8 * self.geom.capacity()
+            + 32 * self.xr.capacity()
             + 8 * (self.v0.capacity()
                 + self.q.capacity()
                 + self.volume.capacity()
@@ -300,30 +306,45 @@ impl Model {
             pack_positions(par, &mut slots.xr, pos, &props.radius, &lists.order);
             slots.volume.resize(n, 0.0);
             slots.contacts.resize(n, 0);
-            let (xr, v0s, order) = (&slots.xr, &slots.v0, &lists.order);
-            let result = par::chunks2(
+            slots.geom.resize(lists.list.len(), 0.0);
+            let (xr, v0s, order, start) = (&slots.xr, &slots.v0, &lists.order, &lists.start);
+            let result = par::chunks_csr(
                 par,
+                start,
                 &mut slots.volume,
                 &mut slots.contacts,
-                |o, vol, cnt| {
+                &mut slots.geom,
+                &|o, vol, cnt, geom| {
                     let mut in_contact = 0usize;
                     let mut fault = None;
+                    let e0 = start[o] as usize;
                     for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
                         let k = o + m;
+                        let es = start[k] as usize - e0;
                         let [xi, yi, zi, ri] = xr[k];
                         let v0 = v0s[k];
-                        let mut v = v0;
+                        // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] (`contact.rs`), with one
+                        // division and one square root per contact.
+                        let mut sum = 0.0;
                         let mut c = 0u32;
-                        for &l in lists.of_slot(k) {
+                        let partners = lists.of_slot(k);
+                        let g = &mut geom[es..es + partners.len()];
+                        for (&l, g) in partners.iter().zip(g.iter_mut()) {
                             let [xj, yj, zj, rj] = xr[l as usize];
                             let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
                             let d2 = dx * dx + dy * dy + dz * dz;
                             let r_sum = ri + rj;
+                            *g = 0.0;
                             if d2 < r_sum * r_sum {
-                                v += pair_volume_change(v0, r_sum, d2.sqrt()).0;
+                                let inv = 1.0 / r_sum;
+                                let (d, inv3) = (d2.sqrt(), inv * inv * inv);
+                                sum += d2 * d * inv3 - 1.0;
+                                // For the force pass: the same bits for (i, j) and (j, i).
+                                *g = 3.0 * d * inv3;
                                 c += 1;
                             }
                         }
+                        let mut v = v0 + v0 * sum;
                         if !walls.is_empty() {
                             let x = Vector3::new(xi, yi, zi);
                             for w in walls.iter() {
@@ -352,9 +373,9 @@ impl Model {
                     }
                     (in_contact, fault)
                 },
-                || (0, None),
-                |a, b| (a.0 + b.0, first_fault(a.1, b.1)),
+                &|a, b| (a.0 + b.0, first_fault(a.1, b.1)),
             );
+            slots.geom_for = Some((pos.as_ptr() as usize, pos.len()));
             par::gather(par, &mut ev.volume, &slots.volume, &lists.slot);
             par::gather(par, &mut ev.contacts, &slots.contacts, &lists.slot);
             result
@@ -448,6 +469,11 @@ impl Model {
 
     /// Pass 3: forces and, when `with_rate`, the volume rates V' for momenta `mom`.
     ///
+    /// `ev` must hold the volumes, contacts and pressures at `pos`, so `pos` are the positions
+    /// of the last [`Model::volumes`] call; when they are that very slice, the pair geometry
+    /// computed there (packed positions, 3 d/(r_i + r_j)³ per pair) is reused rather than
+    /// recomputed: no square root or division here.
+    ///
     /// Non-conservative forces (paper eq. 5's f(t)) enter here as an extra pressure that acts
     /// only in compression; see the dissipation issue. The conservative model has none.
     pub fn forces(
@@ -474,7 +500,11 @@ impl Model {
                 slots.v0.resize(n, 0.0);
                 par::gather(par, &mut slots.v0, &props.rest_volume, order);
             }
-            pack_positions(par, &mut slots.xr, pos, &props.radius, order);
+            let cached = slots.geom_for == Some((pos.as_ptr() as usize, pos.len()))
+                && slots.geom.len() == lists.list.len();
+            if !cached {
+                pack_positions(par, &mut slots.xr, pos, &props.radius, order);
+            }
             // q = P V0 per slot; contacts per slot from this evaluation's volume pass.
             slots.q.resize(n, 0.0);
             {
@@ -511,8 +541,15 @@ impl Model {
             }
             slots.force.resize(n, Vector3::zeros());
             slots.rate.resize(n, 0.0);
-            let (xr, q, v0s, cnt, vel) =
-                (&slots.xr, &slots.q, &slots.v0, &slots.contacts, &slots.vel);
+            let (xr, q, v0s, cnt, vel, geom) = (
+                &slots.xr,
+                &slots.q,
+                &slots.v0,
+                &slots.contacts,
+                &slots.vel,
+                &slots.geom,
+            );
+            let start = &lists.start;
             par::chunks2(
                 par,
                 &mut slots.force,
@@ -526,18 +563,31 @@ impl Model {
                             let [xi, yi, zi, ri] = xr[k];
                             let qi = q[k];
                             let vi = if with_rate { vel[k] } else { Vector3::zeros() };
-                            for &l in lists.of_slot(k) {
+                            let partners = lists.of_slot(k);
+                            let es = start[k] as usize;
+                            for (&l, &g) in partners.iter().zip(&geom[es..es + partners.len()]) {
                                 let l = l as usize;
                                 let [xj, yj, zj, rj] = xr[l];
                                 let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
+                                if cached {
+                                    if g != 0.0 {
+                                        f += dx * (g * (qi + q[l]));
+                                        if with_rate {
+                                            r += v0s[k] * g * dx.dot(&(vi - vel[l]));
+                                        }
+                                    }
+                                    continue;
+                                }
                                 let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
                                 let r_sum = ri + rj;
                                 if d2 < r_sum * r_sum {
-                                    let d = d2.sqrt();
-                                    let g = pair_volume_change(1.0, r_sum, d).1;
-                                    f += dx * (g * (qi + q[l]) / d);
+                                    // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one
+                                    // root, and the same bits for i and for j.
+                                    let inv = 1.0 / r_sum;
+                                    let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
+                                    f += dx * (c3 * (qi + q[l]));
                                     if with_rate {
-                                        r += v0s[k] * g * dx.dot(&(vi - vel[l])) / d;
+                                        r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
                                     }
                                 }
                             }

@@ -110,3 +110,55 @@ pub(crate) fn gather<T: Copy + Send + Sync>(par: bool, out: &mut [T], src: &[T],
         |_, _| (),
     )
 }
+
+/// Runs `f(first_slot, a, b, e)` over chunks of slots, where `a` and `b` hold one item per
+/// slot and `e` one item per list entry (CSR `start`, as in [`super::NeighbourLists`]): each
+/// chunk gets its slots' items and exactly its slots' entries. Reduces with `red`. Splits
+/// recursively with `rayon::join`, so it allocates nothing.
+pub(crate) fn chunks_csr<A, B, E, R>(
+    par: bool,
+    start: &[u32],
+    a: &mut [A],
+    b: &mut [B],
+    e: &mut [E],
+    f: &(impl Fn(usize, &mut [A], &mut [B], &mut [E]) -> R + Sync),
+    red: &(impl Fn(R, R) -> R + Sync),
+) -> R
+where
+    A: Send,
+    B: Send,
+    E: Send,
+    R: Send,
+{
+    #[allow(clippy::too_many_arguments)]
+    fn go<A: Send, B: Send, E: Send, R: Send>(
+        chunk: usize,
+        start: &[u32],
+        k0: usize,
+        a: &mut [A],
+        b: &mut [B],
+        e: &mut [E],
+        f: &(impl Fn(usize, &mut [A], &mut [B], &mut [E]) -> R + Sync),
+        red: &(impl Fn(R, R) -> R + Sync),
+    ) -> R {
+        let n = a.len();
+        if n <= chunk {
+            return f(k0, a, b, e);
+        }
+        let mid = n / 2;
+        let (a1, a2) = a.split_at_mut(mid);
+        let (b1, b2) = b.split_at_mut(mid);
+        let (e1, e2) = e.split_at_mut((start[k0 + mid] - start[k0]) as usize);
+        let (r1, r2) = rayon::join(
+            || go(chunk, start, k0, a1, b1, e1, f, red),
+            || go(chunk, start, k0 + mid, a2, b2, e2, f, red),
+        );
+        red(r1, r2)
+    }
+    debug_assert_eq!(a.len(), b.len());
+    debug_assert_eq!(e.len(), start[a.len()] as usize);
+    if !par || a.len() <= MIN_CHUNK {
+        return f(0, a, b, e);
+    }
+    go(chunk_len(a.len()), start, 0, a, b, e, f, red)
+}

@@ -1,0 +1,159 @@
+#!/usr/bin/env python3
+"""thermodem and LAMMPS side by side on the same pre-compressed fcc bed, in one run.
+
+    python3 benches/lammps/run_lammps_compare.py [--cells 20] [--steps 1000] [--repeats 3]
+
+The bed: 4·cells³ steel spheres of radius r = 1 mm on an fcc lattice whose nearest
+neighbours sit at d = 2r(1 - overlap), overlap = 1e-4, so every nearest-neighbour pair is a
+contact (6 contact pairs per particle in the interior; 5.70 counted over the 32 000-sphere
+block, surfaces included), at rest, no walls. Both codes step it with the same time step
+(thermodem's automatic one), the same Verlet skin (0.2 mm) and the same number of steps:
+
+* thermodem: `cargo run --release --example fcc_bed_bench` (velocity Verlet, its cell list),
+  on 1 and on 2 threads. Its "loop_time_s" covers the stepping loop only.
+* LAMMPS (`/usr/bin/lmp`, Debian's package): `pair_style gran/hertz/history` with
+  `fix nve/sphere`, one MPI rank, OMP_NUM_THREADS=1; the input the script writes is
+  `benches/lammps/in.fcc_bed` (checked in). LAMMPS's "Loop time" likewise excludes setup.
+
+The contact laws differ (Hertz with history and damping vs. thermodem's EOS contact volumes);
+the comparison is of the cost of the same neighbour-pair work on the same geometry. Each code
+runs `--repeats` times; the fastest run of each is reported (the machine is shared). Prints
+both times per particle-step and the ratios.
+"""
+
+import argparse
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+
+STEEL_DENSITY = 7810.0  # kg/m³, as thermodem's steel-4340
+
+
+def lammps_input(cells, radius, overlap, dt, steps, skin):
+    a = 2.0 * math.sqrt(2.0) * radius * (1.0 - overlap)
+    # Hertzian normal stiffness of steel on steel, 4/3 E* with E = 205 GPa, nu = 0.29
+    # (LAMMPS's Kn for hertz is a pressure). Tangential 2/7 of it; no damping, friction 0.5.
+    e_star = 205e9 / (2.0 * (1.0 - 0.29**2))
+    kn = 4.0 / 3.0 * e_star
+    kt = 2.0 / 7.0 * kn
+    lo, hi = -0.25, cells - 0.25
+    return f"""# Written by benches/lammps/run_lammps_compare.py: the fcc bed of thermodem's
+# scenes::fcc_bed ({4 * cells**3} spheres, r = {radius} m, nearest neighbours at
+# 2r(1 - {overlap})), stepped {steps} times with gran/hertz/history + nve/sphere.
+units           si
+atom_style      sphere
+dimension       3
+boundary        s s s
+newton          off
+comm_modify     vel yes
+lattice         fcc {a!r}
+region          bed block {lo} {hi} {lo} {hi} {lo} {hi} units lattice
+create_box      1 bed
+create_atoms    1 region bed
+set             type 1 diameter {2.0 * radius!r}
+set             type 1 density {STEEL_DENSITY!r}
+velocity        all set 0.0 0.0 0.0
+pair_style      gran/hertz/history {kn!r} {kt!r} 0.0 0.0 0.5 1
+pair_coeff      * *
+neighbor        {skin!r} bin
+neigh_modify    delay 0 every 1 check yes
+fix             integrate all nve/sphere
+timestep        {dt!r}
+compute         nc all contact/atom
+compute         contacts all reduce sum c_nc
+thermo_style    custom step atoms c_contacts ke
+thermo          {steps}
+run             0
+run             {steps}
+"""
+
+
+def run_thermodem(cells, steps, threads, radius, overlap):
+    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    exe = target / "release" / "examples" / "fcc_bed_bench"
+    cmd = [str(exe), "--cells", str(cells), "--steps", str(steps), "--threads", str(threads),
+           "--radius", repr(radius), "--overlap", repr(overlap)]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def run_lammps(lmp, input_path, n_expected):
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    out = subprocess.run([lmp, "-in", str(input_path), "-log", "none", "-nocite"],
+                         check=True, capture_output=True, text=True, env=env,
+                         cwd=input_path.parent).stdout
+    m = re.search(r"Created (\d+) atoms", out)
+    if not m or int(m.group(1)) != n_expected:
+        sys.exit(f"LAMMPS created {m and m.group(1)} atoms, expected {n_expected}:\n{out}")
+    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", out)
+    t, procs, steps, atoms = loops[-1]
+    # LAMMPS reports the CPU share of its loop ("NN% CPU use"); on a shared machine the CPU
+    # time it implies is steadier than the wall time.
+    cpu = re.findall(r"([0-9.]+)% CPU use", out)
+    cpu_s = float(t) * float(cpu[-1]) / 100.0 if cpu else float("nan")
+    # Contacts at step 0 (first thermo line after the header of "run 0").
+    rows = re.findall(r"^\s*0\s+(\d+)\s+([0-9.eE+-]+)\s+", out, re.M)
+    contacts = float(rows[0][1]) if rows else float("nan")
+    return {"loop_time_s": float(t), "cpu_s": cpu_s, "procs": int(procs), "steps": int(steps),
+            "atoms": int(atoms), "contact_pairs_per_particle": contacts / 2.0 / int(atoms)}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cells", type=int, default=20, help="fcc cells per side (4 cells³ spheres)")
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--radius", type=float, default=1e-3)
+    ap.add_argument("--overlap", type=float, default=1e-4)
+    ap.add_argument("--lmp", default="/usr/bin/lmp")
+    ap.add_argument("--no-build", action="store_true", help="skip cargo build")
+    args = ap.parse_args()
+    n = 4 * args.cells**3
+    if not args.no_build:
+        subprocess.run(["cargo", "build", "--release", "--example", "fcc_bed_bench"], check=True, cwd=ROOT)
+    # thermodem's own numbers fix the step and the skin for both codes.
+    probe = run_thermodem(args.cells, 1, 1, args.radius, args.overlap)
+    dt = probe["dt"]
+    skin = 0.1 * 2.0 * args.radius  # thermodem's DEFAULT_SKIN_FRACTION of 2 r_max
+    inp = HERE / "in.fcc_bed"
+    inp.write_text(lammps_input(args.cells, args.radius, args.overlap, dt, args.steps, skin))
+
+    td = {1: [], 2: []}
+    lmp = []
+    for _ in range(args.repeats):
+        for t in (1, 2):
+            td[t].append(run_thermodem(args.cells, args.steps, t, args.radius, args.overlap))
+        lmp.append(run_lammps(args.lmp, inp, n))
+    best = {t: min(r, key=lambda x: x["loop_time_s"]) for t, r in td.items()}
+    lb = min(lmp, key=lambda x: x["loop_time_s"])
+    per = lambda t: t / (n * args.steps) * 1e9
+    l_ns, l_cpu = per(lb["loop_time_s"]), per(min(x["cpu_s"] for x in lmp))
+    t1, t2 = best[1]["ns_per_particle_step"], best[2]["ns_per_particle_step"]
+    c1 = min(x["cpu_ns_per_particle_step"] for x in td[1])
+    load = os.getloadavg()[0]
+    print(f"fcc bed: {n} spheres, {args.steps} steps of {dt:.4e} s, skin {skin:g} m, best of {args.repeats}, "
+          f"load average {load:.1f} on {os.cpu_count()} CPUs")
+    print(f"{'code':<36}{'loop [s]':>10}{'wall ns/p-step':>16}{'CPU ns/p-step':>15}{'pairs/particle':>16}")
+    print(f"{'LAMMPS gran/hertz/history, 1 core':<36}{lb['loop_time_s']:>10.3f}{l_ns:>16.1f}{l_cpu:>15.1f}{lb['contact_pairs_per_particle']:>16.3f}")
+    for t in (1, 2):
+        b = best[t]
+        c = f"{c1:.1f}" if t == 1 else "-"
+        print(f"{f'thermodem verlet, {t} thread(s)':<36}{b['loop_time_s']:>10.3f}{b['ns_per_particle_step']:>16.1f}{c:>15}{b['contact_pairs_per_particle']:>16.3f}")
+    print(f"LAMMPS / thermodem, 1 thread, wall  = {l_ns / t1:.2f}x   (goal >= 3)")
+    print(f"LAMMPS / thermodem, 1 thread, CPU   = {l_cpu / c1:.2f}x")
+    print(f"thermodem 1 thread / 2 threads      = {t1 / t2:.2f}x   (goal >= 1.7)")
+    print(f"LAMMPS / thermodem, 2 threads, wall = {l_ns / t2:.2f}x")
+    print(json.dumps({"particles": n, "steps": args.steps, "dt": dt, "load_average": load, "lammps": lb,
+                      "thermodem_1": best[1], "thermodem_2": best[2],
+                      "ratio_lammps_over_td1": l_ns / t1, "ratio_td1_over_td2": t1 / t2}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,125 @@
+//! Cost per particle-step of velocity Verlet on a pre-compressed fcc bed: the thermodem side
+//! of `benches/lammps/run_lammps_compare.py`.
+//!
+//! ```text
+//! cargo run --release --example fcc_bed_bench -- [--cells 20] [--steps 1000] [--threads 1]
+//!     [--radius 1e-3] [--overlap 1e-4] [--walls] [--dt SECONDS]
+//! ```
+//!
+//! Builds `scenes::fcc_bed` (4·cells³ spheres, nearest neighbours overlapping by `overlap` of
+//! the diameter: 6 contact pairs per particle in the interior), runs `simulate` with
+//! velocity Verlet for `steps` steps and prints one JSON line: particles, contact pairs,
+//! the stepping loop's wall time (setup excluded, as in LAMMPS's "Loop time"), the cost per
+//! particle-step, list builds, heap bytes per particle and the process's peak RSS.
+
+use std::time::Instant;
+use thermodem::model::Model;
+use thermodem::scenes::FccBed;
+use thermodem::{simulate_with, NoObserver, RunSettings, StepperKind};
+
+fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
+    match args.iter().position(|a| a == name) {
+        None => default,
+        Some(k) => match args.get(k + 1).map(|v| v.parse()) {
+            Some(Ok(v)) => v,
+            _ => {
+                eprintln!("fcc_bed_bench: {name} needs a value");
+                std::process::exit(2);
+            }
+        },
+    }
+}
+
+/// Peak resident set size of this process [bytes], from /proc (Linux); 0 elsewhere.
+fn peak_rss() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<u64>().ok())
+        })
+        .map_or(0, |kb| kb * 1024)
+}
+
+/// CPU time of this process so far (all threads, live and exited) [s], from /proc (Linux).
+/// On a shared machine it is steadier than wall time for single-threaded runs.
+fn cpu_time() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            // Fields after the command name (which is in parentheses): utime is the 14th
+            // field overall, stime the 15th, in clock ticks (100 per second on Linux).
+            let rest = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let cells: usize = arg(&args, "--cells", 20);
+    let steps: u64 = arg(&args, "--steps", 1000);
+    let threads: usize = arg(&args, "--threads", 1);
+    let radius: f64 = arg(&args, "--radius", 1e-3);
+    let overlap: f64 = arg(&args, "--overlap", 1e-4);
+    let walls = args.iter().any(|a| a == "--walls");
+    let bed = FccBed {
+        cells: [cells; 3],
+        radius,
+        overlap,
+        walls,
+        ..Default::default()
+    };
+    let t_build = Instant::now();
+    let scene = bed.build().expect("valid bed");
+    let dt: f64 = arg(&args, "--dt", thermodem::auto_dt(&scene));
+    let settings = RunSettings {
+        stepper: StepperKind::Verlet,
+        dt: Some(dt),
+        t_end: dt * steps as f64,
+        record_every: u64::MAX,
+        energy_tolerance: None,
+        threads: Some(threads),
+        ..RunSettings::default()
+    };
+    let model = Model::new(&scene);
+    let n = scene.len();
+    // Contact pairs at t = 0, counted independently of the engine's lists.
+    let d_nn = 2.0 * radius * (1.0 - overlap);
+    let pairs = {
+        let mut m = Model::new(&scene);
+        let mut ev = thermodem::model::Eval::new(&m.props);
+        m.volumes(scene.positions(), 0.0, &mut ev)
+            .expect("valid bed");
+        let (x, r) = (scene.positions(), scene.radii());
+        m.search()
+            .lists()
+            .pairs()
+            .filter(|&(i, j)| (x[i] - x[j]).norm() < r[i] + r[j])
+            .count()
+    };
+    let setup = t_build.elapsed().as_secs_f64();
+    let cpu0 = cpu_time();
+    let summary = simulate_with(&scene, &settings, model, &mut NoObserver).expect("run");
+    let cpu = cpu_time() - cpu0;
+    let per = summary.wall_time / (n as f64 * steps as f64);
+    println!(
+        "{{\"particles\": {n}, \"steps\": {steps}, \"threads\": {threads}, \"dt\": {dt:e}, \
+         \"nearest_neighbour_distance\": {d_nn:e}, \"contacts_per_particle\": {:.4}, \
+         \"contact_pairs_per_particle\": {:.4}, \"loop_time_s\": {:.4}, \
+         \"ns_per_particle_step\": {:.2}, \"cpu_s\": {cpu:.3}, \"cpu_ns_per_particle_step\": {:.2}, \
+         \"setup_s\": {setup:.3}, \"search\": \"{}\", \
+         \"max_energy_error\": {:e}, \"peak_rss_bytes\": {}}}",
+        2.0 * pairs as f64 / n as f64,
+        pairs as f64 / n as f64,
+        summary.wall_time,
+        per * 1e9,
+        cpu / (n as f64 * steps as f64) * 1e9,
+        summary.neighbour_search,
+        summary.max_energy_error,
+        peak_rss(),
+    );
+}
