@@ -169,9 +169,10 @@ impl NeighbourSearch for BruteForce {
 }
 
 /// Brute force is chosen for scenes with fewer particles than this. Measured with
-/// `cargo bench --bench scaling -- crossover` (`docs/PERFORMANCE.md`): on a granular gas and
-/// on an fcc bed the cell list is as fast as brute force at about this size and faster above.
-pub const BRUTE_FORCE_BELOW: usize = 48;
+/// `cargo bench --bench scaling -- crossover` (`docs/PERFORMANCE.md`): brute force is faster
+/// per step for 2 and 4 particles (it skips the displacement check), the cell list from 8 on
+/// (on a dilute gas and on a dense bed alike), and several times faster by 64.
+pub const BRUTE_FORCE_BELOW: usize = 8;
 
 /// The search for a scene with these radii: [`BruteForce`] below [`BRUTE_FORCE_BELOW`]
 /// particles, else a [`CellList`] with the default skin.
