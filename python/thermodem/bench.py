@@ -707,7 +707,12 @@ def load_reference(peers_dir: Optional[Path]) -> Tuple[Dict[str, Dict[str, Any]]
         path = peers_dir / "reference.json"
         with open(path) as fh:
             data = json.load(fh)
-        return {k: data[k] for k in EMBEDDED_REFERENCE}, str(path)
+        try:
+            shown = os.path.relpath(path)
+        except ValueError:  # another drive (Windows)
+            shown = str(path)
+        return {k: data[k] for k in EMBEDDED_REFERENCE}, shown if not shown.startswith("..") \
+            else str(path)
     return EMBEDDED_REFERENCE, "embedded copy of benches/peers/reference.json"
 
 
