@@ -25,7 +25,10 @@ class SceneError(ThermodemError, ValueError):
     value: str
 
 class NumericalError(ThermodemError, RuntimeError):
-    """A run that went unstable: a non-finite value or an energy error past the tolerance."""
+    """A run that went unstable: a non-finite value, an energy error past the tolerance, or a
+    step that would move a particle by more than its radius. `particle`, `time` [s] and
+    `quantity` ("energy", "displacement", "position", "momentum", "internal energy",
+    "pressure", "volume", "density") say where, when and what."""
 
     particle: int
     time: float

@@ -66,12 +66,26 @@ pub enum Error {
         value: f64,
     },
     /// The relative energy error exceeded the run's tolerance: the step is too large.
-    #[error("at t = {time:e} s: relative energy error {error:e} exceeds the tolerance {tolerance:e} (dt = {dt:e} s is past this stepper's stability limit; reduce dt)")]
+    /// `particle` is the one in the stiffest contact (highest pressure), whose contact sets
+    /// the stability limit; `pressure` is its pressure [Pa].
+    #[error("particle {particle} at t = {time:e} s: relative energy error {error:e} exceeds the tolerance {tolerance:e} (dt = {dt:e} s is past this stepper's stability limit in the stiffest contact, this particle's at {pressure:e} Pa; reduce dt)")]
     EnergyDrift {
+        particle: usize,
         time: f64,
         error: f64,
         tolerance: f64,
         dt: f64,
+        pressure: f64,
+    },
+    /// A fixed step would move a particle by more than its radius: contacts could be stepped
+    /// over (two spheres passing through each other unseen), so the run stops instead.
+    #[error("particle {particle} at t = {time:e} s: a step of dt = {dt:e} s moves it {distance:e} m, more than its radius {radius:e} m, so contacts can be stepped over (reduce dt, or set events = true for long free flights)")]
+    StepTooLong {
+        particle: usize,
+        time: f64,
+        dt: f64,
+        distance: f64,
+        radius: f64,
     },
     /// The run was interrupted by the caller.
     #[error("interrupted at t = {time:e} s after {steps} steps")]
@@ -90,7 +104,9 @@ impl Error {
             | Error::InitialOverlap { .. }
             | Error::SceneFile(_) => ErrorKind::Scene,
             Error::EosRange { .. } | Error::VolumeCollapse { .. } => ErrorKind::EosRange,
-            Error::NonFinite { .. } | Error::EnergyDrift { .. } => ErrorKind::Numerical,
+            Error::NonFinite { .. } | Error::EnergyDrift { .. } | Error::StepTooLong { .. } => {
+                ErrorKind::Numerical
+            }
             Error::Interrupted { .. } => ErrorKind::Interrupted,
             Error::Io { .. } => ErrorKind::Io,
         }
@@ -113,10 +129,17 @@ impl Error {
 /// Result alias used across the crate.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// Checks that `value` is finite and strictly positive.
+/// Checks that `value` is finite, strictly positive and not subnormal (a subnormal scale
+/// such as a radius of 1e-310 m underflows to 0 as soon as it is squared or divided into).
 pub fn require_positive(field: impl Into<String>, value: f64) -> Result<f64> {
-    if value.is_finite() && value > 0.0 {
+    if value.is_normal() && value > 0.0 {
         Ok(value)
+    } else if value > 0.0 && value.is_finite() {
+        Err(Error::invalid(
+            field,
+            value,
+            format!("is subnormal: must be at least {:e}", f64::MIN_POSITIVE),
+        ))
     } else {
         Err(Error::invalid(field, value, "must be finite and > 0"))
     }

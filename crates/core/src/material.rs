@@ -124,6 +124,16 @@ impl Material {
         require_positive(f("density"), self.density)?;
         require_positive(f("sound_speed"), self.sound_speed)?;
         require_positive(f("specific_heat"), self.specific_heat)?;
+        // Each factor can be finite and positive while rho0 c² overflows to inf or underflows
+        // to 0 (a flat cold curve, mu_max = 0): name both factors.
+        let k = self.eos().bulk_modulus();
+        if !(k.is_normal() && k > 0.0) {
+            return Err(Error::invalid(
+                f("(density, sound_speed)"),
+                format!("({}, {})", self.density, self.sound_speed),
+                format!("the bulk modulus density * sound_speed^2 = {k:e} Pa is outside the floating-point range"),
+            ));
+        }
         require_non_negative(f("gamma0"), self.gamma0)?;
         for (name, v) in [
             ("b", self.b),
@@ -141,9 +151,14 @@ impl Material {
         }
         let mu_max = self.eos().mu_max();
         if mu_max < 1e-3 {
+            // The range depends on all five cold-curve coefficients together (a large gamma0
+            // ends it as surely as a large s1), so all five are named with their values.
             return Err(Error::invalid(
-                f("s1"),
-                self.s1,
+                f("(gamma0, b, s1, s2, s3)"),
+                format!(
+                    "({}, {}, {}, {}, {})",
+                    self.gamma0, self.b, self.s1, self.s2, self.s3
+                ),
                 format!("the cold curve has no physical compression range (mu_max = {mu_max:e})"),
             ));
         }

@@ -130,7 +130,7 @@ pub struct Energy {
     pub internal: f64,
     /// kinetic + internal [J].
     pub total: f64,
-    /// |total - E0| / E0.
+    /// |total - E0| / E_ref, with E_ref = max(|E0|, K0 + W0) (see [`energy_reference`]).
     pub relative_error: f64,
 }
 
@@ -149,7 +149,32 @@ pub(crate) fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
     s + c
 }
 
-pub(crate) fn energy(st: &State, props: &Properties, e0: Option<f64>) -> Energy {
+/// The energy that relative energy errors are measured against: max(|E0|, K0 + W0), with K0
+/// the initial kinetic energy and W0 the elastic energy stored in the initial compression,
+/// the work Σ (U_i - σ_i) the particles can do expanding back to their rest volumes along
+/// their isentropes (σ_i the EOS's entropy coordinate; zero for uncompressed particles).
+///
+/// |E0| alone fails for a pre-compressed bed at rest: U = 0 at t = 0, so E0 = 0 and the
+/// "relative" error would be the absolute error in joules, compared with a dimensionless
+/// tolerance (too strict for centimetre spheres, blind for micrometre ones).
+pub(crate) fn energy_reference(st: &State, props: &Properties, ev: &Eval, e0: f64) -> f64 {
+    let kinetic = compensated_sum(
+        st.momentum
+            .iter()
+            .zip(&props.inv_mass)
+            .map(|(p, im)| 0.5 * p.norm_squared() * im),
+    );
+    let elastic = compensated_sum((0..st.len()).filter(|&i| ev.contacts[i] > 0).map(|i| {
+        let eos = &props.material_eos[props.material[i] as usize];
+        let u = st.internal_energy[i];
+        let sigma = eos.entropy_coordinate(props.rest_volume[i], ev.volume[i], u);
+        (u - sigma).max(0.0)
+    }));
+    e0.abs().max(kinetic + elastic)
+}
+
+/// Energy totals of `st`; with `e0 = Some((E0, E_ref))`, `relative_error` = |E - E0|/E_ref.
+pub(crate) fn energy(st: &State, props: &Properties, e0: Option<(f64, f64)>) -> Energy {
     let kinetic = compensated_sum(
         st.momentum
             .iter()
@@ -159,8 +184,8 @@ pub(crate) fn energy(st: &State, props: &Properties, e0: Option<f64>) -> Energy 
     let internal = compensated_sum(st.internal_energy.iter().copied());
     let total = kinetic + internal;
     let relative_error = match e0 {
-        Some(e0) if e0 != 0.0 => ((total - e0) / e0).abs(),
-        Some(_) => total.abs(),
+        Some((e0, e_ref)) if e_ref != 0.0 => ((total - e0) / e_ref).abs(),
+        Some((e0, _)) => (total - e0).abs(),
         None => 0.0,
     };
     Energy {
@@ -347,7 +372,9 @@ pub struct Summary {
     pub max_temperature_rise: f64,
     /// Velocities at t_end [m/s].
     pub final_velocities: Vec<[f64; 3]>,
-    /// Largest |E - E0|/E0 over all steps.
+    /// Largest |E - E0|/E_ref over all steps, E_ref = max(|E0|, K0 + W0): the initial
+    /// energy, or the initial kinetic plus stored elastic energy when that is larger (a
+    /// pre-compressed bed at rest has E0 = 0).
     pub max_energy_error: f64,
     /// Largest |Σp - Σp0| over all steps, relative to Σ|p0| [-].
     pub max_momentum_error: f64,
@@ -364,6 +391,8 @@ pub struct Summary {
 /// Per-step tracking of peaks, contact times and conservation errors.
 pub(crate) struct Tracker {
     e0: f64,
+    /// The energy relative errors are measured against ([`energy_reference`]).
+    e_ref: f64,
     p0: Vector3<f64>,
     p_scale: f64,
     contact_start: Option<f64>,
@@ -379,12 +408,15 @@ pub(crate) struct Tracker {
 }
 
 impl Tracker {
-    pub(crate) fn new(st: &State, props: &Properties) -> Tracker {
+    /// Starts tracking at the initial state `st`, whose evaluation (volumes, contacts) is `ev`.
+    pub(crate) fn new(st: &State, props: &Properties, ev: &Eval) -> Tracker {
         let e = energy(st, props, None);
+        let e_ref = energy_reference(st, props, ev, e.total);
         let p0 = st.momentum.iter().sum::<Vector3<f64>>();
         let p_scale = st.momentum.iter().map(|p| p.norm()).sum::<f64>();
         Tracker {
             e0: e.total,
+            e_ref,
             p0,
             p_scale: if p_scale > 0.0 { p_scale } else { 1.0 },
             contact_start: None,
@@ -423,7 +455,7 @@ impl Tracker {
             self.max_temperature = self.max_temperature.max(temp);
             self.max_temperature_rise = self.max_temperature_rise.max(temp - props.t0[i]);
         }
-        let e = energy(st, props, Some(self.e0));
+        let e = energy(st, props, Some((self.e0, self.e_ref)));
         self.max_energy_error = self.max_energy_error.max(e.relative_error);
         let p = st.momentum.iter().sum::<Vector3<f64>>();
         self.max_momentum_error = self
@@ -457,6 +489,62 @@ pub(crate) fn check_finite(st: &State, time: f64) -> Result<()> {
         }
         if !st.internal_energy[i].is_finite() {
             return bad("internal energy", st.internal_energy[i]);
+        }
+    }
+    Ok(())
+}
+
+/// The energy-error stop: names the particle in the stiffest contact (highest pressure),
+/// whose contact sets the step's stability limit (particle 0 when nothing is in contact).
+pub(crate) fn energy_drift(ev: &Eval, time: f64, error: f64, tolerance: f64, dt: f64) -> Error {
+    let mut particle = 0;
+    let mut pressure = f64::NEG_INFINITY;
+    for i in 0..ev.pressure.len() {
+        if ev.contacts[i] > 0 && ev.pressure[i] > pressure {
+            particle = i;
+            pressure = ev.pressure[i];
+        }
+    }
+    Error::EnergyDrift {
+        particle,
+        time,
+        error,
+        tolerance,
+        dt,
+        pressure: if pressure.is_finite() {
+            pressure
+        } else {
+            ev.pressure.first().copied().unwrap_or(0.0)
+        },
+    }
+}
+
+/// Checks that the next fixed step of size `dt` from `st` moves no particle by more than its
+/// radius. A longer step can jump two approaching spheres past each other between two
+/// evaluations, so that the contact is never seen: a silently wrong result with a perfect
+/// energy balance, which no energy check can catch. Scenes with a single particle and no
+/// walls have nothing to step over.
+pub(crate) fn check_step_length(
+    st: &State,
+    props: &Properties,
+    has_walls: bool,
+    time: f64,
+    dt: f64,
+) -> Result<()> {
+    if st.len() < 2 && !has_walls {
+        return Ok(());
+    }
+    for i in 0..st.len() {
+        let s = st.momentum[i].norm_squared() * props.inv_mass[i] * props.inv_mass[i] * dt * dt;
+        let r = props.radius[i];
+        if s > r * r {
+            return Err(Error::StepTooLong {
+                particle: i,
+                time,
+                dt,
+                distance: s.sqrt(),
+                radius: r,
+            });
         }
     }
     Ok(())
@@ -544,8 +632,10 @@ fn run_loop<S: Stepper>(
         scene.check_overlaps(model.search().lists().pairs())?;
     }
     let mut stepper = S::new(&model);
-    let mut tracker = Tracker::new(&st, &props_snapshot);
+    let mut tracker = Tracker::new(&st, &props_snapshot, &ev);
     let e = tracker.observe(0.0, &st, &ev, &props_snapshot);
+    let has_walls = !scene.walls().is_empty();
+    check_step_length(&st, &props_snapshot, has_walls, 0.0, dt)?;
     observer.frame(&Frame {
         step: 0,
         time: 0.0,
@@ -570,13 +660,11 @@ fn run_loop<S: Stepper>(
         let e = tracker.observe(t, &st, &ev, &props_snapshot);
         if let Some(tol) = settings.energy_tolerance {
             if e.relative_error > tol {
-                return Err(Error::EnergyDrift {
-                    time: t,
-                    error: e.relative_error,
-                    tolerance: tol,
-                    dt,
-                });
+                return Err(energy_drift(&ev, t, e.relative_error, tol, dt));
             }
+        }
+        if k < n_steps {
+            check_step_length(&st, &props_snapshot, has_walls, t, dt)?;
         }
         if k % settings.record_every == 0 || k == n_steps {
             observer.frame(&Frame {

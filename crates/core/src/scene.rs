@@ -106,6 +106,38 @@ impl Scene {
         }
         require_positive(format!("particles[{i}].radius"), radius)?;
         require_positive(format!("particles[{i}].temperature"), temperature)?;
+        // A finite positive radius can still give a rest volume, mass or heat capacity that
+        // underflows to 0 or overflows to inf (r below ~1e-103 m or above ~1e102 m), and
+        // every pass divides by them.
+        let v0 = rest_volume(radius);
+        let mass = material.density * v0;
+        let heat = mass * material.specific_heat;
+        if !(v0.is_normal() && mass.is_normal() && heat.is_normal()) {
+            let mat = format!("material {:?}", material.name);
+            let (field, value) = if !v0.is_normal() {
+                (format!("particles[{i}].radius"), radius.to_string())
+            } else if !mass.is_normal() {
+                (
+                    format!("(particles[{i}].radius, {mat}: density)"),
+                    format!("({radius}, {})", material.density),
+                )
+            } else {
+                (
+                    format!("(particles[{i}].radius, {mat}: density, specific_heat)"),
+                    format!(
+                        "({radius}, {}, {})",
+                        material.density, material.specific_heat
+                    ),
+                )
+            };
+            return Err(Error::invalid(
+                field,
+                value,
+                format!(
+                    "together give a rest volume {v0:e} m^3, mass {mass:e} kg and heat capacity {heat:e} J/K outside the floating-point range"
+                ),
+            ));
+        }
         let m = self.add_material(material)?;
         self.position.push(Vector3::from(position));
         self.velocity.push(Vector3::from(velocity));
@@ -124,8 +156,12 @@ impl Scene {
         for (c, v) in normal.iter().enumerate() {
             require_finite(format!("walls[{k}].normal[{c}]"), *v)?;
         }
+        // Scale by the largest component before normalising: |n| itself overflows for
+        // components near 1e155 and underflows to 0 for subnormal ones, and either would
+        // reject (or, for an overflow, turn into NaN) a perfectly good direction.
         let n = Vector3::from(normal);
-        if n.norm() == 0.0 || !n.norm().is_finite() {
+        let scale = n.amax();
+        if scale == 0.0 {
             return Err(Error::invalid(
                 format!("walls[{k}].normal"),
                 format!("{normal:?}"),
@@ -134,7 +170,7 @@ impl Scene {
         }
         self.walls.push(Wall {
             point: Vector3::from(point),
-            normal: Unit::new_normalize(n),
+            normal: Unit::new_normalize(n / scale),
         });
         Ok(k)
     }

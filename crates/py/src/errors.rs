@@ -41,8 +41,9 @@ class SceneError(ThermodemError, ValueError):
 
 
 class NumericalError(ThermodemError, RuntimeError):
-    """A run that went unstable: a non-finite value or an energy error past the tolerance.
-    `particle` and `time` say where and when, when known."""
+    """A run that went unstable: a non-finite value, an energy error past the tolerance, or a
+    step that would move a particle by more than its radius. `particle`, `time` and
+    `quantity` say where, when and what."""
 
 
 class EosRangeError(NumericalError):
@@ -137,10 +138,12 @@ fn build(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
             obj.setattr("particle", particle)?;
             obj.setattr("time", time)?;
             obj.setattr("density", density)?;
+            obj.setattr("quantity", "density")?;
         }
         Error::VolumeCollapse { particle, time, .. } => {
             obj.setattr("particle", particle)?;
             obj.setattr("time", time)?;
+            obj.setattr("quantity", "volume")?;
         }
         Error::NonFinite {
             particle,
@@ -152,8 +155,16 @@ fn build(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
             obj.setattr("time", time)?;
             obj.setattr("quantity", quantity)?;
         }
-        Error::EnergyDrift { time, .. } => {
+        // Every NumericalError names the particle, the time and the quantity at fault.
+        Error::EnergyDrift { particle, time, .. } => {
+            obj.setattr("particle", particle)?;
             obj.setattr("time", time)?;
+            obj.setattr("quantity", "energy")?;
+        }
+        Error::StepTooLong { particle, time, .. } => {
+            obj.setattr("particle", particle)?;
+            obj.setattr("time", time)?;
+            obj.setattr("quantity", "displacement")?;
         }
         _ => {}
     }

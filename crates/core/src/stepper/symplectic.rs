@@ -61,13 +61,14 @@ impl Kdk {
         Ok(())
     }
 
-    /// One kick–drift–kick of size `h` from time `t`. `ev` holds forces at the current state.
+    /// One kick–drift–kick of size `h`; a failure in it is reported at time `t_report`.
+    /// `ev` holds forces at the current state.
     fn substep(
         &mut self,
         model: &mut Model,
         st: &mut State,
         ev: &mut Eval,
-        t: f64,
+        t_report: f64,
         h: f64,
     ) -> Result<()> {
         let n = st.len();
@@ -80,9 +81,9 @@ impl Kdk {
             st.position[i] += st.momentum[i] * (inv_m[i] * h);
         }
         self.v_old.copy_from_slice(&ev.volume);
-        model.volumes(&st.position, t + h, ev)?;
+        model.volumes(&st.position, t_report, ev)?;
         model.advance_isentropic(&self.v_old, ev, &mut st.internal_energy);
-        model.pressures(&st.internal_energy, t + h, ev)?;
+        model.pressures(&st.internal_energy, t_report, ev)?;
         model.forces(&st.position, &st.momentum, false, ev);
         for i in 0..n {
             st.momentum[i] += ev.force[i] * half;
@@ -117,7 +118,7 @@ impl Stepper for Verlet {
         dt: f64,
     ) -> Result<()> {
         self.kdk.dissipate(model, st, ev, t, 0.5 * dt)?;
-        self.kdk.substep(model, st, ev, t, dt)?;
+        self.kdk.substep(model, st, ev, t + dt, dt)?;
         self.kdk.dissipate(model, st, ev, t + dt, 0.5 * dt)
     }
 }
@@ -156,10 +157,10 @@ impl Stepper for Yoshida4 {
     ) -> Result<()> {
         // Dissipation outside the composition, so that no sub-flow runs backwards in time.
         self.kdk.dissipate(model, st, ev, t, 0.5 * dt)?;
-        let mut tt = t;
+        // A failing sub-step reports the step's end time: the middle one runs backwards, so
+        // its own end lies before t (negative times in error messages at t = 0).
         for w in yoshida4_weights() {
-            self.kdk.substep(model, st, ev, tt, w * dt)?;
-            tt += w * dt;
+            self.kdk.substep(model, st, ev, t + dt, w * dt)?;
         }
         self.kdk.dissipate(model, st, ev, t + dt, 0.5 * dt)
     }
