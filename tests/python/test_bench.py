@@ -38,9 +38,11 @@ def series(out: Path) -> Dict[Tuple[str, str], List[bench.Point]]:
 
 
 def falls_with_cost(pts: List[bench.Point]) -> bool:
-    """The error at the costliest point is below the one at the cheapest (cost: evaluations),
-    unless both are already at the reference's and round-off's level."""
-    pts = sorted(pts, key=lambda p: p.evaluations)
+    """The error at the finest dt (or tightest rtol) is below the one at the coarsest, unless
+    both are already at the reference's and round-off's level. The nominal cost, not the
+    measured evaluations: with events at a coarse fixed dt, locating the events can cost more
+    evaluations than the steps (dop853 on the chain: 768 evaluations at 1.2 μs, 732 at 0.4 μs)."""
+    pts = sorted(pts, key=lambda p: -p.value)
     first, last = max(pts[0].dv, pts[0].dP), max(pts[-1].dv, pts[-1].dP)
     return last < first or max(first, last) < bench.ORDER_FLOOR
 
