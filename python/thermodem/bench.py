@@ -387,8 +387,9 @@ def time_at_error(points: Sequence[Point], goal: float = GOAL_ERROR,
                   energy: Optional[float] = None) -> Dict[str, Any]:
     """A series' time at final-velocity error `goal`: the cheapest measured point meeting it
     (and `energy`, when given), and the time interpolated on the log-log curve (points in
-    order of cost) between the last point above `goal` and the first one meeting it."""
-    pts = sorted((p for p in points if p.ok), key=lambda p: (p.evaluations, p.time_s))
+    order of refinement: dt or rtol decreasing) between the last point above `goal` and the
+    first one meeting it."""
+    pts = sorted((p for p in points if p.ok), key=lambda p: -p.value)
     meets = [p for p in pts if p.dv <= goal and (energy is None or p.dE <= energy)]
     out: Dict[str, Any] = {"cheapest": None, "interpolated_s": None, "bracket": []}
     if not meets:
@@ -601,7 +602,7 @@ def format_headline(h: Dict[str, Any]) -> str:
         + ("medians of the sweep" if c is None else
            f"re-measured in {c['rounds']} alternating rounds (thermodem {c['inner']} "
            "calls per round, peers 1), medians")
-        + "; interpolated = the peer's time on its log-log curve (in order of cost) between "
+        + "; interpolated = the peer's time on its log-log curve (dt or rtol decreasing) between "
         "its last point above the goal and its first point meeting it"
     )
     return "\n".join(lines)
@@ -628,7 +629,7 @@ def plot(points: Sequence[Point], case: Case, series: Sequence[Series], path: Pa
     fig, ax = plt.subplots(figsize=(10.0, 6.4))
     for s in series:
         pts = sorted((p for p in points if p.case == case.key and p.method == s.method and p.ok),
-                     key=lambda p: p.evaluations)
+                     key=lambda p: -p.value)
         if not pts:
             continue
         x = [max(p.dv, floor) for p in pts]
