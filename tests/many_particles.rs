@@ -199,7 +199,6 @@ fn impact_energy_error_has_the_steppers_order_while_contacts_persist() {
 /// energy error no longer follows the stepper's order, though it stays small and falls with
 /// dt. Reported, and bounded, not claimed to be of order 2.
 #[test]
-#[ignore = "slow in debug builds (~2 min); cargo test --release -- --ignored"]
 fn impact_energy_error_with_opening_contacts_is_reported() {
     let scene = impact_10k();
     let dt0 = thermodem::auto_dt(&scene);

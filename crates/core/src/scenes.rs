@@ -171,9 +171,9 @@ pub fn fcc_bed(p: &FccBed) -> Result<Scene> {
 ///
 /// **What you see.** A compaction front runs from the impact point into the bed at roughly
 /// the sound speed; behind it spheres are squeezed by several neighbours at once. The
-/// hottest spheres are the projectile and the first few layers under it: at 750 m/s steel on
-/// steel their temperature rises by tens to hundreds of kelvin (the 2-sphere paper case at
-/// 250 m/s per sphere reaches 70 K), in a hot spot that spreads sideways into a cone.
+/// hottest spheres are the first few under the projectile: with the defaults (3 mm steel at
+/// 750 m/s into 1 mm steel spheres) the target sphere passes 12 GPa and +100 K within 70 ns
+/// and about 48 GPa and +1000 K by 0.25 μs, in a hot spot that spreads sideways into a cone.
 /// Kinetic energy drops as the projectile decelerates and internal energy peaks; as spheres
 /// separate the internal energy flows back into motion (the model is elastic), so the
 /// temperature field fades behind the front while the bed is sprayed apart — with walls the
