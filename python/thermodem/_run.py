@@ -273,9 +273,11 @@ def simulate(
         if v is not SCENE
     }
     changes.update(more_settings)
-    if rtol is not SCENE and rtol is not None and stepper is SCENE and dt in (SCENE, None):
-        changes["stepper"] = "dop853"
+    if rtol is not SCENE and rtol is not None and dt is SCENE:
+        # A tolerance replaces the scene's fixed step (an explicit `dt` still wins).
         changes["dt"] = None
+        if stepper is SCENE:
+            changes["stepper"] = "dop853"
     run_settings = base.replace(**changes) if changes else base
     log_path = None if log is None else _log_path(log)
     mcap = log_path is not None and log_path.suffix.lower() == ".mcap"
