@@ -23,7 +23,7 @@ def test_library() -> None:
     assert STEEL.source and "Steinberg" in STEEL.source
     assert STEEL.bulk_modulus == pytest.approx(7810.0 * 4578.0**2)
     assert 2.0 < STEEL.mu_max < 2.5  # the cold curve peaks near rho = 3.27 rho0
-    assert td.steppers() == ["rk4", "verlet", "yoshida4"]
+    assert td.steppers() == ["rk4", "verlet", "yoshida4", "dopri5", "dop853"]
 
 
 def test_material_constructor_replace_and_dict() -> None:
