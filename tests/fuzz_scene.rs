@@ -242,7 +242,10 @@ fn check_outcome(scene: &Scene, settings: &RunSettings, may_be_stopped: bool) {
             .iter()
             .chain(v)
             .all(|x| x.is_finite());
-            assert!(finite, "a successful run reported a non-finite number: {sum:?}");
+            assert!(
+                finite,
+                "a successful run reported a non-finite number: {sum:?}"
+            );
         }
     }
 }
@@ -250,7 +253,10 @@ fn check_outcome(scene: &Scene, settings: &RunSettings, may_be_stopped: bool) {
 /// NaN is not equal to itself, so a scene holding one cannot compare equal after a round
 /// trip. No validated field may hold NaN; this is only for the assertion's message.
 fn has_nan(s: &Scene) -> bool {
-    s.positions().iter().chain(s.velocities()).any(|v| v.iter().any(|x| x.is_nan()))
+    s.positions()
+        .iter()
+        .chain(s.velocities())
+        .any(|v| v.iter().any(|x| x.is_nan()))
         || s.radii().iter().any(|x| x.is_nan())
 }
 
@@ -309,25 +315,101 @@ struct Slot {
 }
 
 const SLOTS: &[Slot] = &[
-    Slot { line: "dt = 1e-9", template: "dt = {}", key: "dt" },
-    Slot { line: "t_end = 2e-8", template: "t_end = {}", key: "t_end" },
-    Slot { line: "energy_tolerance = 1e-3", template: "energy_tolerance = {}", key: "energy_tolerance" },
-    Slot { line: "density = 8930.0", template: "density = {}", key: "density" },
-    Slot { line: "sound_speed = 3940.0", template: "sound_speed = {}", key: "sound_speed" },
-    Slot { line: "gamma0 = 2.02", template: "gamma0 = {}", key: "gamma0" },
-    Slot { line: "b = 0.47", template: "b = {}", key: "b" },
-    Slot { line: "s1 = 1.489", template: "s1 = {}", key: "s1" },
-    Slot { line: "s2 = 0.0", template: "s2 = {}", key: "s2" },
-    Slot { line: "s3 = 0.0", template: "s3 = {}", key: "s3" },
-    Slot { line: "specific_heat = 383.0", template: "specific_heat = {}", key: "specific_heat" },
-    Slot { line: "linear = 0.06", template: "linear = {}", key: "linear" },
-    Slot { line: "quadratic = 1.5", template: "quadratic = {}", key: "quadratic" },
-    Slot { line: "position = [-0.0199, 0.0, 0.0]", template: "position = [{}, 0.0, 0.0]", key: "particles[0].position[0]" },
-    Slot { line: "velocity = [250.0, 0.0, 0.0]", template: "velocity = [250.0, {}, 0.0]", key: "particles[0].velocity[1]" },
-    Slot { line: "radius = 0.02", template: "radius = {}", key: "particles[0].radius" },
-    Slot { line: "temperature = 298.15", template: "temperature = {}", key: "particles[0].temperature" },
-    Slot { line: "point = [0.0, 0.0, -1.0]", template: "point = [0.0, 0.0, {}]", key: "walls[0].point[2]" },
-    Slot { line: "normal = [0.0, 0.0, 1.0]", template: "normal = [0.0, 0.0, {}]", key: "walls[0].normal" },
+    Slot {
+        line: "dt = 1e-9",
+        template: "dt = {}",
+        key: "dt",
+    },
+    Slot {
+        line: "t_end = 2e-8",
+        template: "t_end = {}",
+        key: "t_end",
+    },
+    Slot {
+        line: "energy_tolerance = 1e-3",
+        template: "energy_tolerance = {}",
+        key: "energy_tolerance",
+    },
+    Slot {
+        line: "density = 8930.0",
+        template: "density = {}",
+        key: "density",
+    },
+    Slot {
+        line: "sound_speed = 3940.0",
+        template: "sound_speed = {}",
+        key: "sound_speed",
+    },
+    Slot {
+        line: "gamma0 = 2.02",
+        template: "gamma0 = {}",
+        key: "gamma0",
+    },
+    Slot {
+        line: "b = 0.47",
+        template: "b = {}",
+        key: "b",
+    },
+    Slot {
+        line: "s1 = 1.489",
+        template: "s1 = {}",
+        key: "s1",
+    },
+    Slot {
+        line: "s2 = 0.0",
+        template: "s2 = {}",
+        key: "s2",
+    },
+    Slot {
+        line: "s3 = 0.0",
+        template: "s3 = {}",
+        key: "s3",
+    },
+    Slot {
+        line: "specific_heat = 383.0",
+        template: "specific_heat = {}",
+        key: "specific_heat",
+    },
+    Slot {
+        line: "linear = 0.06",
+        template: "linear = {}",
+        key: "linear",
+    },
+    Slot {
+        line: "quadratic = 1.5",
+        template: "quadratic = {}",
+        key: "quadratic",
+    },
+    Slot {
+        line: "position = [-0.0199, 0.0, 0.0]",
+        template: "position = [{}, 0.0, 0.0]",
+        key: "particles[0].position[0]",
+    },
+    Slot {
+        line: "velocity = [250.0, 0.0, 0.0]",
+        template: "velocity = [250.0, {}, 0.0]",
+        key: "particles[0].velocity[1]",
+    },
+    Slot {
+        line: "radius = 0.02",
+        template: "radius = {}",
+        key: "particles[0].radius",
+    },
+    Slot {
+        line: "temperature = 298.15",
+        template: "temperature = {}",
+        key: "particles[0].temperature",
+    },
+    Slot {
+        line: "point = [0.0, 0.0, -1.0]",
+        template: "point = [0.0, 0.0, {}]",
+        key: "walls[0].point[2]",
+    },
+    Slot {
+        line: "normal = [0.0, 0.0, 1.0]",
+        template: "normal = [0.0, 0.0, {}]",
+        key: "walls[0].normal",
+    },
 ];
 
 proptest! {
@@ -379,7 +461,11 @@ fn wrong_types_name_the_key() {
         ("record_every = 10", "record_every = 1.5", "record_every"),
         ("record_every = 10", "record_every = -3", "record_every"),
         ("stepper = \"rk4\"", "stepper = \"rk5\"", "rk5"),
-        ("position = [-0.0199, 0.0, 0.0]", "position = [-0.0199, 0.0]", "position"),
+        (
+            "position = [-0.0199, 0.0, 0.0]",
+            "position = [-0.0199, 0.0]",
+            "position",
+        ),
         ("density = 8930.0", "density = true", "density"),
     ] {
         let text = BASE.replacen(line, bad, 1);
