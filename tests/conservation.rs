@@ -222,3 +222,27 @@ fn symplectic_energy_error_stays_bounded_over_a_million_steps() {
         }
     }
 }
+
+/// A deep initial overlap is reported as an initial overlap (a scene error), not as the EOS
+/// range error its compression would also cause.
+#[test]
+fn deep_initial_overlap_is_an_overlap_error() {
+    let mut s = Scene::new();
+    s.add_particle([0.0, 0.0, 0.0], [0.0; 3], 0.02, &steel(), 298.15)
+        .unwrap();
+    s.add_particle([0.005, 0.0, 0.0], [0.0; 3], 0.02, &steel(), 298.15)
+        .unwrap();
+    for kind in [StepperKind::Rk4, StepperKind::Verlet] {
+        let settings = RunSettings {
+            stepper: kind,
+            dt: Some(1e-9),
+            t_end: 1e-8,
+            ..RunSettings::default()
+        };
+        let e = simulate(&s, &settings, &mut NoObserver).unwrap_err();
+        assert!(
+            matches!(e, thermodem::Error::InitialOverlap { .. }),
+            "{kind}: {e}"
+        );
+    }
+}

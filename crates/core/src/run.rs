@@ -619,18 +619,21 @@ fn run_loop<S: Stepper>(
     let props_snapshot = model.props.clone();
     let mut st = State::from_scene(scene, &props_snapshot);
     let mut ev = Eval::new(&props_snapshot);
-    model.evaluate(
+    let first = model.evaluate(
         &st.position,
         &st.momentum,
         &st.internal_energy,
         0.0,
         S::needs_volume_rate(),
         &mut ev,
-    )?;
-    if !scene.allow_initial_overlap && ev.particles_in_contact > 0 {
+    );
+    // An initial overlap is reported as such even when it is deep enough to break the EOS
+    // first (the evaluation above would otherwise report EosRange at t = 0).
+    if !scene.allow_initial_overlap && (first.is_err() || ev.particles_in_contact > 0) {
         // The neighbour lists hold every pair that can touch: no O(N²) scan.
         scene.check_overlaps(model.search().lists().pairs())?;
     }
+    first?;
     let mut stepper = S::new(&model);
     let mut tracker = Tracker::new(&st, &props_snapshot, &ev);
     let e = tracker.observe(0.0, &st, &ev, &props_snapshot);
