@@ -732,6 +732,11 @@ fn fixed_step_for(kind: StepperKind, rtol: f64, tc: f64) -> f64 {
     tc * c * rtol.powf(1.0 / p)
 }
 
+/// Accepted adaptive steps in a row, each after a failed trial, at which the trial's error is
+/// taken to be the solution's (see `run_events`). Each such step covers a fraction of the
+/// remaining distance to the failure, so 64 of them leave it at round-off distance.
+const ADAPTIVE_FAILING_STREAK: u32 = 64;
+
 /// Runs `scene` event-driven. Called by [`crate::run::simulate`].
 pub fn run_events(
     scene: &Scene,
@@ -812,6 +817,10 @@ pub fn run_events(
     let mut ev1 = Eval::new(&props);
     let mut events: Vec<(EventKind, f64)> = Vec::new();
     let mut at_start: Vec<EventKind> = Vec::new();
+    // Accepted adaptive steps in a row that each followed a failed trial.
+    let mut failing_streak = 0u32;
+    // Couples switched at the start of the current step (cleared whenever t advances).
+    let mut switched_at_t: Vec<EventKind> = Vec::new();
     let mut hits: Vec<EventKind> = Vec::new();
     let clock = std::time::Instant::now();
     let max_steps: u64 = 1 << 40;
@@ -864,18 +873,20 @@ pub fn run_events(
             // stage past the EOS's range, a non-finite value) or whose error estimate is not
             // finite is rejected like a too-large one; if the step then collapses, the run
             // stops with the trial's error.
+            let mut trial_failure: Option<Error> = None;
             loop {
                 let trial = it.step(&set, &st, &ev, t, h, &mut y1, &mut ev1);
                 if !adaptive {
                     trial?;
                     break;
                 }
-                let (err, failure) = match trial {
-                    Ok(e) if e.is_finite() && y1.internal_energy.iter().all(|u| u.is_finite()) => {
-                        (e, None)
+                let err = match trial {
+                    Ok(e) if e.is_finite() && y1.internal_energy.iter().all(|u| u.is_finite()) => e,
+                    Ok(_) => f64::INFINITY,
+                    Err(e) => {
+                        trial_failure = Some(e);
+                        f64::INFINITY
                     }
-                    Ok(_) => (f64::INFINITY, None),
-                    Err(e) => (f64::INFINITY, Some(e)),
                 };
                 let q = match &it.method {
                     Method::Rk(tab) => tab.estimator_order as f64,
@@ -894,9 +905,24 @@ pub fn run_events(
                 }
                 h *= fac.min(0.9);
                 if h < 1e-6 * f64::EPSILON * t_end.max(1e-30) {
-                    return Err(failure.unwrap_or_else(|| {
+                    return Err(trial_failure.unwrap_or_else(|| {
                         Error::invalid("rtol", rtol, format!("step size underflow at t = {t:e} s"))
                     }));
+                }
+            }
+            // A trajectory that itself runs into a failure (compression reaching the EOS's
+            // range) is approached by ever shorter accepted steps, each after a failed trial:
+            // a Zeno sequence that never ends. Many in a row mean the failure is the
+            // solution's, not the step's: stop with it.
+            if adaptive {
+                match trial_failure {
+                    Some(e) => {
+                        failing_streak += 1;
+                        if failing_streak >= ADAPTIVE_FAILING_STREAK {
+                            return Err(e);
+                        }
+                    }
+                    None => failing_streak = 0,
                 }
             }
             cand.refresh(&y1.position, &props.radius);
@@ -912,15 +938,22 @@ pub fn run_events(
                 &mut events,
                 &mut at_start,
             );
+            // A couple switched here already would only be switched back: a pair touching
+            // at exactly zero gap that its contact pushes apart while its neighbours push it
+            // together (dense pre-compressed beds) flipped on and off at the same t forever.
+            // It keeps its state for this step instead.
+            at_start.retain(|e| !switched_at_t.contains(e));
             if !at_start.is_empty() {
                 // A couple whose state was already past its event at the step start: switch it
                 // there and redo the step.
                 for &e in &at_start {
                     set.toggle(e);
                 }
+                switched_at_t.extend_from_slice(&at_start);
                 it.rhs.eval(&set, &st, t, &mut ev)?;
                 continue;
             }
+            switched_at_t.clear();
             if !events.is_empty() {
                 h = locate(
                     &mut it,
