@@ -5,16 +5,50 @@ use numpy::ndarray::ArrayViewD;
 use numpy::{AllowTypeChange, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBool, PyDict, PyList};
+
+/// SceneError for values that Python or numpy would silently turn into a float although they
+/// are not real numbers: bools (True would be a radius of 1 m) and numpy arrays or scalars of
+/// bool, complex (the imaginary part would be dropped with a warning), string or object dtype.
+fn check_real(py: Python<'_>, obj: &Bound<'_, PyAny>, field: &str) -> PyResult<()> {
+    if obj.is_instance_of::<PyBool>() {
+        return Err(scene_error(py, field, obj.repr()?, "must be a number, not a bool"));
+    }
+    if let Ok(dtype) = obj.getattr("dtype") {
+        if let Ok(kind) = dtype.getattr("kind").and_then(|k| k.extract::<String>()) {
+            if !matches!(kind.as_str(), "i" | "u" | "f") {
+                return Err(scene_error(
+                    py,
+                    &format!("{field}.dtype"),
+                    dtype.str()?,
+                    "must be an integer or floating-point type",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
 
 /// A 3-vector from any sequence of three numbers (tuple, list, numpy array).
 pub fn vec3(py: Python<'_>, obj: &Bound<'_, PyAny>, field: &str) -> PyResult<[f64; 3]> {
-    let v: Vec<f64> = obj.extract().map_err(|_| {
+    check_real(py, obj, field)?;
+    let not_a_sequence = || {
         PyTypeError::new_err(format!(
             "{field}: expected a sequence of 3 numbers, got {}",
             type_name(obj)
         ))
-    })?;
+    };
+    let v: Vec<f64> = if obj.getattr("dtype").is_ok() {
+        obj.extract().map_err(|_| not_a_sequence())?
+    } else {
+        // Element by element, so that a bool or a numpy complex inside a list is caught too.
+        let items: Vec<Bound<'_, PyAny>> = obj.extract().map_err(|_| not_a_sequence())?;
+        items
+            .iter()
+            .enumerate()
+            .map(|(k, x)| float(x, &format!("{field}[{k}]")))
+            .collect::<PyResult<_>>()?
+    };
     <[f64; 3]>::try_from(v.as_slice()).map_err(|_| {
         scene_error(
             py,
@@ -40,6 +74,7 @@ pub fn float(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
             obj.repr()?
         )));
     }
+    check_real(obj.py(), obj, field)?;
     obj.extract::<f64>().map_err(|_| {
         PyTypeError::new_err(format!(
             "{field}: expected a number, got {}",
@@ -55,7 +90,19 @@ fn array<'py>(
     field: &str,
     expect: &[Option<usize>],
 ) -> PyResult<PyArrayLikeDyn<'py, f64, AllowTypeChange>> {
-    let a: PyArrayLikeDyn<'py, f64, AllowTypeChange> = obj.extract().map_err(|_| {
+    // Through numpy.asarray first, so that the dtype of a list (of bools, complex numbers,
+    // strings, None) is checked like an array's before anything is cast to float.
+    let as_array = py
+        .import("numpy")?
+        .call_method1("asarray", (obj,))
+        .map_err(|_| {
+            PyTypeError::new_err(format!(
+                "{field}: expected an array of numbers, got {}",
+                type_name(obj)
+            ))
+        })?;
+    check_real(py, &as_array, field)?;
+    let a: PyArrayLikeDyn<'py, f64, AllowTypeChange> = as_array.extract().map_err(|_| {
         PyTypeError::new_err(format!(
             "{field}: expected an array of numbers, got {}",
             type_name(obj)
@@ -110,6 +157,7 @@ pub fn per_particle(
     field: &str,
     n: usize,
 ) -> PyResult<Vec<f64>> {
+    check_real(py, obj, field)?;
     if let Ok(x) = obj.extract::<f64>() {
         return Ok(vec![x; n]);
     }
