@@ -153,8 +153,16 @@ class Run:
         payload["scene"] = np.array(scene.to_toml())
         buf = io.BytesIO()
         np.savez_compressed(buf, **payload)
+        # Through a temporary file in the same directory and a rename: a full disk, a crash or
+        # Ctrl-C mid-write never leaves a half-written run file (nor clobbers an old one).
+        tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
         try:
-            p.write_bytes(buf.getvalue())
+            try:
+                tmp.write_bytes(buf.getvalue())
+                os.replace(tmp, p)
+            finally:
+                if tmp.exists():
+                    tmp.unlink()
         except OSError as e:
             raise _file_error(p, e) from e
         return p

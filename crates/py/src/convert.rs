@@ -12,7 +12,12 @@ use pyo3::types::{PyBool, PyDict, PyList};
 /// bool, complex (the imaginary part would be dropped with a warning), string or object dtype.
 fn check_real(py: Python<'_>, obj: &Bound<'_, PyAny>, field: &str) -> PyResult<()> {
     if obj.is_instance_of::<PyBool>() {
-        return Err(scene_error(py, field, obj.repr()?, "must be a number, not a bool"));
+        return Err(scene_error(
+            py,
+            field,
+            obj.repr()?,
+            "must be a number, not a bool",
+        ));
     }
     if let Ok(dtype) = obj.getattr("dtype") {
         if let Ok(kind) = dtype.getattr("kind").and_then(|k| k.extract::<String>()) {
