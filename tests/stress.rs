@@ -4,8 +4,8 @@
 
 use thermodem::scenes::FccBed;
 use thermodem::{
-    auto_dt, simulate, Error, ErrorKind, Frame, Material, NoObserver, Observer, Recorder,
-    RunSettings, Scene, StepperKind, Summary,
+    auto_dt, auto_dt_for, simulate, Error, ErrorKind, Frame, Material, NoObserver, Observer,
+    Recorder, RunSettings, Scene, StepperKind, Summary,
 };
 
 /// t_c = π r/(3 c) of steel, the linearised contact half-period.
@@ -348,6 +348,45 @@ fn auto_dt_is_inside_the_limit() {
         .unwrap_err();
         assert_named(&e, 2, paper.run.t_end);
     }
+}
+
+/// On a pre-compressed bed in a box, the scene's automatic step is past the fixed-step
+/// symplectic steppers' bounded range (a particle under pressure touching a new partner sees
+/// its force jump, a first-order energy error per onset); `auto_dt_for` divides it for them
+/// and puts them back inside. Measured (docs/STABILITY.md): at `auto_dt` Verlet 2.1e-3 and
+/// Yoshida4 3.0e-3, at `auto_dt_for` 1.4e-4 and 2.7e-4.
+#[test]
+fn auto_dt_for_symplectic_steppers_on_a_precompressed_bed() {
+    let bed = FccBed {
+        cells: [2, 2, 2],
+        ..FccBed::default()
+    }
+    .build()
+    .unwrap();
+    assert!(bed.allow_initial_overlap);
+    for st in [StepperKind::Verlet, StepperKind::Yoshida4] {
+        let mut s = settings(&bed, st, None, false);
+        s.t_end = 4.0 * tc(1e-3);
+        let sum = simulate(&bed, &s, &mut NoObserver).unwrap_or_else(|e| panic!("{st}: {e}"));
+        assert_eq!(sum.dt, auto_dt_for(&bed, st));
+        assert!(sum.dt < auto_dt(&bed));
+        assert!(
+            sum.max_energy_error < 5e-4,
+            "{st}: {:e}",
+            sum.max_energy_error
+        );
+        // The scene-only step would not do: over the default tolerance of 1e-3.
+        s.dt = Some(auto_dt(&bed));
+        s.energy_tolerance = None;
+        let coarse = simulate(&bed, &s, &mut NoObserver).unwrap();
+        assert!(
+            coarse.max_energy_error > 1e-3,
+            "{st}: {:e}",
+            coarse.max_energy_error
+        );
+    }
+    // RK4 keeps the scene's step.
+    assert_eq!(auto_dt_for(&bed, StepperKind::Rk4), auto_dt(&bed));
 }
 
 /// Two paper spheres head-on at ±v, 0.5 mm apart.

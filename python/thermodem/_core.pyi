@@ -259,5 +259,6 @@ def steppers() -> List[str]:
 def materials() -> List[str]:
     """Names of the shipped library's materials."""
 
-def auto_dt(scene: Scene) -> float:
-    """The automatic step size of `scene` [s]."""
+def auto_dt(scene: Scene, stepper: Optional[str] = None) -> float:
+    """The automatic step size of `scene` [s]; with `stepper`, that stepper's (Verlet and
+    Yoshida4 take a 10 and 20 times smaller one on scenes that may start compressed)."""

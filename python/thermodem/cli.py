@@ -5,6 +5,7 @@
     thermodem inspect FILE.mcap
     thermodem bench work-precision [--out DIR] [--quick]
     thermodem sweep SCENE.toml --vary PATH=start:stop:count|a,b,c ... [--scheduler ADDR] [--out DIR]
+    thermodem stress [--out docs/STABILITY.md] [--quick] [--long-steps N]
 
 User errors (bad input, missing files, unstable runs, Ctrl-C) print one line on stderr and exit
 non-zero without a traceback: 1 for an error, 2 for a bad command line, 130 for Ctrl-C.
@@ -123,6 +124,9 @@ def _parser() -> argparse.ArgumentParser:
     from ._sweep_cli import add_parser as add_sweep_parser  # `thermodem sweep` (thermodem.sweep)
 
     add_sweep_parser(sub)
+    from .stress import add_parser as add_stress_parser  # `thermodem stress` (docs/STABILITY.md)
+
+    add_stress_parser(sub)
     return parser
 
 

@@ -34,8 +34,8 @@ pub mod stepper;
 pub use error::{Error, ErrorKind, Result};
 pub use material::Material;
 pub use run::{
-    auto_dt, simulate, simulate_with, Frame, NoObserver, Observer, Recorder, RunSettings, Summary,
-    Tee,
+    auto_dt, auto_dt_for, precompressed_divisor, simulate, simulate_with, Frame, NoObserver,
+    Observer, Recorder, RunSettings, Summary, Tee,
 };
 pub use scene::Scene;
 pub use stepper::StepperKind;

@@ -90,6 +90,11 @@ impl RunSettings {
     pub fn event_driven(&self) -> bool {
         self.events || self.stepper.adaptive() || (self.rtol.is_some() && self.dt.is_none())
     }
+
+    /// The fixed step of a fixed-step run: `dt`, or [`auto_dt_for`] the scene and stepper.
+    pub fn step_size(&self, scene: &Scene) -> f64 {
+        self.dt.unwrap_or_else(|| auto_dt_for(scene, self.stepper))
+    }
 }
 
 /// Steps per shortest contact time in the automatic step size.
@@ -118,6 +123,37 @@ pub fn auto_dt(scene: &Scene) -> f64 {
         dt
     } else {
         1e-9
+    }
+}
+
+/// How much smaller than [`auto_dt`] the automatic step of the fixed-step symplectic
+/// steppers is on a scene that may start compressed (`allow_initial_overlap`): Verlet 10,
+/// Yoshida4 20.
+///
+/// Why: a particle already under pressure that touches a new partner (or a wall) sees its
+/// force jump (`docs/MODEL.md`, force jump at onset), and a fixed step that straddles the jump
+/// makes an energy error of first order in dt per onset. RK4's four stages average the jump
+/// out well enough at `auto_dt`; Verlet's two half-kicks and Yoshida4's oversized sub-steps
+/// do not. Measured by `thermodem stress` on pre-compressed fcc beds in a box (32, 108 and
+/// 256 spheres, `docs/STABILITY.md`): at `auto_dt` Verlet reaches max ΔE/E_ref 0.7–2.1e-3
+/// and Yoshida4 1.9–3.3e-3, over the default tolerance 1e-3; at these divisors they stay at
+/// or below about 1.4e-4 and 2.7e-4. Event-driven runs land on the onsets instead and are not
+/// affected.
+pub fn precompressed_divisor(stepper: StepperKind) -> f64 {
+    match stepper {
+        StepperKind::Verlet => 10.0,
+        StepperKind::Yoshida4 => 20.0,
+        _ => 1.0,
+    }
+}
+
+/// The automatic fixed step for `stepper` on `scene`: [`auto_dt`], divided by
+/// [`precompressed_divisor`] when the scene may start compressed.
+pub fn auto_dt_for(scene: &Scene, stepper: StepperKind) -> f64 {
+    if scene.allow_initial_overlap {
+        auto_dt(scene) / precompressed_divisor(stepper)
+    } else {
+        auto_dt(scene)
     }
 }
 
@@ -599,7 +635,7 @@ fn run_loop<S: Stepper>(
     mut model: Model,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
-    let dt = settings.dt.unwrap_or_else(|| auto_dt(scene));
+    let dt = settings.step_size(scene);
     let t_end = settings.t_end;
     let ratio = t_end / dt;
     let n_steps = if (ratio - ratio.round()).abs() <= 1e-9 * ratio.max(1.0) {

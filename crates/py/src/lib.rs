@@ -29,10 +29,25 @@ fn materials() -> Vec<String> {
     thermodem_core::material::names()
 }
 
-/// The automatic step size of `scene` [s] (what `simulate(scene, dt=None)` uses).
+/// The automatic step size of `scene` [s] (what a fixed-step `simulate(scene, dt=None)`
+/// uses); with a `stepper`, that stepper's (smaller for Verlet and Yoshida4 on a scene that
+/// may start compressed: `docs/STABILITY.md`).
 #[pyfunction]
-fn auto_dt(scene: PyRef<'_, scene::PyScene>) -> f64 {
-    thermodem_core::auto_dt(&scene.inner)
+#[pyo3(signature = (scene, stepper=None))]
+fn auto_dt(
+    py: Python<'_>,
+    scene: PyRef<'_, scene::PyScene>,
+    stepper: Option<&str>,
+) -> PyResult<f64> {
+    Ok(match stepper {
+        None => thermodem_core::auto_dt(&scene.inner),
+        Some(name) => {
+            let kind = name
+                .parse::<thermodem_core::StepperKind>()
+                .map_err(|e| errors::to_pyerr(py, e))?;
+            thermodem_core::auto_dt_for(&scene.inner, kind)
+        }
+    })
 }
 
 #[pymodule]

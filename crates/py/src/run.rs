@@ -105,7 +105,7 @@ impl Observer for PyObserver {
 
 /// The number of steps a run will take, for the progress display only.
 fn estimate_steps(scene: &thermodem_core::Scene, s: &thermodem_core::RunSettings) -> u64 {
-    let dt = s.dt.unwrap_or_else(|| thermodem_core::auto_dt(scene));
+    let dt = s.step_size(scene);
     let r = s.t_end / dt;
     if r.is_finite() && r >= 0.0 {
         (r - 1e-9 * r.max(1.0)).ceil().max(0.0) as u64

@@ -30,7 +30,7 @@ mod read;
 pub use read::{inspect, read, ChannelInfo, Inspection, RunLog};
 
 use crate::error::{Error, Result};
-use crate::run::{auto_dt, Energy, Frame, Observer, RunSettings, Summary};
+use crate::run::{Energy, Frame, Observer, RunSettings, Summary};
 use crate::scene::Scene;
 use crate::state::Properties;
 use mcap::records::{MessageHeader, Metadata};
@@ -859,7 +859,7 @@ fn run_metadata(
     options: &LogOptions,
     [t_lo, t_hi]: [f64; 2],
 ) -> BTreeMap<String, String> {
-    let dt = settings.dt.unwrap_or_else(|| auto_dt(scene));
+    let dt = settings.step_size(scene);
     let n = scene.len();
     let mut m = BTreeMap::new();
     let mut put = |k: &str, v: String| {
