@@ -241,8 +241,9 @@ def simulate(
     - `t_end` [s]: end time.
     - `dt` [s]: step size; `None` picks one from the scene (`thermodem.auto_dt`): a 2000th of
       the shortest linearised contact half-period π r/(3 c_s0), and no particle moving more
-      than 1e-4 of its radius per step.
-    - `stepper`: one of `thermodem.steppers()` ("rk4", "verlet", "yoshida4").
+      than 1e-4 of its radius per step; Verlet and Yoshida4 take 10 and 20 times less on a
+      scene that may start compressed (`thermodem.auto_dt(scene, stepper)`, `docs/MODEL.md`).
+    - `stepper`: one of `thermodem.steppers()` ("rk4", "verlet", "yoshida4", "dopri5", "dop853").
     - `record_every`: record a frame every this many steps (plus the first and last state).
     - `energy_tolerance`: stop with `NumericalError` once |E - E0|/E0 exceeds it (None: never).
     - `events`: locate contact onsets, separations and pressure peaks and land steps on them;
