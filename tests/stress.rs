@@ -145,6 +145,38 @@ fn bed_event_driven_terminates() {
     assert!(summary_is_finite(&sum));
 }
 
+/// Regression: past Yoshida4's limit on a pre-compressed bed, without the energy tolerance, a
+/// couple in a sliding mode at zero gap was switched on and off at instants 1e-19 s apart:
+/// the run made no progress (found by `thermodem stress`). The Zeno guard holds such couples
+/// for one full step.
+#[test]
+fn event_chatter_at_zero_gap_terminates() {
+    let bed = FccBed {
+        cells: [3, 3, 3],
+        overlap: 1e-4,
+        ..FccBed::default()
+    }
+    .build()
+    .unwrap();
+    for f in [0.3, 0.5] {
+        let mut s = settings(&bed, StepperKind::Yoshida4, Some(f * tc(1e-3)), true);
+        s.t_end = 4.0 * tc(1e-3);
+        s.energy_tolerance = None;
+        // Past the limit the run may finish (with a large energy error: no tolerance) or stop
+        // on a numerical error; it may not run into the step cap.
+        match simulate(&bed, &s, &mut Capped { left: 100_000 }) {
+            Ok(sum) => {
+                assert!(sum.steps < 50_000, "{f}: {} steps", sum.steps);
+                assert!(summary_is_finite(&sum));
+            }
+            Err(e) => assert!(
+                matches!(e.kind(), ErrorKind::Numerical | ErrorKind::EosRange),
+                "yoshida4 + events at {f} t_c: {e}"
+            ),
+        }
+    }
+}
+
 /// Regression: a fixed dt longer than r/|v| jumped the paper's spheres through each other with
 /// no contact and a perfect energy balance. Now the run stops before the first such step.
 #[test]

@@ -164,6 +164,7 @@ def attempt(scene: Scene, **kw: Any) -> Dict[str, Any]:
     try:
         run = simulate(scene, **kw)
     except NumericalError as e:
+        _slow(t0, kw, str(e)[:60])
         return {
             "ok": False,
             "error": type(e).__name__,
@@ -174,6 +175,7 @@ def attempt(scene: Scene, **kw: Any) -> Dict[str, Any]:
             "wall": time.perf_counter() - t0,
         }
     s = run.summary()
+    _slow(t0, kw, f"ok, {s['steps']} steps")
     return {
         "ok": True,
         "summary": s,
@@ -181,6 +183,17 @@ def attempt(scene: Scene, **kw: Any) -> Dict[str, Any]:
         "nan_escaped": not _finite_summary(s),
         "wall": time.perf_counter() - t0,
     }
+
+
+#: Runs slower than this [s] are reported on stderr while the suite runs (`THERMODEM_STRESS_SLOW`).
+SLOW = float(os.environ.get("THERMODEM_STRESS_SLOW", "10"))
+
+
+def _slow(t0: float, kw: Dict[str, Any], what: str) -> None:
+    wall = time.perf_counter() - t0
+    if wall > SLOW:
+        args = ", ".join(f"{k}={v!r}" for k, v in kw.items() if k != "record_every")
+        print(f"  slow run: {wall:.1f} s ({args}): {what}", file=sys.stderr, flush=True)
 
 
 def _named(out: Dict[str, Any]) -> bool:

@@ -107,7 +107,7 @@ impl Candidates {
 }
 
 /// What an event is about.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 enum EventKind {
     Pair(u32, u32),
     Wall(u32, u32),
@@ -737,6 +737,18 @@ fn fixed_step_for(kind: StepperKind, rtol: f64, tc: f64) -> f64 {
 /// remaining distance to the failure, so 64 of them leave it at round-off distance.
 const ADAPTIVE_FAILING_STREAK: u32 = 64;
 
+/// A step that an event cuts to less than this fraction of the step tried is a *tiny* step.
+const ZENO_FRACTION: f64 = 1e-9;
+
+/// Tiny steps in a row after which the couples they switched are held in their state for one
+/// full step. A couple at zero gap whose contact pushes it apart while its neighbours push it
+/// together (a sliding mode: dense beds past the stability limit) is switched on and off at
+/// instants a few ulps apart forever; a legitimate event lands that close to the step start
+/// with probability ~1e-9, so 64 of them in a row never happen otherwise. Holding the couples
+/// for one step costs a first-order error at them, as a fixed step has, and guarantees that
+/// every 65 steps advance by at least one full step.
+const ZENO_STREAK: u32 = 64;
+
 /// Runs `scene` event-driven. Called by [`crate::run::simulate`].
 pub fn run_events(
     scene: &Scene,
@@ -822,6 +834,11 @@ pub fn run_events(
     // Couples switched at the start of the current step (cleared whenever t advances).
     let mut switched_at_t: Vec<EventKind> = Vec::new();
     let mut hits: Vec<EventKind> = Vec::new();
+    // The Zeno guard (see `ZENO_STREAK`): tiny steps in a row, the couples they switched, and
+    // the couples held in their state for the current step.
+    let mut zeno_streak = 0u32;
+    let mut zeno_events: Vec<EventKind> = Vec::new();
+    let mut held: Vec<EventKind> = Vec::new();
     let clock = std::time::Instant::now();
     let max_steps: u64 = 1 << 40;
     while t < t_end {
@@ -943,6 +960,10 @@ pub fn run_events(
             // together (dense pre-compressed beds) flipped on and off at the same t forever.
             // It keeps its state for this step instead.
             at_start.retain(|e| !switched_at_t.contains(e));
+            if !held.is_empty() {
+                at_start.retain(|e| !held.contains(e));
+                events.retain(|(e, _)| !held.contains(e));
+            }
             if !at_start.is_empty() {
                 // A couple whose state was already past its event at the step start: switch it
                 // there and redo the step.
@@ -954,6 +975,7 @@ pub fn run_events(
                 continue;
             }
             switched_at_t.clear();
+            let h_tried = h;
             if !events.is_empty() {
                 h = locate(
                     &mut it,
@@ -974,6 +996,30 @@ pub fn run_events(
                 if events.iter().any(|(e, _)| !matches!(e, EventKind::Peak(_))) {
                     h_prop = f64::NAN;
                 }
+                if h < ZENO_FRACTION * h_tried {
+                    // Once couples are held, every couple that still cuts the step to a tiny
+                    // one joins them at once, until a step of normal length is taken.
+                    if held.is_empty() {
+                        zeno_streak += 1;
+                        zeno_events.extend(events.iter().map(|&(e, _)| e));
+                        if zeno_streak >= ZENO_STREAK {
+                            held = std::mem::take(&mut zeno_events);
+                            zeno_streak = 0;
+                        }
+                    } else {
+                        held.extend(events.iter().map(|&(e, _)| e));
+                    }
+                    held.sort_unstable();
+                    held.dedup();
+                } else {
+                    zeno_streak = 0;
+                    zeno_events.clear();
+                    held.clear();
+                }
+            } else {
+                zeno_streak = 0;
+                zeno_events.clear();
+                held.clear();
             }
             h_step = h;
             h_contact_max = h_contact_max.max(h);
