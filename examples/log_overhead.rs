@@ -99,10 +99,18 @@ fn case_stats(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize)
 }
 
 fn main() {
-    let repeats: usize = std::env::args()
-        .nth(1)
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let repeats: usize = args
+        .iter()
+        .find(|a| !a.starts_with("--"))
         .map(|s| s.parse().expect("REPEATS is a number"))
         .unwrap_or(5);
+    // `--paper`, `--bed` (a frame every 40 steps) and `--stress` (every 10) pick cases; none
+    // runs them all.
+    let flags = ["--paper", "--bed", "--stress"];
+    let picked = |flag: &str| {
+        args.iter().all(|a| !flags.contains(&a.as_str())) || args.iter().any(|a| a == flag)
+    };
 
     let paper = Scene::paper();
     let settings = RunSettings {
@@ -110,7 +118,9 @@ fn main() {
         ..paper.run.clone()
     };
     // A paper run takes milliseconds: many repeats, so that CPU time (clock ticks) resolves.
-    case("paper, 1000 frames", &paper, &settings, 40 * repeats);
+    if picked("--paper") {
+        case("paper, 1000 frames", &paper, &settings, 40 * repeats);
+    }
 
     let bed = FccBed {
         cells: [20, 20, 20],
@@ -119,7 +129,10 @@ fn main() {
     .build()
     .unwrap();
     let dt = thermodem::auto_dt(&bed);
-    for record_every in [40, 10] {
+    for (record_every, flag) in [(40, "--bed"), (10, "--stress")] {
+        if !picked(flag) {
+            continue;
+        }
         let settings = RunSettings {
             stepper: StepperKind::Verlet,
             dt: Some(dt),

@@ -73,6 +73,12 @@ fn put_varint(buf: &mut Vec<u8>, mut v: u64) {
     buf.push(v as u8);
 }
 
+/// Bytes of the varint encoding of `v`.
+#[inline]
+fn varint_len(v: u64) -> usize {
+    (64 - (v | 1).leading_zeros() as usize).div_ceil(7)
+}
+
 #[inline]
 fn put_f64(buf: &mut Vec<u8>, tag: u8, v: f64) {
     buf.push(tag);
@@ -141,22 +147,21 @@ impl SceneEncoder {
             "the scene encoder was built for {n} particles"
         );
         assert_eq!(temperature.len(), n, "one temperature per particle");
-        // SceneEntity: timestamp (1), frame_id (2), id (3), spheres (9).
-        let mut head = Vec::with_capacity(32);
-        let mut ts = Vec::with_capacity(12);
-        ts.push(0x08);
-        put_varint(&mut ts, log_time / 1_000_000_000);
-        ts.push(0x10);
-        put_varint(&mut ts, log_time % 1_000_000_000);
-        head.push(0x0a);
-        put_varint(&mut head, ts.len() as u64);
-        head.extend_from_slice(&ts);
-        head.extend_from_slice(b"\x12\x05world\x1a\x09particles");
-        let entity_len = head.len() + SPHERE_FIELD * n;
+        // SceneEntity: timestamp (1) {seconds (1), nanos (2)}, frame_id (2), id (3), spheres (9).
+        let (secs, nanos) = (log_time / 1_000_000_000, log_time % 1_000_000_000);
+        let ts_len = 2 + varint_len(secs) + varint_len(nanos);
+        const IDS: &[u8] = b"\x12\x05world\x1a\x09particles";
+        let entity_len = 1 + varint_len(ts_len as u64) + ts_len + IDS.len() + SPHERE_FIELD * n;
         buf.reserve(entity_len + 12);
         buf.push(0x12); // SceneUpdate.entities
         put_varint(buf, entity_len as u64);
-        buf.extend_from_slice(&head);
+        buf.push(0x0a);
+        put_varint(buf, ts_len as u64);
+        buf.push(0x08);
+        put_varint(buf, secs);
+        buf.push(0x10);
+        put_varint(buf, nanos);
+        buf.extend_from_slice(IDS);
         for i in 0..n {
             let start = buf.len();
             let [x, y, z] = position[i];
@@ -247,6 +252,15 @@ mod tests {
         assert_eq!(enc.colour(290.0)[..3], hex(VIRIDIS[0]));
         assert_eq!(enc.colour(1e9)[..3], hex(VIRIDIS[4]));
         assert_eq!(enc.colour(350.0)[..3], viridis(128.0 / 255.0));
+    }
+
+    #[test]
+    fn varint_lengths() {
+        for v in [0u64, 1, 127, 128, 16_383, 16_384, 999_999_999, u64::MAX] {
+            let mut b = Vec::new();
+            put_varint(&mut b, v);
+            assert_eq!(varint_len(v), b.len(), "{v}");
+        }
     }
 
     #[test]
