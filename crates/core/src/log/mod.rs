@@ -26,6 +26,7 @@
 pub mod foxglove;
 pub mod protobuf;
 mod read;
+mod writer;
 
 pub use read::{inspect, read, ChannelInfo, Inspection, RunLog};
 
@@ -283,7 +284,7 @@ enum Job {
     Metadata(Metadata),
 }
 
-type McapWriter = mcap::Writer<BufWriter<File>>;
+type McapWriter = writer::Writer<BufWriter<File>>;
 
 /// What the writer thread writes before the first frame.
 struct Start {
@@ -386,16 +387,14 @@ impl McapLogger {
         options.validate()?;
         settings.validate()?;
         let file = File::create(path_ref).map_err(|e| io_error(&path, e))?;
-        let opts = mcap::WriteOptions::new()
-            .library(format!("thermodem {}", crate::VERSION))
-            .profile("")
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(options.compression_level)
-            .compression_threads(0)
-            .chunk_size(Some(options.chunk_size));
-        let mut w = opts
-            .create(BufWriter::with_capacity(1 << 16, file))
-            .map_err(|e| io_error(&path, chain(&e)))?;
+        let level = i32::try_from(options.compression_level).expect("validated: at most 19");
+        let mut w = writer::Writer::new(
+            BufWriter::with_capacity(1 << 16, file),
+            &format!("thermodem {}", crate::VERSION),
+            Some(level),
+            options.chunk_size,
+        )
+        .map_err(|e| io_error(&path, chain(&e)))?;
         // Push the header to the file: a full disk shows up here, before stepping.
         w.flush().map_err(|e| io_error(&path, chain(&e)))?;
 
@@ -609,7 +608,7 @@ struct Ids {
 }
 
 /// Registers the channels and writes the `run` metadata and the scene attachment.
-fn write_start(w: &mut McapWriter, s: &Start) -> mcap::McapResult<Ids> {
+fn write_start(w: &mut McapWriter, s: &Start) -> std::io::Result<Ids> {
     let c = s.options.channels;
     let mut ids = Ids::default();
     if c.particles {
@@ -618,16 +617,16 @@ fn write_start(w: &mut McapWriter, s: &Start) -> mcap::McapResult<Ids> {
             "protobuf",
             &protobuf::particles_descriptor_set(),
         )?;
-        ids.particles = Some(w.add_channel(sid, "/particles", "protobuf", &BTreeMap::new())?);
+        ids.particles = Some(w.add_channel(sid, "/particles", "protobuf")?);
     }
     if c.energy {
         let sid = w.add_schema("thermodem.Energy", "jsonschema", ENERGY_SCHEMA.as_bytes())?;
-        ids.energy = Some(w.add_channel(sid, "/energy", "json", &BTreeMap::new())?);
+        ids.energy = Some(w.add_channel(sid, "/energy", "json")?);
     }
     if c.scene {
         let (name, enc, data) = foxglove::scene_update_schema();
         let sid = w.add_schema(&name, &enc, &data)?;
-        ids.scene = Some(w.add_channel(sid, "/scene", "protobuf", &BTreeMap::new())?);
+        ids.scene = Some(w.add_channel(sid, "/scene", "protobuf")?);
     }
     w.write_metadata(&Metadata {
         name: "run".into(),
@@ -659,7 +658,7 @@ fn write_start(w: &mut McapWriter, s: &Start) -> mcap::McapResult<Ids> {
         if let Some(e) = sink.err.take() {
             return Err(e);
         }
-        r.map_err(mcap::McapError::Io)?;
+        r?;
     }
     w.finish_attachment()?;
     Ok(ids)
@@ -681,7 +680,7 @@ impl std::io::Write for CountingSink {
 struct AttachmentSink<'a> {
     w: &'a mut McapWriter,
     buf: Vec<u8>,
-    err: Option<mcap::McapError>,
+    err: Option<std::io::Error>,
 }
 impl AttachmentSink<'_> {
     fn flush_buf(&mut self) -> std::io::Result<()> {
@@ -750,7 +749,7 @@ fn write_batch(
     b: &Batch,
     buf: &mut Vec<u8>,
     entropy: &mut Vec<f64>,
-) -> mcap::McapResult<()> {
+) -> std::io::Result<()> {
     for (k, h) in b.heads.iter().enumerate() {
         entropy.clear();
         if !b.density.is_empty() {
@@ -772,17 +771,17 @@ fn write_batch(
         if let Some(id) = ids.particles {
             buf.clear();
             protobuf::encode_particles(&view, buf);
-            w.write_to_known_channel(&header(id), buf)?;
+            w.write_message(&header(id), buf)?;
         }
         if let Some(id) = ids.energy {
             buf.clear();
             energy_json(h.step, h.time, &h.energy, buf);
-            w.write_to_known_channel(&header(id), buf)?;
+            w.write_message(&header(id), buf)?;
         }
         if let (Some(id), Some(enc)) = (ids.scene, scene) {
             buf.clear();
             enc.encode(view.position, view.temperature, h.log_time, buf);
-            w.write_to_known_channel(&header(id), buf)?;
+            w.write_message(&header(id), buf)?;
         }
     }
     Ok(())
