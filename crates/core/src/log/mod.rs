@@ -54,8 +54,10 @@ pub const SCENE_ATTACHMENT: &str = "scene.toml";
 /// Encoded frames are handed to the writer thread in batches of at least this many bytes (or one
 /// frame, when a frame is larger), so small frames cost no thread hand-off each.
 pub const BATCH_BYTES: usize = 16 * 1024;
-/// Target uncompressed size of a zstd chunk [bytes].
-pub const DEFAULT_CHUNK_SIZE: u64 = 1024 * 1024;
+/// Target uncompressed size of a zstd chunk [bytes]. Each chunk is compressed in one call when
+/// it closes: 128 KiB compresses faster and smaller than 1 MiB (zstd fits its tables to the
+/// input) and bounds the compression left for the end of a run.
+pub const DEFAULT_CHUNK_SIZE: u64 = 128 * 1024;
 
 /// The JSON schema of `/energy` messages.
 pub const ENERGY_SCHEMA: &str = r#"{
@@ -612,11 +614,9 @@ fn write_start(w: &mut McapWriter, s: &Start) -> std::io::Result<Ids> {
     let c = s.options.channels;
     let mut ids = Ids::default();
     if c.particles {
-        let sid = w.add_schema(
-            protobuf::PARTICLES_SCHEMA_NAME,
-            "protobuf",
-            &protobuf::particles_descriptor_set(),
-        )?;
+        static DESCRIPTOR: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+        let descriptor = DESCRIPTOR.get_or_init(protobuf::particles_descriptor_set);
+        let sid = w.add_schema(protobuf::PARTICLES_SCHEMA_NAME, "protobuf", descriptor)?;
         ids.particles = Some(w.add_channel(sid, "/particles", "protobuf")?);
     }
     if c.energy {
@@ -836,15 +836,8 @@ fn write_loop(
     // Close the file whatever happened: a valid file with every frame written so far.
     drop(rx);
     drop(back);
-    let closed = w
-        .finish()
-        .map(|_| ())
-        .map_err(|e| chain(&e))
-        .and_then(|()| {
-            use std::io::Write;
-            let mut inner = w.into_inner();
-            inner.flush().map_err(|e| chain(&e))
-        });
+    // `finish` flushes; the file closes when `w` drops.
+    let closed = w.finish().map_err(|e| chain(&e));
     result.and(closed)
 }
 

@@ -7,12 +7,13 @@
 //! Why not the crate's writer: it serialises a message record field by field, seven small
 //! writes each going through its CRC writer and a zstd streaming call. For the paper's run
 //! (3003 messages of ~230 bytes) that is ~1.3 ms, as long as a quarter of the run, where
-//! appending the record to a buffer and compressing 128 KiB at a time costs ~0.6 ms, nearly
-//! all of it zstd. Here a message record is appended to the open chunk's buffer; every
-//! [`FEED_BYTES`] of records are fed to one zstd stream per chunk, whose output is held until
-//! the chunk closes (at most the chunk's compressed size; a message larger than the buffer is
-//! fed straight from the caller's buffer, not copied). A chunk closes, as in the crate's writer,
-//! before a message that finds it already over the target size.
+//! appending the record to a buffer and compressing each 128 KiB chunk in one call costs
+//! ~0.55 ms, nearly all of it zstd. Here a message record is appended to the open chunk's
+//! buffer, compressed when the chunk closes (see [`FEED_BYTES`] for large chunks and messages;
+//! a large message is fed straight from the caller's buffer, not copied). The compressed bytes
+//! are held until the chunk is written, so its header goes first with its sizes and CRC and
+//! nothing is written twice. A chunk closes, as in the crate's writer, before a message that
+//! finds it already over the target size.
 //!
 //! `tests/log.rs` reads files back with the `mcap` crate (CRCs checked) and
 //! `tests/python/test_mcap.py` with Python's `mcap`; a unit test below checks that with
@@ -21,10 +22,22 @@
 use mcap::records::{op, AttachmentHeader, MessageHeader, Metadata};
 use std::collections::BTreeMap;
 use std::io::{self, Seek, Write};
-use zstd::zstd_safe::{self, zstd_sys::ZSTD_EndDirective, CCtx, InBuffer, OutBuffer};
+use std::sync::Mutex;
+use zstd::zstd_safe::{
+    self, zstd_sys::ZSTD_EndDirective, CCtx, InBuffer, OutBuffer, ResetDirective,
+};
 
-/// Records of the open chunk are fed to its zstd stream in pieces of at least this size.
-pub const FEED_BYTES: usize = 128 * 1024;
+/// zstd contexts of finished writers, for the next ones: a context's first use allocates and
+/// touches about a megabyte of tables and buffers, a tenth of a short run's logging cost.
+static CONTEXTS: Mutex<Vec<CCtx<'static>>> = Mutex::new(Vec::new());
+/// Contexts kept at most (one per writer alive at once is what a process reuses).
+const POOLED_CONTEXTS: usize = 4;
+
+/// Records of the open chunk are held until it closes and then compressed in one call (zstd's
+/// single-pass path: no copy into its stream buffer, parameters fitted to the chunk's size);
+/// a chunk target larger than this, or a message at least this large, is fed to the chunk's
+/// zstd stream as it comes instead, so that no more than this is held uncompressed.
+pub const FEED_BYTES: usize = 1024 * 1024;
 
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
@@ -322,10 +335,10 @@ impl<W: Write + Seek> Writer<W> {
 
     /// Appends a record (`a` then `b`) to the open chunk.
     fn chunk_record(&mut self, a: &[u8], b: &[u8]) -> io::Result<()> {
+        // The CRC is taken over large pieces (the pending records, a large message, or the
+        // whole uncompressed chunk): crc32fast's SIMD path needs long inputs.
         let c = &mut self.chunk;
         c.size += (a.len() + b.len()) as u64;
-        c.crc.update(a);
-        c.crc.update(b);
         if self.level.is_none() {
             c.data.extend_from_slice(a);
             c.data.extend_from_slice(b);
@@ -335,6 +348,7 @@ impl<W: Write + Seek> Writer<W> {
         if b.len() >= FEED_BYTES {
             // A large message: feed it from the caller's buffer rather than copying it.
             self.feed(false)?;
+            self.chunk.crc.update(b);
             self.compress(b, ZSTD_EndDirective::ZSTD_e_continue)?;
         } else {
             self.chunk.pending.extend_from_slice(b);
@@ -348,6 +362,7 @@ impl<W: Write + Seek> Writer<W> {
     /// Feeds the pending records to the compressor (ending the frame when `end`).
     fn feed(&mut self, end: bool) -> io::Result<()> {
         let pending = std::mem::take(&mut self.chunk.pending);
+        self.chunk.crc.update(&pending);
         let directive = if end {
             ZSTD_EndDirective::ZSTD_e_end
         } else {
@@ -364,8 +379,14 @@ impl<W: Write + Seek> Writer<W> {
             return Ok(());
         }
         if self.cctx.is_none() {
-            let mut c = CCtx::try_create()
-                .ok_or_else(|| io::Error::other("cannot create a zstd context"))?;
+            let pooled = CONTEXTS.lock().ok().and_then(|mut p| p.pop());
+            let mut c = match pooled {
+                Some(c) => c,
+                None => CCtx::try_create()
+                    .ok_or_else(|| io::Error::other("cannot create a zstd context"))?,
+            };
+            // A pooled context may hold a frame its last writer left unfinished.
+            c.reset(ResetDirective::SessionOnly).map_err(zstd_err)?;
             c.set_parameter(zstd_safe::CParameter::CompressionLevel(
                 self.level.unwrap_or(0),
             ))
@@ -401,6 +422,9 @@ impl<W: Write + Seek> Writer<W> {
         }
         if self.level.is_some() {
             self.feed(true)?;
+        } else {
+            let c = &mut self.chunk;
+            c.crc.update(&c.data);
         }
         let c = &mut self.chunk;
         let (start, end) = c.bounds.unwrap_or((0, 0));
@@ -654,8 +678,19 @@ impl<W: Write + Seek> Writer<W> {
     }
 
     /// The output stream.
-    pub fn into_inner(self) -> W {
-        self.out.w
+    #[cfg(test)]
+    fn get_ref(&self) -> &W {
+        &self.out.w
+    }
+}
+
+impl<W: Write + Seek> Drop for Writer<W> {
+    fn drop(&mut self) {
+        if let (Some(c), Ok(mut pool)) = (self.cctx.take(), CONTEXTS.lock()) {
+            if pool.len() < POOLED_CONTEXTS {
+                pool.push(c);
+            }
+        }
     }
 }
 
@@ -737,14 +772,14 @@ mod tests {
         ours.finish().unwrap();
         [
             theirs.into_inner().into_inner(),
-            ours.into_inner().into_inner(),
+            ours.get_ref().get_ref().clone(),
         ]
     }
 
     fn messages() -> Vec<(u16, u64, Vec<u8>)> {
         let mut m = Vec::new();
         for k in 0..400u64 {
-            let big = if k % 97 == 5 { 300_000 } else { 0 };
+            let big = if k % 97 == 5 { 1_200_000 } else { 0 };
             let data: Vec<u8> = (0..(50 + (k * 37) % 700 + big))
                 .map(|i| (i * k % 251) as u8)
                 .collect();
