@@ -634,9 +634,10 @@ fn write_start(w: &mut McapWriter, s: &Start) -> std::io::Result<Ids> {
     })?;
     // The scene's TOML, streamed: `Scene::to_toml_string` builds a document tree of a few KB
     // per particle, too much for 10⁶ particles.
+    let head = scene_toml_head(&s.scene);
     let len = {
         let mut count = CountingSink(0);
-        write_scene_toml(&s.scene, &mut count).expect("counting cannot fail");
+        write_scene_toml_with(&s.scene, &head, &mut count).expect("counting cannot fail");
         count.0
     };
     w.start_attachment(
@@ -654,7 +655,7 @@ fn write_start(w: &mut McapWriter, s: &Start) -> std::io::Result<Ids> {
             buf: Vec::with_capacity(1 << 16),
             err: None,
         };
-        let r = write_scene_toml(&s.scene, &mut sink).and_then(|()| sink.flush_buf());
+        let r = write_scene_toml_with(&s.scene, &head, &mut sink).and_then(|()| sink.flush_buf());
         if let Some(e) = sink.err.take() {
             return Err(e);
         }
@@ -709,10 +710,15 @@ impl std::io::Write for AttachmentSink<'_> {
     }
 }
 
-/// Writes `scene` as TOML that [`Scene::from_toml_str`] reads back to an equal scene: the
-/// scene without its particles through [`Scene::to_toml_string`], then one `[[particles]]`
-/// table per particle, streamed (floats in Rust's shortest round-trip form).
-pub(crate) fn write_scene_toml(scene: &Scene, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+/// The whole scene TOML, as the attachment holds it.
+#[cfg(test)]
+fn write_scene_toml(scene: &Scene, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+    write_scene_toml_with(scene, &scene_toml_head(scene), out)
+}
+
+/// The part of the scene TOML before the particles (settings, materials, walls), through
+/// [`Scene::to_toml_string`] of the scene without its particles.
+fn scene_toml_head(scene: &Scene) -> String {
     let mut head = scene.clone();
     head.position.clear();
     head.velocity.clear();
@@ -720,9 +726,24 @@ pub(crate) fn write_scene_toml(scene: &Scene, out: &mut dyn std::io::Write) -> s
     head.material.clear();
     head.temperature.clear();
     let text = head.to_toml_string();
+    let mut out = String::with_capacity(text.len());
     for line in text.lines().filter(|l| l.trim() != "particles = []") {
-        writeln!(out, "{line}")?;
+        out.push_str(line);
+        out.push('\n');
     }
+    out
+}
+
+/// Writes `scene` as TOML that [`Scene::from_toml_str`] reads back to an equal scene: `head`
+/// (from [`scene_toml_head`], built once although the attachment is written twice, to count
+/// its bytes and into the file), then one `[[particles]]` table per particle, streamed
+/// (floats in Rust's shortest round-trip form).
+fn write_scene_toml_with(
+    scene: &Scene,
+    head: &str,
+    out: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
+    out.write_all(head.as_bytes())?;
     let names: Vec<String> = scene.materials().iter().map(|m| js(&m.name)).collect();
     let v3 = |v: &nalgebra::Vector3<f64>| format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z);
     for i in 0..scene.len() {

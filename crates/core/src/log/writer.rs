@@ -233,7 +233,8 @@ impl<W: Write + Seek> Writer<W> {
             cctx: None,
             chunk_size,
             chunk: Chunk {
-                pending: Vec::new(),
+                // A chunk's records, the message that takes it over its target included.
+                pending: Vec::with_capacity((chunk_size as usize).min(FEED_BYTES) + (16 << 10)),
                 data: Vec::new(),
                 size: 0,
                 crc: crc32fast::Hasher::new(),
