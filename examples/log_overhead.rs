@@ -2,16 +2,18 @@
 //! and closing included) against the same run with no observer.
 //!
 //! ```text
-//! cargo run --release --example log_overhead [-- REPEATS]
+//! cargo run --release --example log_overhead [-- [--paper] [--bed] [--stress] [REPEATS]]
 //! ```
 //!
+//! The flags pick cases (none: all three).
 //! Cases (from issue 4): the paper's example recording 1000 frames (RK4, 1 ns, 25 μs, a frame
 //! every 25 steps) and a 32 000-sphere fcc bed (`scenes::FccBed` with 20³ cells: nearest
 //! neighbours pre-compressed by 10⁻⁴ of the diameter, in a box; velocity Verlet at the
 //! automatic step) recording 100 frames, a frame every 40 steps, and the same bed recording a
 //! frame every 10 steps as a stress case. Each case alternates plain and logged runs `REPEATS`
 //! times (default 5; the paper 40 times as many) and reports medians and minima of the wall
-//! time and means of the process CPU time (user + system, all threads: the logger's writer
+//! time, the median of the ratios of each logged run to the plain run before it, the load
+//! average before and after, and means of the process CPU time (user + system, all threads: the logger's writer
 //! thread competes with the stepping threads for the same cores, so CPU time is the cost a
 //! loaded machine sees); overhead = logged / plain − 1.
 
@@ -34,6 +36,14 @@ fn cpu_time() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
+/// The 1-minute load average (`/proc/loadavg`).
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "?".into())
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -48,6 +58,7 @@ fn case_stats(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize)
         "thermodem-log-overhead-{}.mcap",
         std::process::id()
     ));
+    let load_before = load_average();
     let (mut plain, mut logged) = (Vec::new(), Vec::new());
     let (mut plain_cpu, mut logged_cpu) = (Vec::new(), Vec::new());
     let mut frames = 0;
@@ -74,26 +85,34 @@ fn case_stats(name: &str, scene: &Scene, settings: &RunSettings, repeats: usize)
         plain.iter().copied().fold(f64::INFINITY, f64::min),
         logged.iter().copied().fold(f64::INFINITY, f64::min),
     );
+    // Each logged run against the plain run just before it: robust to the load drifting.
+    let paired = median(logged.iter().zip(&plain).map(|(l, p)| l / p).collect());
     let (p, l) = (median(plain), median(logged));
     // CPU time is read in clock ticks (10 ms): average over the repeats rather than a median.
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let (pc, lc) = (mean(&plain_cpu), mean(&logged_cpu));
+    let pct = |r: f64| 100.0 * (r - 1.0);
     println!(
-        "{name}: {} particles, {} steps, {frames} frames, file {:.1} MB\n  \
-         wall: plain {p:.4} s, logged {l:.4} s, overhead {:+.1} %\n  \
-         cpu:  plain {pc:.4} s, logged {lc:.4} s (means), overhead {:+.1} %  ({:.2} ms of CPU per frame)",
+        "{name}: {} particles, {} steps, {frames} frames, file {:.2} MB, {repeats} repeats, \
+         load average {load_before} -> {}\n  \
+         wall: median plain {:.2} ms, logged {:.2} ms: {:+.1} %; median of paired ratios {:+.1} %; \
+         best {:.2} ms, {:.2} ms: {:+.1} %\n  \
+         cpu:  mean plain {:.2} ms, logged {:.2} ms: {:+.1} %  ({:.2} us of CPU per frame)",
         scene.len(),
         (settings.t_end / settings.dt.unwrap_or(f64::NAN)).round(),
         size as f64 / 1e6,
-        100.0 * (l / p - 1.0),
-        100.0 * (lc / pc - 1.0),
-        1e3 * (lc - pc) / frames as f64,
-    );
-    println!(
-        "  best: plain {:.4} s, logged {:.4} s, overhead {:+.1} %",
-        best.0,
-        best.1,
-        100.0 * (best.1 / best.0 - 1.0)
+        load_average(),
+        1e3 * p,
+        1e3 * l,
+        pct(l / p),
+        pct(paired),
+        1e3 * best.0,
+        1e3 * best.1,
+        pct(best.1 / best.0),
+        1e3 * pc,
+        1e3 * lc,
+        pct(lc / pc),
+        1e6 * (lc - pc) / frames as f64,
     );
     best
 }

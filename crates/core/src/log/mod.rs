@@ -19,9 +19,13 @@
 //!
 //! Memory stays bounded whatever the run's length: the stepping thread copies each frame's
 //! values (only those the chosen channels need) into a batch of at least [`BATCH_BYTES`] or one
-//! frame; a background thread encodes, compresses and writes the other batch. Two batches of
-//! captured frames, one encoded message and zstd's window are all that is held: for N
-//! particles about 80 N bytes per captured frame and 111 N per encoded `/scene` message.
+//! frame; a background thread encodes, compresses and writes the other batch (through
+//! `log/writer.rs`, thermodem's own MCAP writer: the `mcap` crate's spends ~0.45 μs on each
+//! small message, a quarter of the paper's run for its 3003). Two batches of captured frames, one encoded
+//! message, the open chunk's records (up to [`DEFAULT_CHUNK_SIZE`] and one small message) and
+//! the compressed bytes of one chunk are all that is held: for N particles about 80 N bytes per
+//! captured frame and 111 N per encoded `/scene` message, whose compressed form (a chunk of its
+//! own) is held until it is written.
 
 pub mod foxglove;
 pub mod protobuf;

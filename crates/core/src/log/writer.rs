@@ -21,7 +21,7 @@
 
 use mcap::records::{op, AttachmentHeader, MessageHeader, Metadata};
 use std::collections::BTreeMap;
-use std::io::{self, Seek, Write};
+use std::io::{self, Write};
 use std::sync::Mutex;
 use zstd::zstd_safe::{
     self, zstd_sys::ZSTD_EndDirective, CCtx, InBuffer, OutBuffer, ResetDirective,
@@ -51,14 +51,30 @@ struct Out<W: Write> {
     w: W,
     pos: u64,
     crc: crc32fast::Hasher,
+    failed: bool,
 }
 
 impl<W: Write> Out<W> {
+    /// Writes `b`. After a failed write (possibly partial) every later one fails too: offsets
+    /// and CRCs no longer match the file, so nothing more is appended to it.
     fn put(&mut self, b: &[u8]) -> io::Result<()> {
-        self.w.write_all(b)?;
+        if self.failed {
+            return Err(io::Error::other("an earlier write to the file failed"));
+        }
+        if let Err(e) = self.w.write_all(b) {
+            self.failed = true;
+            return Err(e);
+        }
         self.crc.update(b);
         self.pos += b.len() as u64;
         Ok(())
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        if self.failed {
+            return Err(io::Error::other("an earlier write to the file failed"));
+        }
+        self.w.flush().inspect_err(|_| self.failed = true)
     }
 }
 
@@ -189,7 +205,7 @@ struct Attachment {
 }
 
 /// Writes an MCAP file of zstd-compressed chunks (or uncompressed ones, `level` `None`).
-pub struct Writer<W: Write + Seek> {
+pub struct Writer<W: Write> {
     out: Out<W>,
     /// zstd level, `None` for uncompressed chunks.
     level: Option<i32>,
@@ -215,13 +231,14 @@ fn widen(b: Option<(u64, u64)>, t: u64) -> Option<(u64, u64)> {
     })
 }
 
-impl<W: Write + Seek> Writer<W> {
+impl<W: Write> Writer<W> {
     /// Writes the magic and the header record to `w`.
     pub fn new(w: W, library: &str, level: Option<i32>, chunk_size: u64) -> io::Result<Writer<W>> {
         let mut out = Out {
             w,
             pos: 0,
             crc: crc32fast::Hasher::new(),
+            failed: false,
         };
         out.put(MAGIC)?;
         let mut h = Vec::new();
@@ -254,6 +271,9 @@ impl<W: Write + Seek> Writer<W> {
     }
 
     fn check_open(&self) -> io::Result<()> {
+        if self.out.failed {
+            return Err(io::Error::other("an earlier write to the file failed"));
+        }
         if self.finished {
             return Err(io::Error::other("the MCAP file is already finished"));
         }
@@ -265,7 +285,7 @@ impl<W: Write + Seek> Writer<W> {
 
     /// Flushes the output (not the open chunk, which is written when it closes).
     pub fn flush(&mut self) -> io::Result<()> {
-        self.out.w.flush()
+        self.out.flush()
     }
 
     /// Registers a schema (its record goes into the open chunk); returns its id (from 1).
@@ -474,12 +494,8 @@ impl<W: Write + Seek> Writer<W> {
         c.size = 0;
         c.bounds = None;
         c.index.clear();
-        if self.level.is_some() {
-            // Free the compressed bytes of a large chunk; keep a small buffer for the next.
-            if c.data.capacity() > 4 * self.chunk_size as usize {
-                c.data = Vec::new();
-            }
-        }
+        // `data` keeps its capacity: the next large message reuses the pages rather than
+        // faulting in fresh ones (the largest chunk's compressed size stays resident).
         Ok(())
     }
 
@@ -675,7 +691,7 @@ impl<W: Write + Seek> Writer<W> {
         let crc = std::mem::replace(&mut self.out.crc, crc32fast::Hasher::new()).finalize();
         self.out.put(&crc.to_le_bytes())?;
         self.out.put(MAGIC)?;
-        self.out.w.flush()
+        self.out.flush()
     }
 
     /// The output stream.
@@ -685,7 +701,7 @@ impl<W: Write + Seek> Writer<W> {
     }
 }
 
-impl<W: Write + Seek> Drop for Writer<W> {
+impl<W: Write> Drop for Writer<W> {
     fn drop(&mut self) {
         if let (Some(c), Ok(mut pool)) = (self.cctx.take(), CONTEXTS.lock()) {
             if pool.len() < POOLED_CONTEXTS {
@@ -849,6 +865,55 @@ mod tests {
             let attachment = mcap::read::attachment(&ours, &b.attachment_indexes[0]).unwrap();
             assert_eq!(&attachment.data[..], b"a = 1\nb = [2, 3]\n");
         }
+    }
+
+    /// Accepts `room` bytes, then fails every write.
+    struct Full {
+        room: usize,
+        got: Vec<u8>,
+    }
+    impl Write for Full {
+        fn write(&mut self, b: &[u8]) -> io::Result<usize> {
+            if self.room == 0 {
+                return Err(io::Error::other("disk full"));
+            }
+            let n = b.len().min(self.room);
+            self.room -= n;
+            self.got.extend_from_slice(&b[..n]);
+            Ok(n)
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn nothing_is_written_after_a_failed_write() {
+        let out = Full {
+            room: 100,
+            got: Vec::new(),
+        };
+        let mut w = Writer::new(out, "t", Some(1), 64).unwrap();
+        let id = w.add_schema("s", "e", &[7; 200]).unwrap();
+        let ch = w.add_channel(id, "/t", "json").unwrap();
+        let h = MessageHeader {
+            channel_id: ch,
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
+        };
+        // The schemas' chunk is over its target: it is written (and fails) before the message.
+        assert!(w.write_message(&h, b"{}").is_err());
+        let before = w.get_ref().got.len();
+        assert!(before <= 100);
+        assert!(w.write_message(&h, b"{}").is_err());
+        let m = Metadata {
+            name: "error".into(),
+            metadata: BTreeMap::new(),
+        };
+        assert!(w.write_metadata(&m).is_err());
+        assert!(w.finish().is_err());
+        assert_eq!(w.get_ref().got.len(), before);
     }
 
     #[test]
