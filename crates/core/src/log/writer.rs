@@ -395,7 +395,21 @@ impl<W: Write> Writer<W> {
         r
     }
 
+    /// Compresses `input` into the open chunk's data. A zstd error fails the writer as a write
+    /// error does (the chunk cannot be completed).
     fn compress(&mut self, input: &[u8], directive: ZSTD_EndDirective) -> io::Result<()> {
+        let r = self.compress_into_chunk(input, directive);
+        if r.is_err() {
+            self.out.failed = true;
+        }
+        r
+    }
+
+    fn compress_into_chunk(
+        &mut self,
+        input: &[u8],
+        directive: ZSTD_EndDirective,
+    ) -> io::Result<()> {
         if input.is_empty() && directive == ZSTD_EndDirective::ZSTD_e_continue {
             return Ok(());
         }
