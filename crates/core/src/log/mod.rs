@@ -19,13 +19,18 @@
 //!
 //! Memory stays bounded whatever the run's length: the stepping thread copies each frame's
 //! values (only those the chosen channels need) into a batch of at least [`BATCH_BYTES`] or one
-//! frame; a background thread encodes, compresses and writes the other batch. Two batches of
-//! captured frames, one encoded message and zstd's window are all that is held: for N
-//! particles about 80 N bytes per captured frame and 111 N per encoded `/scene` message.
+//! frame; a background thread encodes, compresses and writes the other batch (through
+//! `log/writer.rs`, thermodem's own MCAP writer: the `mcap` crate's spends ~0.45 μs on each
+//! small message, a quarter of the paper's run for its 3003). Two batches of captured frames, one encoded
+//! message, the open chunk's records (up to [`DEFAULT_CHUNK_SIZE`] and one small message) and
+//! the compressed bytes of one chunk are all that is held: for N particles about 80 N bytes per
+//! captured frame and 111 N per encoded `/scene` message, whose compressed form (a chunk of its
+//! own) is held until it is written.
 
 pub mod foxglove;
 pub mod protobuf;
 mod read;
+mod writer;
 
 pub use read::{inspect, read, ChannelInfo, Inspection, RunLog};
 
@@ -53,8 +58,10 @@ pub const SCENE_ATTACHMENT: &str = "scene.toml";
 /// Encoded frames are handed to the writer thread in batches of at least this many bytes (or one
 /// frame, when a frame is larger), so small frames cost no thread hand-off each.
 pub const BATCH_BYTES: usize = 16 * 1024;
-/// Target uncompressed size of a zstd chunk [bytes].
-pub const DEFAULT_CHUNK_SIZE: u64 = 1024 * 1024;
+/// Target uncompressed size of a zstd chunk [bytes]. Each chunk is compressed in one call when
+/// it closes: 128 KiB compresses faster and smaller than 1 MiB (zstd fits its tables to the
+/// input) and bounds the compression left for the end of a run.
+pub const DEFAULT_CHUNK_SIZE: u64 = 128 * 1024;
 
 /// The JSON schema of `/energy` messages.
 pub const ENERGY_SCHEMA: &str = r#"{
@@ -283,7 +290,7 @@ enum Job {
     Metadata(Metadata),
 }
 
-type McapWriter = mcap::Writer<BufWriter<File>>;
+type McapWriter = writer::Writer<BufWriter<File>>;
 
 /// What the writer thread writes before the first frame.
 struct Start {
@@ -293,14 +300,23 @@ struct Start {
     temperature_range: [f64; 2],
 }
 
-#[derive(Serialize)]
-struct EnergyMessage {
-    step: u64,
-    time: f64,
-    kinetic: f64,
-    internal: f64,
-    total: f64,
-    relative_error: f64,
+/// Appends the `/energy` message of a frame to `buf`: the JSON object
+/// `{"step":…,"time":…,"kinetic":…,"internal":…,"total":…,"relative_error":…}`, byte for byte
+/// what `serde_json` writes for a struct of these fields (numbers in its shortest round-trip
+/// form, non-finite floats as `null`), without its per-field serializer calls.
+fn energy_json(step: u64, time: f64, e: &Energy, buf: &mut Vec<u8>) {
+    fn num(buf: &mut Vec<u8>, key: &[u8], v: f64) {
+        buf.extend_from_slice(key);
+        serde_json::to_writer(&mut *buf, &v).expect("writing to a Vec cannot fail");
+    }
+    buf.extend_from_slice(b"{\"step\":");
+    serde_json::to_writer(&mut *buf, &step).expect("writing to a Vec cannot fail");
+    num(buf, b",\"time\":", time);
+    num(buf, b",\"kinetic\":", e.kinetic);
+    num(buf, b",\"internal\":", e.internal);
+    num(buf, b",\"total\":", e.total);
+    num(buf, b",\"relative_error\":", e.relative_error);
+    buf.push(b'}');
 }
 
 /// An [`Observer`] that streams the run to an MCAP file.
@@ -377,16 +393,14 @@ impl McapLogger {
         options.validate()?;
         settings.validate()?;
         let file = File::create(path_ref).map_err(|e| io_error(&path, e))?;
-        let opts = mcap::WriteOptions::new()
-            .library(format!("thermodem {}", crate::VERSION))
-            .profile("")
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(options.compression_level)
-            .compression_threads(0)
-            .chunk_size(Some(options.chunk_size));
-        let mut w = opts
-            .create(BufWriter::with_capacity(1 << 16, file))
-            .map_err(|e| io_error(&path, chain(&e)))?;
+        let level = i32::try_from(options.compression_level).expect("validated: at most 19");
+        let mut w = writer::Writer::new(
+            BufWriter::with_capacity(1 << 16, file),
+            &format!("thermodem {}", crate::VERSION),
+            Some(level),
+            options.chunk_size,
+        )
+        .map_err(|e| io_error(&path, chain(&e)))?;
         // Push the header to the file: a full disk shows up here, before stepping.
         w.flush().map_err(|e| io_error(&path, chain(&e)))?;
 
@@ -600,25 +614,23 @@ struct Ids {
 }
 
 /// Registers the channels and writes the `run` metadata and the scene attachment.
-fn write_start(w: &mut McapWriter, s: &Start) -> mcap::McapResult<Ids> {
+fn write_start(w: &mut McapWriter, s: &Start) -> std::io::Result<Ids> {
     let c = s.options.channels;
     let mut ids = Ids::default();
     if c.particles {
-        let sid = w.add_schema(
-            protobuf::PARTICLES_SCHEMA_NAME,
-            "protobuf",
-            &protobuf::particles_descriptor_set(),
-        )?;
-        ids.particles = Some(w.add_channel(sid, "/particles", "protobuf", &BTreeMap::new())?);
+        static DESCRIPTOR: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+        let descriptor = DESCRIPTOR.get_or_init(protobuf::particles_descriptor_set);
+        let sid = w.add_schema(protobuf::PARTICLES_SCHEMA_NAME, "protobuf", descriptor)?;
+        ids.particles = Some(w.add_channel(sid, "/particles", "protobuf")?);
     }
     if c.energy {
         let sid = w.add_schema("thermodem.Energy", "jsonschema", ENERGY_SCHEMA.as_bytes())?;
-        ids.energy = Some(w.add_channel(sid, "/energy", "json", &BTreeMap::new())?);
+        ids.energy = Some(w.add_channel(sid, "/energy", "json")?);
     }
     if c.scene {
         let (name, enc, data) = foxglove::scene_update_schema();
         let sid = w.add_schema(&name, &enc, &data)?;
-        ids.scene = Some(w.add_channel(sid, "/scene", "protobuf", &BTreeMap::new())?);
+        ids.scene = Some(w.add_channel(sid, "/scene", "protobuf")?);
     }
     w.write_metadata(&Metadata {
         name: "run".into(),
@@ -626,9 +638,10 @@ fn write_start(w: &mut McapWriter, s: &Start) -> mcap::McapResult<Ids> {
     })?;
     // The scene's TOML, streamed: `Scene::to_toml_string` builds a document tree of a few KB
     // per particle, too much for 10⁶ particles.
+    let head = scene_toml_head(&s.scene);
     let len = {
         let mut count = CountingSink(0);
-        write_scene_toml(&s.scene, &mut count).expect("counting cannot fail");
+        write_scene_toml_with(&s.scene, &head, &mut count).expect("counting cannot fail");
         count.0
     };
     w.start_attachment(
@@ -646,11 +659,11 @@ fn write_start(w: &mut McapWriter, s: &Start) -> mcap::McapResult<Ids> {
             buf: Vec::with_capacity(1 << 16),
             err: None,
         };
-        let r = write_scene_toml(&s.scene, &mut sink).and_then(|()| sink.flush_buf());
+        let r = write_scene_toml_with(&s.scene, &head, &mut sink).and_then(|()| sink.flush_buf());
         if let Some(e) = sink.err.take() {
             return Err(e);
         }
-        r.map_err(mcap::McapError::Io)?;
+        r?;
     }
     w.finish_attachment()?;
     Ok(ids)
@@ -672,7 +685,7 @@ impl std::io::Write for CountingSink {
 struct AttachmentSink<'a> {
     w: &'a mut McapWriter,
     buf: Vec<u8>,
-    err: Option<mcap::McapError>,
+    err: Option<std::io::Error>,
 }
 impl AttachmentSink<'_> {
     fn flush_buf(&mut self) -> std::io::Result<()> {
@@ -701,10 +714,15 @@ impl std::io::Write for AttachmentSink<'_> {
     }
 }
 
-/// Writes `scene` as TOML that [`Scene::from_toml_str`] reads back to an equal scene: the
-/// scene without its particles through [`Scene::to_toml_string`], then one `[[particles]]`
-/// table per particle, streamed (floats in Rust's shortest round-trip form).
-pub(crate) fn write_scene_toml(scene: &Scene, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+/// The whole scene TOML, as the attachment holds it.
+#[cfg(test)]
+fn write_scene_toml(scene: &Scene, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+    write_scene_toml_with(scene, &scene_toml_head(scene), out)
+}
+
+/// The part of the scene TOML before the particles (settings, materials, walls), through
+/// [`Scene::to_toml_string`] of the scene without its particles.
+fn scene_toml_head(scene: &Scene) -> String {
     let mut head = scene.clone();
     head.position.clear();
     head.velocity.clear();
@@ -712,9 +730,24 @@ pub(crate) fn write_scene_toml(scene: &Scene, out: &mut dyn std::io::Write) -> s
     head.material.clear();
     head.temperature.clear();
     let text = head.to_toml_string();
+    let mut out = String::with_capacity(text.len());
     for line in text.lines().filter(|l| l.trim() != "particles = []") {
-        writeln!(out, "{line}")?;
+        out.push_str(line);
+        out.push('\n');
     }
+    out
+}
+
+/// Writes `scene` as TOML that [`Scene::from_toml_str`] reads back to an equal scene: `head`
+/// (from [`scene_toml_head`], built once although the attachment is written twice, to count
+/// its bytes and into the file), then one `[[particles]]` table per particle, streamed
+/// (floats in Rust's shortest round-trip form).
+fn write_scene_toml_with(
+    scene: &Scene,
+    head: &str,
+    out: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
+    out.write_all(head.as_bytes())?;
     let names: Vec<String> = scene.materials().iter().map(|m| js(&m.name)).collect();
     let v3 = |v: &nalgebra::Vector3<f64>| format!("[{:?}, {:?}, {:?}]", v.x, v.y, v.z);
     for i in 0..scene.len() {
@@ -741,7 +774,7 @@ fn write_batch(
     b: &Batch,
     buf: &mut Vec<u8>,
     entropy: &mut Vec<f64>,
-) -> mcap::McapResult<()> {
+) -> std::io::Result<()> {
     for (k, h) in b.heads.iter().enumerate() {
         entropy.clear();
         if !b.density.is_empty() {
@@ -763,29 +796,17 @@ fn write_batch(
         if let Some(id) = ids.particles {
             buf.clear();
             protobuf::encode_particles(&view, buf);
-            w.write_to_known_channel(&header(id), buf)?;
+            w.write_message(&header(id), buf)?;
         }
         if let Some(id) = ids.energy {
             buf.clear();
-            let e = &h.energy;
-            serde_json::to_writer(
-                &mut *buf,
-                &EnergyMessage {
-                    step: h.step,
-                    time: h.time,
-                    kinetic: e.kinetic,
-                    internal: e.internal,
-                    total: e.total,
-                    relative_error: e.relative_error,
-                },
-            )
-            .expect("energy messages serialise");
-            w.write_to_known_channel(&header(id), buf)?;
+            energy_json(h.step, h.time, &h.energy, buf);
+            w.write_message(&header(id), buf)?;
         }
         if let (Some(id), Some(enc)) = (ids.scene, scene) {
             buf.clear();
             enc.encode(view.position, view.temperature, h.log_time, buf);
-            w.write_to_known_channel(&header(id), buf)?;
+            w.write_message(&header(id), buf)?;
         }
     }
     Ok(())
@@ -840,15 +861,8 @@ fn write_loop(
     // Close the file whatever happened: a valid file with every frame written so far.
     drop(rx);
     drop(back);
-    let closed = w
-        .finish()
-        .map(|_| ())
-        .map_err(|e| chain(&e))
-        .and_then(|()| {
-            use std::io::Write;
-            let mut inner = w.into_inner();
-            inner.flush().map_err(|e| chain(&e))
-        });
+    // `finish` flushes; the file closes when `w` drops.
+    let closed = w.finish().map_err(|e| chain(&e));
     result.and(closed)
 }
 
@@ -980,6 +994,58 @@ mod tests {
         write_scene_toml(&s, &mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
         assert_eq!(Scene::from_toml_str(&text).unwrap(), s, "{text}");
+    }
+
+    #[test]
+    fn energy_json_is_serde_jsons_encoding() {
+        #[derive(Serialize)]
+        struct EnergyMessage {
+            step: u64,
+            time: f64,
+            kinetic: f64,
+            internal: f64,
+            total: f64,
+            relative_error: f64,
+        }
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            1e-9,
+            2.5e-5,
+            1.0 / 3.0,
+            -7.25e300,
+            f64::MIN_POSITIVE,
+            5e-324,
+            1e21,
+            123456789.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for (k, &x) in values.iter().enumerate() {
+            let y = values[(k + 3) % values.len()];
+            let e = Energy {
+                kinetic: x,
+                internal: y,
+                total: x + y,
+                relative_error: y.abs(),
+            };
+            for step in [0, 1, 25_000, u64::MAX] {
+                let mut got = vec![b'#'];
+                energy_json(step, x, &e, &mut got);
+                let want = serde_json::to_vec(&EnergyMessage {
+                    step,
+                    time: x,
+                    kinetic: e.kinetic,
+                    internal: e.internal,
+                    total: e.total,
+                    relative_error: e.relative_error,
+                })
+                .unwrap();
+                assert_eq!(&got[1..], &want[..], "{}", String::from_utf8_lossy(&got));
+            }
+        }
     }
 
     #[test]
