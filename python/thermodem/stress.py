@@ -1064,8 +1064,9 @@ def render(results: Dict[str, Any], images: Dict[str, str]) -> str:
     add([
         "# Numerical stability and hardening",
         "",
-        f"Written by `thermodem stress` (`python/thermodem/stress.py`), thermodem {meta['version']}, "
-        f"{'quick mode, ' if meta['quick'] else ''}{meta['wall']:.0f} s on this machine. Every number below is "
+        f"Written by `thermodem stress` (`python/thermodem/stress.py`), thermodem {meta['version']} "
+        f"(git {meta.get('revision', 'unknown')}), {'quick mode, ' if meta['quick'] else ''}{meta['wall']:.0f} s "
+        f"on this machine (load average {meta.get('load', float('nan')):.1f} at the end). Every number below is "
         "measured by that command; rerun it to regenerate this page. Fast subsets run as tests "
         "(`tests/stress.rs`, `tests/python/test_stress.py`); the input fuzzers are `tests/fuzz_scene.rs` "
         "and `tests/python/test_fuzz_api.py`.",
@@ -1132,6 +1133,15 @@ BUGS = [
     "| event location restarted forever | two pressure peaks at V′ ≈ 0 (symmetric particles of a bed) each found "
     "\"earlier\" than the other at the same landing point | `events.rs::locate`: after a restart that cannot move "
     "the landing point, every flipped event happens there together | `tests/stress.rs::bed_event_driven_terminates` |",
+    "| event-driven run made no progress past the limit | Yoshida4 + events at 0.3–0.5 t_c on the 108-sphere bed, "
+    "no tolerance: a couple in a sliding mode at zero gap (its contact pushes it apart, its neighbours push it "
+    "together) was switched on and off at instants 1e-19 s apart, millions of times | `events.rs` Zeno guard: after "
+    "64 steps in a row cut to < 1e-9 of their length, the couples doing it are held in their state until a step of "
+    "normal length is taken | `tests/stress.rs::event_chatter_at_zero_gap_terminates` |",
+    "| Verlet and Yoshida4's automatic dt past their limit on pre-compressed beds | at `auto_dt` a pre-compressed "
+    "bed in a box exceeded the default energy tolerance (force jumps at onsets under pressure, a first-order error "
+    "per onset) | `run.rs::auto_dt_for`: dt/10 and dt/20 for them on scenes that may start compressed | "
+    "`tests/stress.rs::auto_dt_for_symplectic_steppers_on_a_precompressed_bed` |",
     "| spheres passed through each other silently | a fixed dt longer than r/|v| jumped two approaching spheres past "
     "each other between two evaluations: perfect energy balance, no contact, a wrong result | `run.rs::check_step_length`: "
     "`NumericalError` (quantity `displacement`) when a step would move a particle by more than its radius | "
@@ -1239,8 +1249,27 @@ def run_suite(
     log("bad input")
     res["bad"] = bad_input(400 if quick else 4000)
     res["bad_md"] = bad_md(res["bad"])
-    res["meta"] = {"version": _core.__version__, "quick": quick, "wall": time.perf_counter() - t_start}
+    res["meta"] = {
+        "version": _core.__version__,
+        "revision": _git_revision(),
+        "quick": quick,
+        "wall": time.perf_counter() - t_start,
+        "load": os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan"),
+    }
     return res
+
+
+def _git_revision() -> str:
+    """The source tree's git revision when the suite runs from a checkout, else "unknown"."""
+    import subprocess
+
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+        )
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
 
 
 def dt_notes(res: Dict[str, Any]) -> List[str]:
