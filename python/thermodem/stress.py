@@ -1174,9 +1174,10 @@ OPEN = [
     "(Kahan) position updates, or storing positions relative to a per-scene origin, would cure it; neither "
     "is done: keep scenes near the origin.",
     "* Symplectic steppers lose their advantage wherever forces jump: an already compressed sphere touching a "
-    "new partner (dense beds) costs a first-order energy error per onset, so the automatic dt is not inside "
-    "their bounded range on a pre-compressed bed (table above). Event-driven runs land on the onsets and "
-    "cure it; for large beds they need the cell-list candidates that are being added to `events.rs`.",
+    "new partner (dense beds) costs a first-order energy error per onset. Their automatic dt on scenes that may "
+    "start compressed is therefore 10× (Verlet) and 20× (Yoshida4) below RK4's (`run.rs::auto_dt_for`), which "
+    "puts it inside their bounded range (table above) at 10–20× the steps; RK4, or event-driven runs that land "
+    "on the onsets, are the cheaper choice there.",
     "* With `energy_tolerance=None`, a dt past the limit can finish with finite but wrong numbers (and negative "
     "temperatures, U ≪ 0): the tolerance is the guard, and switching it off is the user's choice.",
     "* An absurd material (e.g. b = −3e20) makes the adaptive step collapse without end: the run does not hang "
