@@ -26,6 +26,7 @@ from ._core import (
     steppers,
 )
 from ._run import SCENE, Run, load_run, simulate
+from . import scenes
 from .log import read_mcap
 from .sweep import sweep  # needs thermodem[sweep] (dask, pandas) only when called
 
@@ -46,6 +47,7 @@ __all__ = [
     "load_run",
     "materials",
     "read_mcap",
+    "scenes",
     "simulate",
     "steppers",
     "sweep",

@@ -261,3 +261,58 @@ def materials() -> List[str]:
 
 def auto_dt(scene: Scene) -> float:
     """The automatic step size of `scene` [s]."""
+
+# Ready-made scenes; the public API with the defaults spelled out is `thermodem.scenes`.
+# `None` means the core's default (`scene_defaults(name)`).
+
+def fcc_bed(
+    *,
+    cells: Optional[Sequence[int]] = None,
+    radius: Optional[float] = None,
+    overlap: Optional[float] = None,
+    walls: Optional[bool] = None,
+    material: Optional[Union[Material, str]] = None,
+    temperature: Optional[float] = None,
+) -> Scene:
+    """A face-centred cubic bed of equal spheres (`thermodem.scenes.fcc_bed`)."""
+
+def projectile_into_bed(
+    *,
+    bed_cells: Optional[Sequence[int]] = None,
+    radius: Optional[float] = None,
+    projectile_radius: Optional[float] = None,
+    speed: Optional[float] = None,
+    gap: Optional[float] = None,
+    walls: Optional[bool] = None,
+    material: Optional[Union[Material, str]] = None,
+    projectile_material: Optional[Union[Material, str]] = None,
+    temperature: Optional[float] = None,
+) -> Scene:
+    """A sphere fired down into an fcc bed (`thermodem.scenes.projectile_into_bed`)."""
+
+def chain(
+    *,
+    n: Optional[int] = None,
+    radius: Optional[float] = None,
+    speed: Optional[float] = None,
+    gap: Optional[float] = None,
+    material: Optional[Union[Material, str]] = None,
+    temperature: Optional[float] = None,
+) -> Scene:
+    """Newton's cradle (`thermodem.scenes.chain`)."""
+
+def granular_gas(
+    *,
+    n: Optional[int] = None,
+    radius_min: Optional[float] = None,
+    radius_max: Optional[float] = None,
+    volume_fraction: Optional[float] = None,
+    rms_speed: Optional[float] = None,
+    seed: Optional[int] = None,
+    material: Optional[Union[Material, str]] = None,
+    temperature: Optional[float] = None,
+) -> Scene:
+    """A granular gas in a box (`thermodem.scenes.granular_gas`)."""
+
+def scene_defaults(name: str) -> Dict[str, Any]:
+    """The core's default arguments of a ready-made scene."""

@@ -62,11 +62,25 @@ fn fcc_sites(cells: [usize; 3], a: f64, origin: Vector3<f64>) -> Vec<Vector3<f64
     out
 }
 
+/// Most spheres a builder makes: particle indices are `u32` in the neighbour lists.
+const MAX_BED_SPHERES: usize = u32::MAX as usize / 2;
+
 fn require_cells(field: &str, cells: [usize; 3]) -> Result<()> {
     for (a, &c) in cells.iter().enumerate() {
         if c == 0 {
             return Err(Error::invalid(format!("{field}[{a}]"), 0, "must be >= 1"));
         }
+    }
+    let spheres = cells
+        .iter()
+        .try_fold(4usize, |acc, &c| acc.checked_mul(c))
+        .filter(|&n| n <= MAX_BED_SPHERES);
+    if spheres.is_none() {
+        return Err(Error::invalid(
+            field,
+            format!("{cells:?}"),
+            format!("gives more than {MAX_BED_SPHERES} spheres (4 per cell)"),
+        ));
     }
     Ok(())
 }
@@ -227,6 +241,9 @@ impl ProjectileIntoBed {
 /// Builds a [`ProjectileIntoBed`]; the projectile is the last particle.
 pub fn projectile_into_bed(p: &ProjectileIntoBed) -> Result<Scene> {
     require_positive("gap", p.gap)?;
+    if p.gap >= 1.0 {
+        return Err(Error::invalid("gap", p.gap, "must be < 1"));
+    }
     require_positive("projectile_radius", p.projectile_radius)?;
     require_positive("speed", p.speed)?;
     let bed = FccBed {
@@ -342,6 +359,13 @@ pub fn chain(p: &Chain) -> Result<Scene> {
     if p.n < 2 {
         return Err(Error::invalid("n", p.n, "must be >= 2"));
     }
+    if p.n > MAX_BED_SPHERES {
+        return Err(Error::invalid(
+            "n",
+            p.n,
+            format!("must be <= {MAX_BED_SPHERES}"),
+        ));
+    }
     require_positive("radius", p.radius)?;
     require_positive("speed", p.speed)?;
     require_finite("gap", p.gap)?;
@@ -449,6 +473,13 @@ impl SplitMix64 {
 pub fn granular_gas(p: &GranularGas) -> Result<Scene> {
     if p.n == 0 {
         return Err(Error::invalid("n", 0, "must be >= 1"));
+    }
+    if p.n > MAX_BED_SPHERES {
+        return Err(Error::invalid(
+            "n",
+            p.n,
+            format!("must be <= {MAX_BED_SPHERES}"),
+        ));
     }
     require_positive("radius_min", p.radius_min)?;
     require_positive("radius_max", p.radius_max)?;

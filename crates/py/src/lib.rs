@@ -10,6 +10,7 @@ mod log;
 mod material;
 mod run;
 mod scene;
+mod scenes;
 mod settings;
 
 use pyo3::prelude::*;
@@ -53,6 +54,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(steppers, m)?)?;
     m.add_function(wrap_pyfunction!(materials, m)?)?;
     m.add_function(wrap_pyfunction!(auto_dt, m)?)?;
+    m.add_function(wrap_pyfunction!(scenes::fcc_bed, m)?)?;
+    m.add_function(wrap_pyfunction!(scenes::projectile_into_bed, m)?)?;
+    m.add_function(wrap_pyfunction!(scenes::chain, m)?)?;
+    m.add_function(wrap_pyfunction!(scenes::granular_gas, m)?)?;
+    m.add_function(wrap_pyfunction!(scenes::scene_defaults, m)?)?;
     m.add(
         "DEFAULT_TEMPERATURE",
         thermodem_core::scene::DEFAULT_TEMPERATURE,

@@ -21,7 +21,11 @@ pub struct PyScene {
 }
 
 /// A material given as a `Material` or by library name.
-fn material_arg(py: Python<'_>, obj: &Bound<'_, PyAny>, field: &str) -> PyResult<Material> {
+pub(crate) fn material_arg(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    field: &str,
+) -> PyResult<Material> {
     if let Ok(m) = obj.cast::<PyMaterial>() {
         return Ok(m.get().inner.clone());
     }

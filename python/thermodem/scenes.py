@@ -1,0 +1,157 @@
+"""Ready-made many-particle scenes: a packed bed, an impact into it, Newton's cradle and a
+granular gas.
+
+Each function returns a `thermodem.Scene` with run settings to go with it (velocity Verlet,
+automatic step); `td.simulate(scene)` runs it as built, and any keyword of `simulate`
+overrides them. SI units throughout; z is "up" where a direction matters. The defaults are
+the Rust core's (`thermodem_core::scenes`); bad arguments raise `SceneError` naming the
+argument and its value, a wrong Python type (a str for a radius) a `TypeError`.
+
+>>> import thermodem as td
+>>> len(td.scenes.fcc_bed(cells=(2, 2, 2)))
+32
+
+What each shows when run is described in docs/SCENES.md, with the numbers of real runs.
+The model is elastic (no dissipation by default): the internal energy contact puts into a
+sphere is given back when the contact opens, so hot spots are compressed spheres, not
+permanent scars.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence, Union
+
+from . import _core
+from ._core import DEFAULT_TEMPERATURE, Material, Scene
+
+__all__ = ["fcc_bed", "projectile_into_bed", "chain", "granular_gas"]
+
+_MaterialLike = Union[Material, str]
+
+
+def fcc_bed(
+    *,
+    cells: Sequence[int] = (5, 5, 5),
+    radius: float = 1e-3,
+    overlap: float = 1e-4,
+    walls: bool = True,
+    material: _MaterialLike = "steel-4340",
+    temperature: float = DEFAULT_TEMPERATURE,
+) -> Scene:
+    """A face-centred cubic bed of 4·cells[0]·cells[1]·cells[2] equal spheres.
+
+    Nearest neighbours (12 in the interior) sit at d = 2r(1 − overlap): with `overlap` > 0
+    every nearest-neighbour pair starts in contact (pre-compressed; the scene allows initial
+    overlap), with `overlap` ≤ 0 they start −overlap·2r apart. With `walls` the bed is in a
+    six-wall box whose walls compress the outer spheres like a neighbour would. Runs for 20
+    contact times, a frame every 200 steps.
+
+    What you see: the spheres on faces, edges and corners carry fewer contacts and less
+    pressure than the interior (≈ 0.6 GPa at the default overlap); the imbalance launches
+    elastic waves inwards, kinetic energy grows from zero as internal energy falls, and the
+    temperature field shows the cooler boundary layer (fractions of a kelvin).
+    """
+    return _core.fcc_bed(
+        cells=cells,
+        radius=radius,
+        overlap=overlap,
+        walls=walls,
+        material=material,
+        temperature=temperature,
+    )
+
+
+def projectile_into_bed(
+    *,
+    bed_cells: Sequence[int] = (14, 14, 13),
+    radius: float = 1e-3,
+    projectile_radius: float = 3e-3,
+    speed: float = 750.0,
+    gap: float = 1e-6,
+    walls: bool = True,
+    material: _MaterialLike = "steel-4340",
+    projectile_material: _MaterialLike = "steel-4340",
+    temperature: float = DEFAULT_TEMPERATURE,
+) -> Scene:
+    """A sphere of radius `projectile_radius` fired straight down (−z) at `speed` into an fcc
+    bed of 4·bed_cells[0]·bed_cells[1]·bed_cells[2] spheres (10 192 by default).
+
+    Bed spheres start `gap`·2r apart (nothing pre-stressed); the projectile, the last
+    particle, starts `gap`·2r above the top-layer sphere nearest the centre of the top face.
+    With `walls` the bed sits in an open-topped box (floor and four sides); without, it floats
+    free and total momentum is conserved. Runs until the projectile would have moved one of
+    its radii, a frame every 500 steps.
+
+    What you see: a compaction front runs from the impact point into the bed; the hottest
+    spheres are the first few under the projectile (GPa pressures, tens to hundreds of kelvin
+    within a fraction of a microsecond), in a hot spot that spreads into a cone; kinetic energy
+    turns into internal energy and back as spheres separate.
+    """
+    return _core.projectile_into_bed(
+        bed_cells=bed_cells,
+        radius=radius,
+        projectile_radius=projectile_radius,
+        speed=speed,
+        gap=gap,
+        walls=walls,
+        material=material,
+        projectile_material=projectile_material,
+        temperature=temperature,
+    )
+
+
+def chain(
+    *,
+    n: int = 5,
+    radius: float = 0.01,
+    speed: float = 1.0,
+    gap: float = 1e-3,
+    material: _MaterialLike = "steel-4340",
+    temperature: float = DEFAULT_TEMPERATURE,
+) -> Scene:
+    """Newton's cradle: `n` equal spheres in a row along x, `gap`·2r apart, the first (the
+    striker) moving at `speed` towards the others at rest. Runs until the pulse has crossed
+    the chain and the last sphere has left (n + 10 contact times plus the gaps' closing time).
+
+    What you see: with the default gaps a sequence of binary collisions, each handing the
+    striker's velocity on; the last sphere leaves at the striker's speed (to ≈ 1e-7), the
+    others rest, and each sphere's temperature blips up and back down during its contacts.
+    With touching spheres (`gap` ≈ 1e-9) the pulse disperses (for n = 5 the striker bounces
+    back at −0.40 v and the last two leave together at 0.645 v).
+    """
+    return _core.chain(
+        n=n, radius=radius, speed=speed, gap=gap, material=material, temperature=temperature
+    )
+
+
+def granular_gas(
+    *,
+    n: int = 1000,
+    radius_min: float = 0.5e-3,
+    radius_max: float = 1e-3,
+    volume_fraction: float = 0.1,
+    rms_speed: float = 20.0,
+    seed: int = 1,
+    material: _MaterialLike = "steel-4340",
+    temperature: float = DEFAULT_TEMPERATURE,
+) -> Scene:
+    """A granular gas: `n` spheres, radii uniform in [radius_min, radius_max], at random
+    non-overlapping positions in a cube of six walls filled to `volume_fraction` (≤ 0.3),
+    with Gaussian velocities of zero total momentum scaled to `rms_speed`. Deterministic for
+    a given `seed`. Runs until a typical sphere has crossed a tenth of the box.
+
+    What you see: spheres fly straight between collisions; each collision flashes both
+    spheres' temperature up for the microseconds of contact and back down (elastic: the gas
+    does not cool); total energy stays constant while kinetic energy dips by the internal
+    energy of the contacts open at any instant.
+    """
+    return _core.granular_gas(
+        n=n,
+        radius_min=radius_min,
+        radius_max=radius_max,
+        volume_fraction=volume_fraction,
+        rms_speed=rms_speed,
+        seed=seed,
+        material=material,
+        temperature=temperature,
+    )
