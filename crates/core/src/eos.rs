@@ -33,6 +33,11 @@ pub struct MieGruneisen {
 /// The denominator of the compression branch, D(mu), and its derivative.
 #[inline]
 fn denominator(e: &MieGruneisen, mu: f64) -> (f64, f64) {
+    if e.s2 == 0.0 && e.s3 == 0.0 {
+        // The common case (steel: S2 = S3 = 0) without the four divisions of the S2 and S3
+        // terms, which are then exact zeros: the same bits as the general expression.
+        return (1.0 - (e.s1 - 1.0) * mu, -(e.s1 - 1.0));
+    }
     let m1 = mu + 1.0;
     let d = 1.0 - (e.s1 - 1.0) * mu - e.s2 * mu * mu / m1 - e.s3 * mu * mu * mu / (m1 * m1);
     let dd = -(e.s1 - 1.0)
@@ -145,9 +150,113 @@ impl MieGruneisen {
     ///
     /// This is what makes the symplectic steppers exact Hamiltonian integrators: the potential
     /// of a particle is U_s(V), its internal energy as a function of volume at fixed entropy.
-    /// dU/dV = -P_c(mu(V)) - Γ(mu(V)) U / V0 is linear in U; it is integrated with classical
-    /// RK4 in V over sub-intervals of at most 1e-3 in mu, far below the stepper's error.
+    /// dU/dV = -P_c(mu(V)) - Γ(mu(V)) U / V0 is linear in U. A step of at most
+    /// [`ISENTROPE_HERMITE_MAX_DMU`] in mu (every step of a run at the automatic step size) is
+    /// one step of the 4th-order Hermite rule ([`MieGruneisen::isentrope_hermite`], two
+    /// cold-curve evaluations); a longer one is integrated with classical RK4 in V over
+    /// sub-intervals of at most 1e-3 in mu. Both are far below the stepper's error.
     pub fn isentrope(&self, v0: f64, va: f64, vb: f64, ua: f64) -> f64 {
+        if va == vb {
+            return ua;
+        }
+        let a = self.cold_point(v0, va);
+        let b = self.cold_point(v0, vb);
+        self.isentrope_between(v0, va, vb, ua, &a, &b)
+    }
+
+    /// [`MieGruneisen::isentrope`] with the cold curve at both ends given (`a` at `va`, `b` at
+    /// `vb`, from [`MieGruneisen::cold_point`]): the symplectic steppers' pass keeps the end
+    /// of one step for the start of the next, so a step costs one cold-curve evaluation,
+    /// which the pressure at `vb` then reuses.
+    #[inline]
+    pub fn isentrope_between(
+        &self,
+        v0: f64,
+        va: f64,
+        vb: f64,
+        ua: f64,
+        a: &ColdPoint,
+        b: &ColdPoint,
+    ) -> f64 {
+        if va == vb {
+            return ua;
+        }
+        self.isentrope_between_inv(v0, 1.0 / v0, va, vb, ua, a, b)
+    }
+
+    /// [`MieGruneisen::isentrope_between`] with 1/V0 given (`inv_v0`, bitwise 1.0 / v0).
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn isentrope_between_inv(
+        &self,
+        v0: f64,
+        inv_v0: f64,
+        va: f64,
+        vb: f64,
+        ua: f64,
+        a: &ColdPoint,
+        b: &ColdPoint,
+    ) -> f64 {
+        if va == vb {
+            return ua;
+        }
+        if (b.mu - a.mu).abs() <= ISENTROPE_HERMITE_MAX_DMU {
+            self.isentrope_hermite_inv(inv_v0, vb - va, ua, a, b)
+        } else {
+            self.isentrope_rk4(v0, va, vb, ua)
+        }
+    }
+
+    /// The mu = V0/V - 1 of volume `v` and the cold curve P_c, dP_c/dmu there.
+    #[inline]
+    pub fn cold_point(&self, v0: f64, v: f64) -> ColdPoint {
+        let mu = v0 / v - 1.0;
+        let (pc, dpc) = self.cold(mu);
+        ColdPoint { mu, pc, dpc }
+    }
+
+    /// One step of the two-point Hermite (corrected trapezoid) rule for the linear ODE
+    /// u' = A(V) + B(V) u, A = -P_c(mu), B = -Γ(mu)/V0, over h = V_b - V_a:
+    ///
+    /// ```text
+    /// u_b = u_a + h/2 (f_a + f_b) + h²/12 (f'_a - f'_b),   f = A + B u,  f' = A' + B' u + B f
+    /// ```
+    ///
+    /// with A' = dP_c/dmu (1+mu)²/V0 and B' = b (1+mu)²/V0² (dmu/dV = -(1+mu)²/V0). Implicit
+    /// in u_b but linear, so solved in closed form. 4th order (local error h⁵ f⁽⁵⁾/720), and
+    /// symmetric: the step from b back to a undoes the step from a to b, like the exact
+    /// isentrope and like the Störmer–Verlet map it serves.
+    #[inline]
+    pub fn isentrope_hermite(&self, v0: f64, h: f64, ua: f64, a: &ColdPoint, b: &ColdPoint) -> f64 {
+        self.isentrope_hermite_inv(1.0 / v0, h, ua, a, b)
+    }
+
+    /// [`MieGruneisen::isentrope_hermite`] with 1/V0 given.
+    #[inline]
+    pub fn isentrope_hermite_inv(
+        &self,
+        inv_v0: f64,
+        h: f64,
+        ua: f64,
+        a: &ColdPoint,
+        b: &ColdPoint,
+    ) -> f64 {
+        let sa = (1.0 + a.mu) * (1.0 + a.mu) * inv_v0;
+        let sb = (1.0 + b.mu) * (1.0 + b.mu) * inv_v0;
+        let (ca, cb) = (-a.pc, -b.pc);
+        let (ba, bb) = (-self.gruneisen(a.mu) * inv_v0, -self.gruneisen(b.mu) * inv_v0);
+        let (dca, dcb) = (a.dpc * sa, b.dpc * sb);
+        let (dba, dbb) = (self.b * sa * inv_v0, self.b * sb * inv_v0);
+        let fa = ca + ba * ua;
+        let dfa = dca + dba * ua + ba * fa;
+        let (h2, h12) = (0.5 * h, h * h * (1.0 / 12.0));
+        let rhs = ua + h2 * (fa + cb) + h12 * (dfa - dcb - bb * cb);
+        let den = 1.0 - h2 * bb + h12 * (dbb + bb * bb);
+        rhs / den
+    }
+
+    /// The isentrope by classical RK4 in V over sub-intervals of at most 1e-3 in mu.
+    pub fn isentrope_rk4(&self, v0: f64, va: f64, vb: f64, ua: f64) -> f64 {
         if va == vb {
             return ua;
         }
@@ -170,6 +279,22 @@ impl MieGruneisen {
         }
         u
     }
+}
+
+/// Largest step in mu that [`MieGruneisen::isentrope`] takes with the one-step Hermite rule.
+/// At the automatic step size a particle's mu changes by ~1e-5 per step or less; the rule's
+/// local error there is ~(Δmu)⁵ K V0, some 20 orders of magnitude below U.
+pub const ISENTROPE_HERMITE_MAX_DMU: f64 = 1e-4;
+
+/// The cold curve at one volume: mu = V0/V - 1, P_c(mu), dP_c/dmu.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ColdPoint {
+    /// Compression mu.
+    pub mu: f64,
+    /// Cold pressure P_c(mu) [Pa].
+    pub pc: f64,
+    /// dP_c/dmu [Pa].
+    pub dpc: f64,
 }
 
 /// Gauss–Legendre nodes and weights on [-1, 1], 8 points (exact for degree-15 polynomials).
@@ -288,6 +413,65 @@ mod tests {
                 "V = {f} V0: σ = {s} vs {s0} (U = {u})"
             );
         }
+    }
+
+    /// The one-step Hermite rule against the RK4 path it replaces for short steps and against
+    /// the exact isentrope U_s0(V) + σ θ(mu): on steel and on an EOS with S2, S3 ≠ 0, from
+    /// mu = 0 to 0.5, hot and cold, compressing and expanding by up to the rule's limit of
+    /// 1e-4 in mu. The differences are round-off (< 1e-13 of the energy scale: U, or a light
+    /// contact's K V0 (1e-3)² near onset), while one
+    /// Verlet step at the automatic step size errs by ~(π/2000)² ≈ 2.5e-6 of the contact's
+    /// energy: the rule is 7 orders of magnitude below the stepper.
+    #[test]
+    fn hermite_isentrope_matches_rk4_and_the_exact_isentrope() {
+        let general = MieGruneisen {
+            s2: 0.3,
+            s3: 0.1,
+            ..steel()
+        };
+        let v0 = 4.0 / 3.0 * std::f64::consts::PI * 1e-9; // r = 1 mm
+        let mut worst_rk4: f64 = 0.0;
+        let mut worst_exact: f64 = 0.0;
+        for e in [steel(), general] {
+            let k = e.bulk_modulus();
+            for mu_a in [0.0, 1e-4, 3e-3, 0.03, 0.1, 0.5] {
+                for thermal in [0.0, 1.0, 100.0] {
+                    // U on the reference isentrope plus some heat (σ ≥ 0)
+                    let ua = e.reference_isentrope(v0, mu_a) + thermal * k * v0 * 1e-6;
+                    for dmu in [1e-10, 1e-8, 1e-6, 1e-5, 5e-5, 9.9e-5] {
+                        for sign in [1.0, -1.0] {
+                            let mu_b = mu_a + sign * dmu;
+                            if mu_b < 0.0 {
+                                continue;
+                            }
+                            let (va, vb) = (v0 / (1.0 + mu_a), v0 / (1.0 + mu_b));
+                            let (a, b) = (e.cold_point(v0, va), e.cold_point(v0, vb));
+                            assert!((b.mu - a.mu).abs() <= ISENTROPE_HERMITE_MAX_DMU);
+                            let h = e.isentrope_hermite(v0, vb - va, ua, &a, &b);
+                            assert_eq!(h, e.isentrope(v0, va, vb, ua), "isentrope uses the rule");
+                            let rk4 = e.isentrope_rk4(v0, va, vb, ua);
+                            let sigma = e.entropy_coordinate(v0, va, ua);
+                            let exact = e.reference_isentrope(v0, b.mu) + sigma * e.theta(b.mu);
+                            // Energy scale: U, or that of a light contact (mu = 1e-3) near onset,
+                            // where U ∝ mu² is tiny and mu = V0/V - 1 itself carries 1e-16 of
+                            // absolute round-off whatever the rule.
+                            let scale = ua.abs().max(h.abs()).max(k * v0 * 1e-6);
+                            worst_rk4 = worst_rk4.max((h - rk4).abs() / scale);
+                            worst_exact = worst_exact.max((h - exact).abs() / scale);
+                            // symmetric: the step back undoes the step
+                            let back = e.isentrope_hermite(v0, va - vb, h, &b, &a);
+                            assert!(
+                                (back - ua).abs() <= 1e-14 * scale,
+                                "mu {mu_a} -> {mu_b}: back {back} vs {ua}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        assert!(worst_rk4 < 1e-13, "Hermite vs RK4: {worst_rk4:e}");
+        assert!(worst_exact < 1e-12, "Hermite vs exact: {worst_exact:e}");
+        eprintln!("Hermite isentrope: max |Δ| vs RK4 {worst_rk4:.1e}, vs exact {worst_exact:.1e}");
     }
 
     #[test]

@@ -34,7 +34,7 @@
 //! sums.
 
 use crate::contact::{wall_volume_change, Wall};
-use crate::eos::MieGruneisen;
+use crate::eos::{ColdPoint, MieGruneisen};
 use crate::error::{Error, Result};
 use crate::material::Dissipation;
 use crate::neighbours::{self, par, NeighbourSearch};
@@ -172,6 +172,13 @@ pub struct Model {
     /// P + q, the pressure the dissipative force pass uses.
     total_pressure: Vec<f64>,
     slots: Slots,
+    /// Per particle: the volume of the last cold-curve evaluation of
+    /// [`Model::advance_isentropic_pressures`], its result (the next step's start) and
+    /// 1/V0.
+    cold_cache: Vec<(f64, ColdPoint, f64)>,
+    /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
+    /// division (the same bits as computing them per pair).
+    uniform: Option<(f64, f64)>,
     pool: Option<rayon::ThreadPool>,
     threads: usize,
 }
@@ -197,6 +204,8 @@ impl Model {
             dissipation: scene.materials().iter().map(|m| m.dissipation).collect(),
             total_pressure: Vec::new(),
             slots: Slots::default(),
+            cold_cache: Vec::new(),
+            uniform: uniform_pair(scene.radii()),
             pool: None,
             threads: 1,
         }
@@ -294,8 +303,10 @@ impl Model {
             search,
             slots,
             pool,
+            uniform,
             ..
         } = self;
+        let uniform = *uniform;
         let (in_contact, fault) = on_pool(pool, par, || {
             let rebuilt = search.update(pos, &props.radius, par);
             let lists = search.lists();
@@ -333,11 +344,20 @@ impl Model {
                             let [xj, yj, zj, rj] = xr[l as usize];
                             let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
                             let d2 = dx * dx + dy * dy + dz * dz;
-                            let r_sum = ri + rj;
                             *g = 0.0;
-                            if d2 < r_sum * r_sum {
-                                let inv = 1.0 / r_sum;
-                                let (d, inv3) = (d2.sqrt(), inv * inv * inv);
+                            // Equal spheres: (2r)² and 1/(2r)³ once for the scene.
+                            let (r_sum2, inv3) = match uniform {
+                                Some(u) => u,
+                                None => ((ri + rj) * (ri + rj), f64::NAN),
+                            };
+                            if d2 < r_sum2 {
+                                let inv3 = if uniform.is_some() {
+                                    inv3
+                                } else {
+                                    let inv = 1.0 / (ri + rj);
+                                    inv * inv * inv
+                                };
+                                let d = d2.sqrt();
                                 sum += d2 * d * inv3 - 1.0;
                                 // For the force pass: the same bits for (i, j) and (j, i).
                                 *g = 3.0 * d * inv3;
@@ -442,6 +462,12 @@ impl Model {
                 first_fault,
             )
         });
+        self.pressure_fault(fault, time, ev)
+    }
+
+    /// The error of a pressure pass's first fault.
+    fn pressure_fault(&self, fault: Option<(usize, Fault)>, time: f64, ev: &Eval) -> Result<()> {
+        let p = &self.props;
         match fault {
             None => Ok(()),
             Some((i, Fault::EosRange { mu })) => {
@@ -465,6 +491,98 @@ impl Model {
                 },
             }),
         }
+    }
+
+    /// The symplectic steppers' pass after a drift: each particle's U moved along its
+    /// isentrope from `v_old` to the volume in `ev`, then its pressure there — the same
+    /// pressures, bit for bit, as [`Model::advance_isentropic`] followed by
+    /// [`Model::pressures`] give from the same U, but with one cold-curve evaluation per
+    /// particle instead of three: the one at the new volume is the isentrope's end, gives
+    /// the pressure, and is kept as the next step's start
+    /// ([`MieGruneisen::isentrope_between`]). Errors as [`Model::pressures`].
+    pub fn advance_isentropic_pressures(
+        &mut self,
+        v_old: &[f64],
+        u: &mut [f64],
+        time: f64,
+        ev: &mut Eval,
+    ) -> Result<()> {
+        let n = self.props.len();
+        let par = self.parallel(n);
+        if self.cold_cache.len() != n {
+            self.cold_cache = self
+                .props
+                .rest_volume
+                .iter()
+                .map(|v0| (f64::NAN, ColdPoint::default(), 1.0 / v0))
+                .collect();
+        }
+        let Model {
+            props: p,
+            eos,
+            mu_max,
+            cold_cache,
+            pool,
+            ..
+        } = self;
+        let Eval {
+            volume,
+            pressure,
+            contacts,
+            ..
+        } = ev;
+        let (volume, contacts) = (&*volume, &*contacts);
+        let (eos, mu_max, p) = (&*eos, &*mu_max, &*p);
+        let fault = on_pool(pool, par, || {
+            par::chunks3(
+                par,
+                u,
+                pressure,
+                cold_cache,
+                |o, us, prs, cache| {
+                    for (m, ((ui, out), cached)) in
+                        us.iter_mut().zip(prs.iter_mut()).zip(cache.iter_mut()).enumerate()
+                    {
+                        let i = o + m;
+                        let mat = p.material[i] as usize;
+                        let eos = &eos[mat];
+                        let (v0, va, vb) = (p.rest_volume[i], v_old[i], volume[i]);
+                        let pr = if contacts[i] == 0 && va == vb {
+                            eos.gamma0 * (*ui / v0)
+                        } else {
+                            let b = eos.cold_point(v0, vb);
+                            if contacts[i] > 0 && b.mu > mu_max[mat] {
+                                return Some((i, Fault::EosRange { mu: b.mu }));
+                            }
+                            if va != vb {
+                                let a = if cached.0 == va {
+                                    cached.1
+                                } else {
+                                    eos.cold_point(v0, va)
+                                };
+                                *ui = eos.isentrope_between_inv(v0, cached.2, va, vb, *ui, &a, &b);
+                            }
+                            cached.0 = vb;
+                            cached.1 = b;
+                            let e = *ui / v0;
+                            if contacts[i] == 0 {
+                                eos.gamma0 * e
+                            } else {
+                                b.pc + eos.gruneisen(b.mu) * e
+                            }
+                        };
+                        if !pr.is_finite() {
+                            return Some((i, Fault::NonFinitePressure(pr)));
+                        }
+                        *out = pr;
+                    }
+                    None
+                },
+                || None,
+                first_fault,
+            )
+        });
+        self.pressure_fault(fault, time, ev)
     }
 
     /// Pass 3: forces and, when `with_rate`, the volume rates V' for momenta `mom`.
@@ -758,6 +876,17 @@ impl Model {
             )
         });
     }
+}
+
+/// (2r)² and 1/(2r)³ when every radius is `r` (bitwise), else `None`.
+fn uniform_pair(radii: &[f64]) -> Option<(f64, f64)> {
+    let r = *radii.first()?;
+    if radii.iter().any(|&x| x.to_bits() != r.to_bits()) {
+        return None;
+    }
+    let r_sum = r + r;
+    let inv = 1.0 / r_sum;
+    Some((r_sum * r_sum, inv * inv * inv))
 }
 
 /// `xr[k] = (pos, radius)` of the particle in slot k.

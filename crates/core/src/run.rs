@@ -405,6 +405,9 @@ pub(crate) struct Tracker {
     max_energy_error: f64,
     max_momentum_error: f64,
     last_energy: Energy,
+    /// 1/(c_p m) per particle: a cheap bound that skips the exact temperature of particles
+    /// that cannot be the hottest ([`Tracker::observe_step`]).
+    inv_heat: Vec<f64>,
 }
 
 impl Tracker {
@@ -432,7 +435,133 @@ impl Tracker {
                 relative_error: 0.0,
                 ..e
             },
+            inv_heat: (0..props.len())
+                .map(|i| 1.0 / (props.specific_heat[i] * props.mass[i]))
+                .collect(),
         }
+    }
+
+    /// The fixed-step run loop's per-step pass, one sweep over the particles: the state is
+    /// finite ([`check_finite`]), the tracking of [`Tracker::observe`] (peaks, energy and
+    /// momentum errors; the same values bit for bit), and, with `step = Some(dt)`, the step
+    /// length check of [`check_step_length`] for the next step. Returns the energies and
+    /// whether the step check failed, so that the caller reports the energy drift first and
+    /// then [`check_step_length`]'s error, the order of the three separate passes.
+    ///
+    /// The exact density m/V and temperature T0 + U/(c_p m) of a particle are computed only
+    /// when a multiplication shows that it may raise the peak (bounds with a margin of 1e-14
+    /// relative, far above their rounding): the divisions were most of the pass's cost.
+    pub(crate) fn observe_step(
+        &mut self,
+        t: f64,
+        st: &State,
+        ev: &Eval,
+        props: &Properties,
+        step: Option<(bool, f64)>,
+    ) -> Result<(Energy, bool)> {
+        const MARGIN: f64 = 1e-14;
+        let in_contact = ev.particles_in_contact > 0;
+        let n = st.len();
+        let (mut peak_p, mut peak_d) = (self.peak_pressure, self.peak_density);
+        let (mut max_t, mut max_rise) = (self.max_temperature, self.max_temperature_rise);
+        let (mut ks, mut kc, mut us, mut uc) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let mut p_sum = Vector3::zeros();
+        let mut bad: Option<usize> = None;
+        let mut too_long: Option<usize> = None;
+        let (check_len, dt) = match step {
+            Some((has_walls, dt)) => (n >= 2 || has_walls, dt),
+            None => (false, 0.0),
+        };
+        for i in 0..n {
+            let (x, p, u) = (&st.position[i], &st.momentum[i], st.internal_energy[i]);
+            let finite = x.x.is_finite()
+                && x.y.is_finite()
+                && x.z.is_finite()
+                && p.x.is_finite()
+                && p.y.is_finite()
+                && p.z.is_finite()
+                && u.is_finite();
+            if !finite && bad.is_none() {
+                bad = Some(i);
+            }
+            if ev.contacts[i] > 0 {
+                peak_p = peak_p.max(ev.pressure[i]);
+            }
+            let (m, v) = (props.mass[i], ev.volume[i]);
+            // m/V > peak ⟺ m > peak V; the exact quotient only near or above the peak.
+            if m >= peak_d * v * (1.0 - MARGIN) {
+                peak_d = peak_d.max(m / v);
+            }
+            let q = u * self.inv_heat[i];
+            let t0 = props.t0[i];
+            let slack = MARGIN * (q.abs() + t0.abs());
+            if t0 + q + slack >= max_t || q + slack >= max_rise || !q.is_finite() {
+                let temp = props.temperature(i, u);
+                max_t = max_t.max(temp);
+                max_rise = max_rise.max(temp - t0);
+            }
+            let im = props.inv_mass[i];
+            let k = 0.5 * p.norm_squared() * im;
+            // Neumaier, as `compensated_sum`, for both sums in one sweep.
+            let tk = ks + k;
+            kc += if ks.abs() >= k.abs() {
+                (ks - tk) + k
+            } else {
+                (k - tk) + ks
+            };
+            ks = tk;
+            let tu = us + u;
+            uc += if us.abs() >= u.abs() {
+                (us - tu) + u
+            } else {
+                (u - tu) + us
+            };
+            us = tu;
+            p_sum += p;
+            if check_len && too_long.is_none() {
+                // The expression of `check_step_length`, so that both agree to the bit.
+                let s = p.norm_squared() * im * im * dt * dt;
+                let r = props.radius[i];
+                if s > r * r {
+                    too_long = Some(i);
+                }
+            }
+        }
+        if bad.is_some() {
+            check_finite(st, t)?;
+        }
+        if in_contact {
+            if self.contact_start.is_none() {
+                self.contact_start = Some(t);
+            }
+            self.contact_end = None;
+        } else if self.was_in_contact {
+            self.contact_end = Some(t);
+        }
+        self.was_in_contact = in_contact;
+        self.peak_pressure = peak_p;
+        self.peak_density = peak_d;
+        self.max_temperature = max_t;
+        self.max_temperature_rise = max_rise;
+        let (kinetic, internal) = (ks + kc, us + uc);
+        let total = kinetic + internal;
+        let relative_error = if self.e_ref != 0.0 {
+            ((total - self.e0) / self.e_ref).abs()
+        } else {
+            (total - self.e0).abs()
+        };
+        let e = Energy {
+            kinetic,
+            internal,
+            total,
+            relative_error,
+        };
+        self.max_energy_error = self.max_energy_error.max(e.relative_error);
+        self.max_momentum_error = self
+            .max_momentum_error
+            .max((p_sum - self.p0).norm() / self.p_scale);
+        self.last_energy = e;
+        Ok((e, too_long.is_some()))
     }
 
     pub(crate) fn observe(&mut self, t: f64, st: &State, ev: &Eval, props: &Properties) -> Energy {
@@ -659,14 +788,15 @@ fn run_loop<S: Stepper>(
         let t_next = if k == n_steps { t_end } else { k as f64 * dt };
         stepper.step(&mut model, &mut st, &mut ev, t, t_next - t)?;
         t = t_next;
-        check_finite(&st, t)?;
-        let e = tracker.observe(t, &st, &ev, &props_snapshot);
+        // One sweep: finiteness, tracking and the next step's length.
+        let next = (k < n_steps).then_some((has_walls, dt));
+        let (e, too_long) = tracker.observe_step(t, &st, &ev, &props_snapshot, next)?;
         if let Some(tol) = settings.energy_tolerance {
             if e.relative_error > tol {
                 return Err(energy_drift(&ev, t, e.relative_error, tol, dt));
             }
         }
-        if k < n_steps {
+        if too_long {
             check_step_length(&st, &props_snapshot, has_walls, t, dt)?;
         }
         if k % settings.record_every == 0 || k == n_steps {

@@ -75,6 +75,36 @@ where
         .reduce(id, red)
 }
 
+/// Runs `f(offset, chunk_a, chunk_b, chunk_c)` over matching chunks of `a`, `b` and `c`
+/// (equal lengths) and reduces the results with `red`.
+pub(crate) fn chunks3<A, B, C, R>(
+    par: bool,
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    f: impl Fn(usize, &mut [A], &mut [B], &mut [C]) -> R + Sync + Send,
+    id: impl Fn() -> R + Sync + Send,
+    red: impl Fn(R, R) -> R + Sync + Send,
+) -> R
+where
+    A: Send,
+    B: Send,
+    C: Send,
+    R: Send,
+{
+    debug_assert!(a.len() == b.len() && b.len() == c.len());
+    if !par || a.len() <= MIN_CHUNK {
+        return f(0, a, b, c);
+    }
+    let n = chunk_len(a.len());
+    a.par_chunks_mut(n)
+        .zip(b.par_chunks_mut(n))
+        .zip(c.par_chunks_mut(n))
+        .enumerate()
+        .map(|(k, ((x, y), z))| f(k * n, x, y, z))
+        .reduce(id, red)
+}
+
 /// Runs `f(range)` over chunks of `0..n` (read-only work) and reduces with `red`.
 pub(crate) fn ranges<R>(
     par: bool,

@@ -73,17 +73,15 @@ impl Kdk {
     ) -> Result<()> {
         let n = st.len();
         let half = 0.5 * h;
+        let inv_m = &model.props.inv_mass;
+        // Kick and drift in one sweep.
         for i in 0..n {
             st.momentum[i] += ev.force[i] * half;
-        }
-        let inv_m = &model.props.inv_mass;
-        for i in 0..n {
             st.position[i] += st.momentum[i] * (inv_m[i] * h);
         }
         self.v_old.copy_from_slice(&ev.volume);
         model.volumes(&st.position, t_report, ev)?;
-        model.advance_isentropic(&self.v_old, ev, &mut st.internal_energy);
-        model.pressures(&st.internal_energy, t_report, ev)?;
+        model.advance_isentropic_pressures(&self.v_old, &mut st.internal_energy, t_report, ev)?;
         model.forces(&st.position, &st.momentum, false, ev);
         for i in 0..n {
             st.momentum[i] += ev.force[i] * half;
