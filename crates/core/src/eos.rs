@@ -244,7 +244,10 @@ impl MieGruneisen {
         let sa = (1.0 + a.mu) * (1.0 + a.mu) * inv_v0;
         let sb = (1.0 + b.mu) * (1.0 + b.mu) * inv_v0;
         let (ca, cb) = (-a.pc, -b.pc);
-        let (ba, bb) = (-self.gruneisen(a.mu) * inv_v0, -self.gruneisen(b.mu) * inv_v0);
+        let (ba, bb) = (
+            -self.gruneisen(a.mu) * inv_v0,
+            -self.gruneisen(b.mu) * inv_v0,
+        );
         let (dca, dcb) = (a.dpc * sa, b.dpc * sb);
         let (dba, dbb) = (self.b * sa * inv_v0, self.b * sb * inv_v0);
         let fa = ca + ba * ua;
@@ -314,6 +317,11 @@ impl MieGruneisen {
     /// which an isentrope's thermal energy grows with compression. Every isentrope of this EOS
     /// is U(V) = U_s0(V) + σ θ(mu(V)) for a constant σ (the linear ODE dU/dV = -P_c - Γ U/V0).
     pub fn theta(&self, mu: f64) -> f64 {
+        if mu == 0.0 {
+            // Exactly what the formula gives there (1^b = 1 and e^0 = 1 are exact), without
+            // its pow and exp: the entropy of every frame of a particle out of contact.
+            return 1.0;
+        }
         (1.0 + mu).powf(self.b) * ((self.gamma0 - self.b) * mu / (1.0 + mu)).exp()
     }
 

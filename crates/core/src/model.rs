@@ -340,28 +340,37 @@ impl Model {
                         let mut c = 0u32;
                         let partners = lists.of_slot(k);
                         let g = &mut geom[es..es + partners.len()];
-                        for (&l, g) in partners.iter().zip(g.iter_mut()) {
-                            let [xj, yj, zj, rj] = xr[l as usize];
-                            let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
-                            let d2 = dx * dx + dy * dy + dz * dz;
-                            *g = 0.0;
-                            // Equal spheres: (2r)² and 1/(2r)³ once for the scene.
-                            let (r_sum2, inv3) = match uniform {
-                                Some(u) => u,
-                                None => ((ri + rj) * (ri + rj), f64::NAN),
-                            };
-                            if d2 < r_sum2 {
-                                let inv3 = if uniform.is_some() {
-                                    inv3
+                        if let Some((r_sum2, inv3)) = uniform {
+                            // Equal spheres: (2r)² and 1/(2r)³ once for the scene, no division.
+                            for (&l, g) in partners.iter().zip(g.iter_mut()) {
+                                let [xj, yj, zj, _] = xr[l as usize];
+                                let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
+                                let d2 = dx * dx + dy * dy + dz * dz;
+                                *g = if d2 < r_sum2 {
+                                    let d = d2.sqrt();
+                                    sum += d2 * d * inv3 - 1.0;
+                                    c += 1;
+                                    // For the force pass: the same bits for (i, j) and (j, i).
+                                    3.0 * d * inv3
                                 } else {
-                                    let inv = 1.0 / (ri + rj);
-                                    inv * inv * inv
+                                    0.0
                                 };
-                                let d = d2.sqrt();
-                                sum += d2 * d * inv3 - 1.0;
-                                // For the force pass: the same bits for (i, j) and (j, i).
-                                *g = 3.0 * d * inv3;
-                                c += 1;
+                            }
+                        } else {
+                            for (&l, g) in partners.iter().zip(g.iter_mut()) {
+                                let [xj, yj, zj, rj] = xr[l as usize];
+                                let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
+                                let d2 = dx * dx + dy * dy + dz * dz;
+                                let r_sum = ri + rj;
+                                *g = 0.0;
+                                if d2 < r_sum * r_sum {
+                                    let inv = 1.0 / r_sum;
+                                    let (d, inv3) = (d2.sqrt(), inv * inv * inv);
+                                    sum += d2 * d * inv3 - 1.0;
+                                    // For the force pass: the same bits for (i, j) and (j, i).
+                                    *g = 3.0 * d * inv3;
+                                    c += 1;
+                                }
                             }
                         }
                         let mut v = v0 + v0 * sum;
@@ -540,8 +549,11 @@ impl Model {
                 pressure,
                 cold_cache,
                 |o, us, prs, cache| {
-                    for (m, ((ui, out), cached)) in
-                        us.iter_mut().zip(prs.iter_mut()).zip(cache.iter_mut()).enumerate()
+                    for (m, ((ui, out), cached)) in us
+                        .iter_mut()
+                        .zip(prs.iter_mut())
+                        .zip(cache.iter_mut())
+                        .enumerate()
                     {
                         let i = o + m;
                         let mat = p.material[i] as usize;
@@ -583,6 +595,74 @@ impl Model {
             )
         });
         self.pressure_fault(fault, time, ev)
+    }
+
+    /// `f` over the chunks `0..chunk`, `chunk..2 chunk`, … of `0..n` (at least one, possibly
+    /// empty), in parallel on the model's pool for large scenes; the results in chunk order.
+    /// The chunks do not depend on the thread count, so neither does anything reduced from
+    /// them in that order.
+    pub(crate) fn map_chunks<R: Send>(
+        &self,
+        n: usize,
+        chunk: usize,
+        f: impl Fn(std::ops::Range<usize>) -> R + Sync + Send,
+    ) -> Vec<R> {
+        use rayon::prelude::*;
+        let k = n.div_ceil(chunk).max(1);
+        let range = |c: usize| c * chunk..((c + 1) * chunk).min(n);
+        if k == 1 || !self.parallel(n) {
+            return (0..k).map(|c| f(range(c))).collect();
+        }
+        on_pool(&self.pool, true, || {
+            (0..k).into_par_iter().map(|c| f(range(c))).collect()
+        })
+    }
+
+    /// The symplectic steppers' kick and drift in one sweep: p ← p + F h_kick, then
+    /// c ← c + p h_drift/m (in parallel for large scenes; each particle on its own).
+    pub fn kick_drift(
+        &self,
+        pos: &mut [Vector3<f64>],
+        mom: &mut [Vector3<f64>],
+        force: &[Vector3<f64>],
+        h_kick: f64,
+        h_drift: f64,
+    ) {
+        let par = self.parallel(pos.len());
+        let inv_m = &self.props.inv_mass;
+        on_pool(&self.pool, par, || {
+            par::chunks2(
+                par,
+                pos,
+                mom,
+                |o, xs, ps| {
+                    for (m, (x, p)) in xs.iter_mut().zip(ps.iter_mut()).enumerate() {
+                        *p += force[o + m] * h_kick;
+                        *x += *p * (inv_m[o + m] * h_drift);
+                    }
+                },
+                || (),
+                |_, _| (),
+            )
+        });
+    }
+
+    /// The kick p ← p + F h (in parallel for large scenes).
+    pub fn kick(&self, mom: &mut [Vector3<f64>], force: &[Vector3<f64>], h: f64) {
+        let par = self.parallel(mom.len());
+        on_pool(&self.pool, par, || {
+            par::chunks1(
+                par,
+                mom,
+                |o, ps| {
+                    for (m, p) in ps.iter_mut().enumerate() {
+                        *p += force[o + m] * h;
+                    }
+                },
+                || (),
+                |_, _| (),
+            )
+        });
     }
 
     /// Pass 3: forces and, when `with_rate`, the volume rates V' for momenta `mom`.
@@ -683,29 +763,42 @@ impl Model {
                             let vi = if with_rate { vel[k] } else { Vector3::zeros() };
                             let partners = lists.of_slot(k);
                             let es = start[k] as usize;
-                            for (&l, &g) in partners.iter().zip(&geom[es..es + partners.len()]) {
-                                let l = l as usize;
-                                let [xj, yj, zj, rj] = xr[l];
-                                let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
-                                if cached {
+                            let gs = &geom[es..es + partners.len()];
+                            if cached && !with_rate {
+                                // The symplectic steppers' case: geometry from the volume pass.
+                                for (&l, &g) in partners.iter().zip(gs) {
                                     if g != 0.0 {
+                                        let l = l as usize;
+                                        let [xj, yj, zj, _] = xr[l];
+                                        let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
                                         f += dx * (g * (qi + q[l]));
-                                        if with_rate {
-                                            r += v0s[k] * g * dx.dot(&(vi - vel[l]));
-                                        }
                                     }
-                                    continue;
                                 }
-                                let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
-                                let r_sum = ri + rj;
-                                if d2 < r_sum * r_sum {
-                                    // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one
-                                    // root, and the same bits for i and for j.
-                                    let inv = 1.0 / r_sum;
-                                    let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
-                                    f += dx * (c3 * (qi + q[l]));
-                                    if with_rate {
-                                        r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
+                            } else {
+                                for (&l, &g) in partners.iter().zip(gs) {
+                                    let l = l as usize;
+                                    let [xj, yj, zj, rj] = xr[l];
+                                    let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
+                                    if cached {
+                                        if g != 0.0 {
+                                            f += dx * (g * (qi + q[l]));
+                                            if with_rate {
+                                                r += v0s[k] * g * dx.dot(&(vi - vel[l]));
+                                            }
+                                        }
+                                        continue;
+                                    }
+                                    let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
+                                    let r_sum = ri + rj;
+                                    if d2 < r_sum * r_sum {
+                                        // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one
+                                        // root, and the same bits for i and for j.
+                                        let inv = 1.0 / r_sum;
+                                        let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
+                                        f += dx * (c3 * (qi + q[l]));
+                                        if with_rate {
+                                            r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
+                                        }
                                     }
                                 }
                             }

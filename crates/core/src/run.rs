@@ -443,91 +443,75 @@ impl Tracker {
 
     /// The fixed-step run loop's per-step pass, one sweep over the particles: the state is
     /// finite ([`check_finite`]), the tracking of [`Tracker::observe`] (peaks, energy and
-    /// momentum errors; the same values bit for bit), and, with `step = Some(dt)`, the step
-    /// length check of [`check_step_length`] for the next step. Returns the energies and
-    /// whether the step check failed, so that the caller reports the energy drift first and
-    /// then [`check_step_length`]'s error, the order of the three separate passes.
+    /// momentum errors), and, with `step = Some((has_walls, dt))`, the step length check of
+    /// [`check_step_length`] for the next step. Returns the energies and whether the step
+    /// check failed, so that the caller reports the energy drift first and then
+    /// [`check_step_length`]'s error, the order of the three separate passes.
     ///
-    /// The exact density m/V and temperature T0 + U/(c_p m) of a particle are computed only
-    /// when a multiplication shows that it may raise the peak (bounds with a margin of 1e-14
+    /// The sweep runs over fixed chunks of [`TRACK_CHUNK`] particles, in parallel on the
+    /// model's pool for large scenes, and the chunks' partial sums are added in chunk order:
+    /// the results do not depend on the thread count. Up to [`TRACK_CHUNK`] particles it is
+    /// one chunk, and the values are those of [`Tracker::observe`] bit for bit. The exact
+    /// density m/V and temperature T0 + U/(c_p m) of a particle are computed only when a
+    /// multiplication shows that it may raise the peak (bounds with a margin of 1e-14
     /// relative, far above their rounding): the divisions were most of the pass's cost.
     pub(crate) fn observe_step(
         &mut self,
+        model: &Model,
         t: f64,
         st: &State,
         ev: &Eval,
         props: &Properties,
         step: Option<(bool, f64)>,
     ) -> Result<(Energy, bool)> {
-        const MARGIN: f64 = 1e-14;
         let in_contact = ev.particles_in_contact > 0;
         let n = st.len();
-        let (mut peak_p, mut peak_d) = (self.peak_pressure, self.peak_density);
-        let (mut max_t, mut max_rise) = (self.max_temperature, self.max_temperature_rise);
-        let (mut ks, mut kc, mut us, mut uc) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        let mut p_sum = Vector3::zeros();
-        let mut bad: Option<usize> = None;
-        let mut too_long: Option<usize> = None;
         let (check_len, dt) = match step {
             Some((has_walls, dt)) => (n >= 2 || has_walls, dt),
             None => (false, 0.0),
         };
-        for i in 0..n {
-            let (x, p, u) = (&st.position[i], &st.momentum[i], st.internal_energy[i]);
-            let finite = x.x.is_finite()
-                && x.y.is_finite()
-                && x.z.is_finite()
-                && p.x.is_finite()
-                && p.y.is_finite()
-                && p.z.is_finite()
-                && u.is_finite();
-            if !finite && bad.is_none() {
-                bad = Some(i);
-            }
-            if ev.contacts[i] > 0 {
-                peak_p = peak_p.max(ev.pressure[i]);
-            }
-            let (m, v) = (props.mass[i], ev.volume[i]);
-            // m/V > peak ⟺ m > peak V; the exact quotient only near or above the peak.
-            if m >= peak_d * v * (1.0 - MARGIN) {
-                peak_d = peak_d.max(m / v);
-            }
-            let q = u * self.inv_heat[i];
-            let t0 = props.t0[i];
-            let slack = MARGIN * (q.abs() + t0.abs());
-            if t0 + q + slack >= max_t || q + slack >= max_rise || !q.is_finite() {
-                let temp = props.temperature(i, u);
-                max_t = max_t.max(temp);
-                max_rise = max_rise.max(temp - t0);
-            }
-            let im = props.inv_mass[i];
-            let k = 0.5 * p.norm_squared() * im;
-            // Neumaier, as `compensated_sum`, for both sums in one sweep.
-            let tk = ks + k;
-            kc += if ks.abs() >= k.abs() {
-                (ks - tk) + k
+        let start = Sweep {
+            peak_p: self.peak_pressure,
+            peak_d: self.peak_density,
+            max_t: self.max_temperature,
+            max_rise: self.max_temperature_rise,
+            ..Sweep::default()
+        };
+        let inv_heat = &self.inv_heat;
+        let run = |range| sweep(range, start, st, ev, props, inv_heat, check_len, dt);
+        let (one, many);
+        let parts: &[Sweep] = if n <= TRACK_CHUNK {
+            one = [run(0..n)];
+            &one
+        } else {
+            many = model.map_chunks(n, TRACK_CHUNK, run);
+            &many
+        };
+        let mut all = start;
+        let mut p_sum = Vector3::zeros();
+        let (mut bad, mut too_long) = (false, false);
+        for (k, part) in parts.iter().enumerate() {
+            all.peak_p = all.peak_p.max(part.peak_p);
+            all.peak_d = all.peak_d.max(part.peak_d);
+            all.max_t = all.max_t.max(part.max_t);
+            all.max_rise = all.max_rise.max(part.max_rise);
+            if k == 0 {
+                p_sum = part.p_sum;
             } else {
-                (k - tk) + ks
-            };
-            ks = tk;
-            let tu = us + u;
-            uc += if us.abs() >= u.abs() {
-                (us - tu) + u
-            } else {
-                (u - tu) + us
-            };
-            us = tu;
-            p_sum += p;
-            if check_len && too_long.is_none() {
-                // The expression of `check_step_length`, so that both agree to the bit.
-                let s = p.norm_squared() * im * im * dt * dt;
-                let r = props.radius[i];
-                if s > r * r {
-                    too_long = Some(i);
-                }
+                p_sum += part.p_sum;
             }
+            bad |= part.bad;
+            too_long |= part.too_long;
         }
-        if bad.is_some() {
+        let (peak_p, peak_d, max_t, max_rise) = (all.peak_p, all.peak_d, all.max_t, all.max_rise);
+        let (kinetic, internal) = match parts {
+            [one] => (one.ks + one.kc, one.us + one.uc),
+            _ => (
+                compensated_sum(parts.iter().map(|p| p.ks + p.kc)),
+                compensated_sum(parts.iter().map(|p| p.us + p.uc)),
+            ),
+        };
+        if bad {
             check_finite(st, t)?;
         }
         if in_contact {
@@ -543,7 +527,6 @@ impl Tracker {
         self.peak_density = peak_d;
         self.max_temperature = max_t;
         self.max_temperature_rise = max_rise;
-        let (kinetic, internal) = (ks + kc, us + uc);
         let total = kinetic + internal;
         let relative_error = if self.e_ref != 0.0 {
             ((total - self.e0) / self.e_ref).abs()
@@ -561,7 +544,7 @@ impl Tracker {
             .max_momentum_error
             .max((p_sum - self.p0).norm() / self.p_scale);
         self.last_energy = e;
-        Ok((e, too_long.is_some()))
+        Ok((e, too_long))
     }
 
     pub(crate) fn observe(&mut self, t: f64, st: &State, ev: &Eval, props: &Properties) -> Energy {
@@ -592,6 +575,110 @@ impl Tracker {
             .max((p - self.p0).norm() / self.p_scale);
         self.last_energy = e;
         e
+    }
+}
+
+/// Particles per chunk of [`Tracker::observe_step`]'s sweep (a fixed number, so that the
+/// partial sums do not depend on the thread count).
+pub(crate) const TRACK_CHUNK: usize = 8192;
+
+/// What one chunk of [`Tracker::observe_step`]'s sweep found.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sweep {
+    peak_p: f64,
+    peak_d: f64,
+    max_t: f64,
+    max_rise: f64,
+    /// Neumaier sums (sum, compensation) of the kinetic and internal energies.
+    ks: f64,
+    kc: f64,
+    us: f64,
+    uc: f64,
+    p_sum: Vector3<f64>,
+    bad: bool,
+    too_long: bool,
+}
+
+/// One chunk of [`Tracker::observe_step`], starting from the peaks in `start`.
+#[allow(clippy::too_many_arguments)]
+fn sweep(
+    range: std::ops::Range<usize>,
+    start: Sweep,
+    st: &State,
+    ev: &Eval,
+    props: &Properties,
+    inv_heat: &[f64],
+    check_len: bool,
+    dt: f64,
+) -> Sweep {
+    const MARGIN: f64 = 1e-14;
+    let (mut peak_p, mut peak_d) = (start.peak_p, start.peak_d);
+    let (mut max_t, mut max_rise) = (start.max_t, start.max_rise);
+    let (mut ks, mut kc, mut us, mut uc) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut p_sum = Vector3::zeros();
+    let (mut bad, mut too_long) = (false, false);
+    for i in range {
+        let (x, p, u) = (&st.position[i], &st.momentum[i], st.internal_energy[i]);
+        bad |= !(x.x.is_finite()
+            && x.y.is_finite()
+            && x.z.is_finite()
+            && p.x.is_finite()
+            && p.y.is_finite()
+            && p.z.is_finite()
+            && u.is_finite());
+        if ev.contacts[i] > 0 {
+            peak_p = peak_p.max(ev.pressure[i]);
+        }
+        let (m, v) = (props.mass[i], ev.volume[i]);
+        // m/V > peak ⟺ m > peak V; the exact quotient only near or above the peak.
+        if m >= peak_d * v * (1.0 - MARGIN) {
+            peak_d = peak_d.max(m / v);
+        }
+        let q = u * inv_heat[i];
+        let t0 = props.t0[i];
+        let slack = MARGIN * (q.abs() + t0.abs());
+        if t0 + q + slack >= max_t || q + slack >= max_rise || !q.is_finite() {
+            let temp = props.temperature(i, u);
+            max_t = max_t.max(temp);
+            max_rise = max_rise.max(temp - t0);
+        }
+        let im = props.inv_mass[i];
+        let k = 0.5 * p.norm_squared() * im;
+        // Neumaier, as `compensated_sum`, for both sums in one sweep.
+        let tk = ks + k;
+        kc += if ks.abs() >= k.abs() {
+            (ks - tk) + k
+        } else {
+            (k - tk) + ks
+        };
+        ks = tk;
+        let tu = us + u;
+        uc += if us.abs() >= u.abs() {
+            (us - tu) + u
+        } else {
+            (u - tu) + us
+        };
+        us = tu;
+        p_sum += p;
+        if check_len {
+            // The expression of `check_step_length`, so that both agree to the bit.
+            let s = p.norm_squared() * im * im * dt * dt;
+            let r = props.radius[i];
+            too_long |= s > r * r;
+        }
+    }
+    Sweep {
+        peak_p,
+        peak_d,
+        max_t,
+        max_rise,
+        ks,
+        kc,
+        us,
+        uc,
+        p_sum,
+        bad,
+        too_long,
     }
 }
 
@@ -790,7 +877,7 @@ fn run_loop<S: Stepper>(
         t = t_next;
         // One sweep: finiteness, tracking and the next step's length.
         let next = (k < n_steps).then_some((has_walls, dt));
-        let (e, too_long) = tracker.observe_step(t, &st, &ev, &props_snapshot, next)?;
+        let (e, too_long) = tracker.observe_step(&model, t, &st, &ev, &props_snapshot, next)?;
         if let Some(tol) = settings.energy_tolerance {
             if e.relative_error > tol {
                 return Err(energy_drift(&ev, t, e.relative_error, tol, dt));

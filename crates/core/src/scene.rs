@@ -73,9 +73,11 @@ impl Scene {
 
     /// Registers a material (or finds an identical one) and returns its index.
     pub fn add_material(&mut self, m: &Material) -> Result<u32> {
-        m.validate()?;
         if let Some(i) = self.materials.iter().position(|x| x.name == m.name) {
+            // The scene's copy was validated when it was added, so an equal material is
+            // valid: validate once per scene, not once per particle (`mu_max` bisects).
             if &self.materials[i] != m {
+                m.validate()?;
                 return Err(Error::invalid(
                     "material.name",
                     format!("{:?}", m.name),
@@ -84,6 +86,7 @@ impl Scene {
             }
             return Ok(i as u32);
         }
+        m.validate()?;
         self.materials.push(m.clone());
         Ok((self.materials.len() - 1) as u32)
     }

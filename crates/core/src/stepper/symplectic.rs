@@ -71,21 +71,14 @@ impl Kdk {
         t_report: f64,
         h: f64,
     ) -> Result<()> {
-        let n = st.len();
         let half = 0.5 * h;
-        let inv_m = &model.props.inv_mass;
-        // Kick and drift in one sweep.
-        for i in 0..n {
-            st.momentum[i] += ev.force[i] * half;
-            st.position[i] += st.momentum[i] * (inv_m[i] * h);
-        }
-        self.v_old.copy_from_slice(&ev.volume);
+        model.kick_drift(&mut st.position, &mut st.momentum, &ev.force, half, h);
+        // The volumes before the drift; `volumes` overwrites every entry of `ev.volume`.
+        std::mem::swap(&mut self.v_old, &mut ev.volume);
         model.volumes(&st.position, t_report, ev)?;
         model.advance_isentropic_pressures(&self.v_old, &mut st.internal_energy, t_report, ev)?;
         model.forces(&st.position, &st.momentum, false, ev);
-        for i in 0..n {
-            st.momentum[i] += ev.force[i] * half;
-        }
+        model.kick(&mut st.momentum, &ev.force, half);
         Ok(())
     }
 }
