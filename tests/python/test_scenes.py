@@ -13,6 +13,8 @@ import pytest
 import thermodem as td
 from thermodem import _core
 
+from conftest import ROOT
+
 SCENES: Dict[str, Callable[..., td.Scene]] = {
     "fcc_bed": td.scenes.fcc_bed,
     "projectile_into_bed": td.scenes.projectile_into_bed,
@@ -213,3 +215,21 @@ def test_granular_gas_runs() -> None:
     summ = run.summary()
     assert summ["steps"] == 3000 and summ["max_energy_error"] < 1e-6
     assert run.internal_energy_total[0] == 0.0
+
+
+# -- the scene files -----------------------------------------------------------------------------
+
+
+def test_scene_files_are_their_builders_output() -> None:
+    """examples/{fcc_bed,projectile_into_bed,granular_gas}.toml are exactly what
+    examples/make_scene_tomls.py writes from `td.scenes` (regenerate them after a change)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_scene_tomls", ROOT / "examples" / "make_scene_tomls.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    for name, (kwargs, run, about) in mod.SCENES.items():
+        path = ROOT / "examples" / f"{name}.toml"
+        assert td.Scene.from_toml(path) == mod.build(name, kwargs, run), name
+        assert path.read_text() == mod.text(name, kwargs, run, about), name
