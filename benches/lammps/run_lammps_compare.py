@@ -17,8 +17,9 @@ block, surfaces included), at rest, no walls. Both codes step it with the same t
 
 The contact laws differ (Hertz with history and damping vs. thermodem's EOS contact volumes);
 the comparison is of the cost of the same neighbour-pair work on the same geometry. Each code
-runs `--repeats` times; the fastest run of each is reported (the machine is shared). Prints
-both times per particle-step and the ratios.
+runs `--repeats` times in alternating rounds; medians (and the best run) are reported, with
+the load average before and after (the machine is shared). Prints wall and CPU time per
+particle-step and the ratios of the medians.
 """
 
 import argparse
@@ -26,6 +27,7 @@ import json
 import math
 import os
 import re
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -127,32 +129,50 @@ def main():
 
     td = {1: [], 2: []}
     lmp = []
+    load0 = os.getloadavg()
+    # Alternating rounds, so that both codes see the same load.
     for _ in range(args.repeats):
         for t in (1, 2):
             td[t].append(run_thermodem(args.cells, args.steps, t, args.radius, args.overlap))
         lmp.append(run_lammps(args.lmp, inp, n))
-    best = {t: min(r, key=lambda x: x["loop_time_s"]) for t, r in td.items()}
-    lb = min(lmp, key=lambda x: x["loop_time_s"])
+    load1 = os.getloadavg()
     per = lambda t: t / (n * args.steps) * 1e9
-    l_ns, l_cpu = per(lb["loop_time_s"]), per(min(x["cpu_s"] for x in lmp))
-    t1, t2 = best[1]["ns_per_particle_step"], best[2]["ns_per_particle_step"]
-    c1 = min(x["cpu_ns_per_particle_step"] for x in td[1])
-    load = os.getloadavg()[0]
-    print(f"fcc bed: {n} spheres, {args.steps} steps of {dt:.4e} s, skin {skin:g} m, best of {args.repeats}, "
-          f"load average {load:.1f} on {os.cpu_count()} CPUs")
-    print(f"{'code':<36}{'loop [s]':>10}{'wall ns/p-step':>16}{'CPU ns/p-step':>15}{'pairs/particle':>16}")
-    print(f"{'LAMMPS gran/hertz/history, 1 core':<36}{lb['loop_time_s']:>10.3f}{l_ns:>16.1f}{l_cpu:>15.1f}{lb['contact_pairs_per_particle']:>16.3f}")
+    med = statistics.median
+    rows = {
+        "lammps": {
+            "loop_s": [x["loop_time_s"] for x in lmp],
+            "wall_ns": [per(x["loop_time_s"]) for x in lmp],
+            "cpu_ns": [per(x["cpu_s"]) for x in lmp],
+        },
+    }
     for t in (1, 2):
-        b = best[t]
-        c = f"{c1:.1f}" if t == 1 else "-"
-        print(f"{f'thermodem verlet, {t} thread(s)':<36}{b['loop_time_s']:>10.3f}{b['ns_per_particle_step']:>16.1f}{c:>15}{b['contact_pairs_per_particle']:>16.3f}")
-    print(f"LAMMPS / thermodem, 1 thread, wall  = {l_ns / t1:.2f}x   (goal >= 3)")
-    print(f"LAMMPS / thermodem, 1 thread, CPU   = {l_cpu / c1:.2f}x")
-    print(f"thermodem 1 thread / 2 threads      = {t1 / t2:.2f}x   (goal >= 1.7)")
-    print(f"LAMMPS / thermodem, 2 threads, wall = {l_ns / t2:.2f}x")
-    print(json.dumps({"particles": n, "steps": args.steps, "dt": dt, "load_average": load, "lammps": lb,
-                      "thermodem_1": best[1], "thermodem_2": best[2],
-                      "ratio_lammps_over_td1": l_ns / t1, "ratio_td1_over_td2": t1 / t2}))
+        rows[f"thermodem_{t}"] = {
+            "loop_s": [x["loop_time_s"] for x in td[t]],
+            "wall_ns": [x["ns_per_particle_step"] for x in td[t]],
+            # all threads' CPU time, the whole simulate call (setup and first list build too)
+            "cpu_ns": [x["cpu_ns_per_particle_step"] for x in td[t]],
+        }
+    print(f"fcc bed: {n} spheres, {args.steps} steps of {dt:.4e} s, skin {skin:g} m, {args.repeats} "
+          f"alternating rounds; load average {load0[0]:.1f} before, {load1[0]:.1f} after, on "
+          f"{os.cpu_count()} CPUs")
+    print(f"{'code':<36}{'loop [s]':>10}{'wall ns/p-step':>16}{'CPU ns/p-step':>15}    (median; best)")
+    names = {"lammps": "LAMMPS gran/hertz/history, 1 core", "thermodem_1": "thermodem verlet, 1 thread",
+             "thermodem_2": "thermodem verlet, 2 threads"}
+    for key, r in rows.items():
+        print(f"{names[key]:<36}{med(r['loop_s']):>10.3f}{med(r['wall_ns']):>16.1f}{med(r['cpu_ns']):>15.1f}"
+              f"    ({min(r['wall_ns']):.1f}; {min(r['cpu_ns']):.1f})")
+    lw, lc = med(rows["lammps"]["wall_ns"]), med(rows["lammps"]["cpu_ns"])
+    t1w, t1c = med(rows["thermodem_1"]["wall_ns"]), med(rows["thermodem_1"]["cpu_ns"])
+    t2w = med(rows["thermodem_2"]["wall_ns"])
+    print(f"LAMMPS / thermodem, 1 thread, CPU   = {lc / t1c:.2f}x   (goal >= 3; medians)")
+    print(f"LAMMPS / thermodem, 1 thread, wall  = {lw / t1w:.2f}x")
+    print(f"thermodem 1 thread / 2 threads, wall = {t1w / t2w:.2f}x   (goal >= 1.7)")
+    print(f"LAMMPS / thermodem, 2 threads, wall = {lw / t2w:.2f}x")
+    print(f"pairs per particle: LAMMPS {lmp[0]['contact_pairs_per_particle']:.3f}, "
+          f"thermodem {td[1][0]['contact_pairs_per_particle']:.3f}")
+    print(json.dumps({"particles": n, "steps": args.steps, "dt": dt, "load_average": [load0, load1],
+                      "rows": rows, "ratio_cpu_lammps_over_td1": lc / t1c,
+                      "ratio_wall_lammps_over_td1": lw / t1w, "ratio_wall_td1_over_td2": t1w / t2w}))
 
 
 if __name__ == "__main__":

@@ -1038,3 +1038,59 @@ pub(crate) fn apply_dissipation(
     }
     true
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenes::FccBed;
+
+    /// The symplectic steppers' fused pass gives the same U and pressures, bit for bit, as
+    /// the separate isentrope and pressure passes, on a cached and an uncached start, with
+    /// particles compressing, expanding and leaving contact.
+    #[test]
+    fn fused_isentrope_pressure_pass_matches_the_separate_passes() {
+        let scene = FccBed {
+            cells: [3, 3, 3],
+            overlap: 2e-4,
+            ..FccBed::default()
+        }
+        .build()
+        .unwrap();
+        let mut a = Model::new(&scene);
+        let mut b = Model::new(&scene);
+        let n = scene.len();
+        let mut pos = scene.positions().to_vec();
+        let mut u: Vec<f64> = (0..n).map(|i| 1e-6 * (i % 7) as f64).collect();
+        let mut ev_a = Eval::new(&a.props);
+        let mut ev_b = Eval::new(&b.props);
+        a.volumes(&pos, 0.0, &mut ev_a).unwrap();
+        b.volumes(&pos, 0.0, &mut ev_b).unwrap();
+        let mut u_b = u.clone();
+        for step in 0..6 {
+            // Move the spheres apart and together by amounts up to 1e-6 r, some out of contact.
+            for (i, x) in pos.iter_mut().enumerate() {
+                let s = ((i * 7 + step * 3) % 11) as f64 - 5.0;
+                x.x += 2e-10 * s * if step % 2 == 0 { 1.0 } else { -0.5 };
+                if step == 3 && i % 5 == 0 {
+                    x.z += 4e-7; // a jump that leaves the Hermite rule's range (RK4 path)
+                }
+            }
+            let (v_old_a, v_old_b) = (ev_a.volume.clone(), ev_b.volume.clone());
+            a.volumes(&pos, 0.0, &mut ev_a).unwrap();
+            b.volumes(&pos, 0.0, &mut ev_b).unwrap();
+            a.advance_isentropic(&v_old_a, &ev_a, &mut u);
+            a.pressures(&u, 0.0, &mut ev_a).unwrap();
+            b.advance_isentropic_pressures(&v_old_b, &mut u_b, 0.0, &mut ev_b)
+                .unwrap();
+            for i in 0..n {
+                assert_eq!(u[i].to_bits(), u_b[i].to_bits(), "step {step}, U of {i}");
+                assert_eq!(
+                    ev_a.pressure[i].to_bits(),
+                    ev_b.pressure[i].to_bits(),
+                    "step {step}, P of {i}"
+                );
+            }
+        }
+        assert!(u.iter().any(|&x| x != 0.0));
+    }
+}

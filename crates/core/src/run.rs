@@ -464,8 +464,19 @@ impl Tracker {
         props: &Properties,
         step: Option<(bool, f64)>,
     ) -> Result<(Energy, bool)> {
-        let in_contact = ev.particles_in_contact > 0;
         let n = st.len();
+        if n < SWEEP_MIN_PARTICLES {
+            // A few particles: the separate passes cost less than the sweep's bookkeeping
+            // and give the same values.
+            check_finite(st, t)?;
+            let e = self.observe(t, st, ev, props);
+            let too_long = match step {
+                Some((has_walls, dt)) => check_step_length(st, props, has_walls, t, dt).is_err(),
+                None => false,
+            };
+            return Ok((e, too_long));
+        }
+        let in_contact = ev.particles_in_contact > 0;
         let (check_len, dt) = match step {
             Some((has_walls, dt)) => (n >= 2 || has_walls, dt),
             None => (false, 0.0),
@@ -577,6 +588,9 @@ impl Tracker {
         e
     }
 }
+
+/// Below this many particles [`Tracker::observe_step`] runs the three separate passes.
+const SWEEP_MIN_PARTICLES: usize = 64;
 
 /// Particles per chunk of [`Tracker::observe_step`]'s sweep (a fixed number, so that the
 /// partial sums do not depend on the thread count).
