@@ -91,6 +91,19 @@ impl Eval {
     }
 }
 
+/// Per particle, for [`Model::advance_isentropic_pressures`]: the volume of the last
+/// cold-curve evaluation, its result (the next step's start) and 1/V0. 40 B per particle,
+/// owned by the symplectic steppers.
+#[derive(Debug, Clone, Default)]
+pub struct IsentropeCache(Vec<(f64, ColdPoint, f64)>);
+
+impl IsentropeCache {
+    /// Heap memory [bytes].
+    pub fn heap_bytes(&self) -> usize {
+        40 * self.0.capacity()
+    }
+}
+
 /// Slot-ordered working copies for the pair passes (see the module docs).
 #[derive(Debug, Default)]
 struct Slots {
@@ -172,10 +185,6 @@ pub struct Model {
     /// P + q, the pressure the dissipative force pass uses.
     total_pressure: Vec<f64>,
     slots: Slots,
-    /// Per particle: the volume of the last cold-curve evaluation of
-    /// [`Model::advance_isentropic_pressures`], its result (the next step's start) and
-    /// 1/V0.
-    cold_cache: Vec<(f64, ColdPoint, f64)>,
     /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
     /// division (the same bits as computing them per pair).
     uniform: Option<(f64, f64)>,
@@ -204,7 +213,6 @@ impl Model {
             dissipation: scene.materials().iter().map(|m| m.dissipation).collect(),
             total_pressure: Vec::new(),
             slots: Slots::default(),
-            cold_cache: Vec::new(),
             uniform: uniform_pair(scene.radii()),
             pool: None,
             threads: 1,
@@ -508,29 +516,32 @@ impl Model {
     /// [`Model::pressures`] give from the same U, but with one cold-curve evaluation per
     /// particle instead of three: the one at the new volume is the isentrope's end, gives
     /// the pressure, and is kept as the next step's start
-    /// ([`MieGruneisen::isentrope_between`]). Errors as [`Model::pressures`].
+    /// ([`MieGruneisen::isentrope_between`]) in `cache`, which belongs to the stepper (a
+    /// fresh one is filled on first use; one that does not match is only slower). Errors as
+    /// [`Model::pressures`].
     pub fn advance_isentropic_pressures(
-        &mut self,
+        &self,
         v_old: &[f64],
+        cache: &mut IsentropeCache,
         u: &mut [f64],
         time: f64,
         ev: &mut Eval,
     ) -> Result<()> {
         let n = self.props.len();
         let par = self.parallel(n);
-        if self.cold_cache.len() != n {
-            self.cold_cache = self
+        if cache.0.len() != n {
+            cache.0 = self
                 .props
                 .rest_volume
                 .iter()
                 .map(|v0| (f64::NAN, ColdPoint::default(), 1.0 / v0))
                 .collect();
         }
+        let cold_cache = &mut cache.0;
         let Model {
             props: p,
             eos,
             mu_max,
-            cold_cache,
             pool,
             ..
         } = self;
@@ -541,7 +552,6 @@ impl Model {
             ..
         } = ev;
         let (volume, contacts) = (&*volume, &*contacts);
-        let (eos, mu_max, p) = (&*eos, &*mu_max, &*p);
         let fault = on_pool(pool, par, || {
             par::chunks3(
                 par,
@@ -1066,6 +1076,7 @@ mod tests {
         a.volumes(&pos, 0.0, &mut ev_a).unwrap();
         b.volumes(&pos, 0.0, &mut ev_b).unwrap();
         let mut u_b = u.clone();
+        let mut cache = IsentropeCache::default();
         for step in 0..6 {
             // Move the spheres apart and together by amounts up to 1e-6 r, some out of contact.
             for (i, x) in pos.iter_mut().enumerate() {
@@ -1080,7 +1091,7 @@ mod tests {
             b.volumes(&pos, 0.0, &mut ev_b).unwrap();
             a.advance_isentropic(&v_old_a, &ev_a, &mut u);
             a.pressures(&u, 0.0, &mut ev_a).unwrap();
-            b.advance_isentropic_pressures(&v_old_b, &mut u_b, 0.0, &mut ev_b)
+            b.advance_isentropic_pressures(&v_old_b, &mut cache, &mut u_b, 0.0, &mut ev_b)
                 .unwrap();
             for i in 0..n {
                 assert_eq!(u[i].to_bits(), u_b[i].to_bits(), "step {step}, U of {i}");

@@ -20,12 +20,14 @@
 
 use super::Stepper;
 use crate::error::Result;
-use crate::model::{Eval, Model};
+use crate::model::{Eval, IsentropeCache, Model};
 use crate::state::State;
 
 /// Buffers shared by the kick–drift–kick kernel.
 struct Kdk {
     v_old: Vec<f64>,
+    /// The cold curve at each particle's last volume, for the next drift.
+    cold: IsentropeCache,
     scratch: Eval,
 }
 
@@ -33,6 +35,7 @@ impl Kdk {
     fn new(model: &Model) -> Self {
         Kdk {
             v_old: model.props.rest_volume.clone(),
+            cold: IsentropeCache::default(),
             scratch: Eval::new(&model.props),
         }
     }
@@ -76,7 +79,13 @@ impl Kdk {
         // The volumes before the drift; `volumes` overwrites every entry of `ev.volume`.
         std::mem::swap(&mut self.v_old, &mut ev.volume);
         model.volumes(&st.position, t_report, ev)?;
-        model.advance_isentropic_pressures(&self.v_old, &mut st.internal_energy, t_report, ev)?;
+        model.advance_isentropic_pressures(
+            &self.v_old,
+            &mut self.cold,
+            &mut st.internal_energy,
+            t_report,
+            ev,
+        )?;
         model.forces(&st.position, &st.momentum, false, ev);
         model.kick(&mut st.momentum, &ev.force, half);
         Ok(())
