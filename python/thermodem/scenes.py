@@ -11,7 +11,7 @@ argument and its value, a wrong Python type (a str for a radius) a `TypeError`.
 >>> len(td.scenes.fcc_bed(cells=(2, 2, 2)))
 32
 
-What each shows when run is described in docs/SCENES.md, with the numbers of real runs.
+What each shows when run is in docs/SCENES.md, with the numbers of real runs.
 The model is elastic (no dissipation by default): the internal energy contact puts into a
 sphere is given back when the contact opens, so hot spots are compressed spheres, not
 permanent scars.
@@ -82,10 +82,11 @@ def projectile_into_bed(
     free and total momentum is conserved. Runs until the projectile would have moved one of
     its radii, a frame every 500 steps.
 
-    What you see: a compaction front runs from the impact point into the bed; the hottest
-    spheres are the first few under the projectile (GPa pressures, tens to hundreds of kelvin
-    within a fraction of a microsecond), in a hot spot that spreads into a cone; kinetic energy
-    turns into internal energy and back as spheres separate.
+    What you see (the default, measured in docs/SCENES.md): within 0.5 μs 160 of the 248 J
+    of kinetic energy are internal energy; the sphere under the projectile is the hot spot
+    (49 GPa and +1060 K then, 69.6 GPa and +1774 K at most), and the front spreads down and
+    sideways in a cone; as spheres separate the internal energy flows back into motion
+    (15 J left at 4 μs) and the temperature field fades.
     """
     return _core.projectile_into_bed(
         bed_cells=bed_cells,
