@@ -259,8 +259,9 @@ def steppers() -> List[str]:
 def materials() -> List[str]:
     """Names of the shipped library's materials."""
 
-def auto_dt(scene: Scene) -> float:
-    """The automatic step size of `scene` [s]."""
+def auto_dt(scene: Scene, stepper: Optional[str] = None) -> float:
+    """The automatic step size of `scene` [s]; with `stepper`, that stepper's (Verlet and
+    Yoshida4 take a 10 and 20 times smaller one on scenes that may start compressed)."""
 
 # Ready-made scenes; the public API with the defaults spelled out is `thermodem.scenes`.
 # `None` means the core's default (`scene_defaults(name)`).
