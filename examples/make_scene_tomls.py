@@ -31,7 +31,8 @@ SCENES: Dict[str, Tuple[Dict[str, Any], Dict[str, Any], str]] = {
 nearest neighbours overlapping by 1e-4 of the diameter) in a six-wall box, at rest.
 Interior spheres carry 12 contacts and about 0.6 GPa; the faces, edges and corners fewer,
 so the bed starts to "breathe": internal energy turns into kinetic energy from the
-boundary inwards. Velocity Verlet, automatic step, 40 000 steps (about 5 s).""",
+boundary inwards. Velocity Verlet at its automatic step for a pre-compressed scene (a tenth
+of auto_dt): 400 000 steps, about 30 s.""",
     ),
     "projectile_into_bed": (
         {"bed_cells": (6, 6, 5)},

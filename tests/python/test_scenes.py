@@ -176,10 +176,11 @@ def test_wrong_python_types_are_type_errors(name: str, kwargs: Dict[str, Any]) -
 
 def test_fcc_bed_runs_and_breathes() -> None:
     s = td.scenes.fcc_bed(cells=(3, 3, 3))
-    # 200 steps: before the first contact (a corner sphere's) opens under pressure, a force
-    # jump that a fixed step steps over (docs/MODEL.md); until then the energy error is
-    # Verlet's bounded (ω dt)² ≈ (π/2000)² = 2.5e-6 of the kinetic energy
-    run = td.simulate(s, t_end=200 * s.auto_dt(), record_every=50)
+    # 200 of Verlet's automatic steps (a tenth of auto_dt on a pre-compressed scene):
+    # the energy error is Verlet's bounded (ω dt)², below (π/2000)² = 2.5e-6 of the energy
+    dt = td.auto_dt(s, "verlet")
+    assert dt < s.auto_dt()
+    run = td.simulate(s, t_end=200 * dt, record_every=50)
     summ = run.summary()
     assert summ["steps"] == 200 and summ["max_energy_error"] < 1e-5
     # starts at rest, pre-compressed: the boundary imbalance turns internal energy into motion
