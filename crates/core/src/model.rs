@@ -34,7 +34,7 @@
 //! sums.
 
 use crate::contact::{wall_volume_change, Wall};
-use crate::eos::MieGruneisen;
+use crate::eos::{ColdPoint, MieGruneisen};
 use crate::error::{Error, Result};
 use crate::material::Dissipation;
 use crate::neighbours::{self, par, NeighbourSearch};
@@ -88,6 +88,19 @@ impl Eval {
             + self.viscous.capacity())
             + 24 * self.force.capacity()
             + 4 * self.contacts.capacity()
+    }
+}
+
+/// Per particle, for [`Model::advance_isentropic_pressures`]: the volume of the last
+/// cold-curve evaluation, its result (the next step's start) and 1/V0. 40 B per particle,
+/// owned by the symplectic steppers.
+#[derive(Debug, Clone, Default)]
+pub struct IsentropeCache(Vec<(f64, ColdPoint, f64)>);
+
+impl IsentropeCache {
+    /// Heap memory [bytes].
+    pub fn heap_bytes(&self) -> usize {
+        40 * self.0.capacity()
     }
 }
 
@@ -172,6 +185,9 @@ pub struct Model {
     /// P + q, the pressure the dissipative force pass uses.
     total_pressure: Vec<f64>,
     slots: Slots,
+    /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
+    /// division (the same bits as computing them per pair).
+    uniform: Option<(f64, f64)>,
     pool: Option<rayon::ThreadPool>,
     threads: usize,
 }
@@ -197,6 +213,7 @@ impl Model {
             dissipation: scene.materials().iter().map(|m| m.dissipation).collect(),
             total_pressure: Vec::new(),
             slots: Slots::default(),
+            uniform: uniform_pair(scene.radii()),
             pool: None,
             threads: 1,
         }
@@ -294,8 +311,10 @@ impl Model {
             search,
             slots,
             pool,
+            uniform,
             ..
         } = self;
+        let uniform = *uniform;
         let (in_contact, fault) = on_pool(pool, par, || {
             let rebuilt = search.update(pos, &props.radius, par);
             let lists = search.lists();
@@ -329,19 +348,37 @@ impl Model {
                         let mut c = 0u32;
                         let partners = lists.of_slot(k);
                         let g = &mut geom[es..es + partners.len()];
-                        for (&l, g) in partners.iter().zip(g.iter_mut()) {
-                            let [xj, yj, zj, rj] = xr[l as usize];
-                            let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
-                            let d2 = dx * dx + dy * dy + dz * dz;
-                            let r_sum = ri + rj;
-                            *g = 0.0;
-                            if d2 < r_sum * r_sum {
-                                let inv = 1.0 / r_sum;
-                                let (d, inv3) = (d2.sqrt(), inv * inv * inv);
-                                sum += d2 * d * inv3 - 1.0;
-                                // For the force pass: the same bits for (i, j) and (j, i).
-                                *g = 3.0 * d * inv3;
-                                c += 1;
+                        if let Some((r_sum2, inv3)) = uniform {
+                            // Equal spheres: (2r)² and 1/(2r)³ once for the scene, no division.
+                            for (&l, g) in partners.iter().zip(g.iter_mut()) {
+                                let [xj, yj, zj, _] = xr[l as usize];
+                                let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
+                                let d2 = dx * dx + dy * dy + dz * dz;
+                                *g = if d2 < r_sum2 {
+                                    let d = d2.sqrt();
+                                    sum += d2 * d * inv3 - 1.0;
+                                    c += 1;
+                                    // For the force pass: the same bits for (i, j) and (j, i).
+                                    3.0 * d * inv3
+                                } else {
+                                    0.0
+                                };
+                            }
+                        } else {
+                            for (&l, g) in partners.iter().zip(g.iter_mut()) {
+                                let [xj, yj, zj, rj] = xr[l as usize];
+                                let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
+                                let d2 = dx * dx + dy * dy + dz * dz;
+                                let r_sum = ri + rj;
+                                *g = 0.0;
+                                if d2 < r_sum * r_sum {
+                                    let inv = 1.0 / r_sum;
+                                    let (d, inv3) = (d2.sqrt(), inv * inv * inv);
+                                    sum += d2 * d * inv3 - 1.0;
+                                    // For the force pass: the same bits for (i, j) and (j, i).
+                                    *g = 3.0 * d * inv3;
+                                    c += 1;
+                                }
                             }
                         }
                         let mut v = v0 + v0 * sum;
@@ -442,6 +479,12 @@ impl Model {
                 first_fault,
             )
         });
+        self.pressure_fault(fault, time, ev)
+    }
+
+    /// The error of a pressure pass's first fault.
+    fn pressure_fault(&self, fault: Option<(usize, Fault)>, time: f64, ev: &Eval) -> Result<()> {
+        let p = &self.props;
         match fault {
             None => Ok(()),
             Some((i, Fault::EosRange { mu })) => {
@@ -465,6 +508,171 @@ impl Model {
                 },
             }),
         }
+    }
+
+    /// The symplectic steppers' pass after a drift: each particle's U moved along its
+    /// isentrope from `v_old` to the volume in `ev`, then its pressure there — the same
+    /// pressures, bit for bit, as [`Model::advance_isentropic`] followed by
+    /// [`Model::pressures`] give from the same U, but with one cold-curve evaluation per
+    /// particle instead of three: the one at the new volume is the isentrope's end, gives
+    /// the pressure, and is kept as the next step's start
+    /// ([`MieGruneisen::isentrope_between`]) in `cache`, which belongs to the stepper (a
+    /// fresh one is filled on first use; one that does not match is only slower). Errors as
+    /// [`Model::pressures`].
+    pub fn advance_isentropic_pressures(
+        &self,
+        v_old: &[f64],
+        cache: &mut IsentropeCache,
+        u: &mut [f64],
+        time: f64,
+        ev: &mut Eval,
+    ) -> Result<()> {
+        let n = self.props.len();
+        let par = self.parallel(n);
+        if cache.0.len() != n {
+            cache.0 = self
+                .props
+                .rest_volume
+                .iter()
+                .map(|v0| (f64::NAN, ColdPoint::default(), 1.0 / v0))
+                .collect();
+        }
+        let cold_cache = &mut cache.0;
+        let Model {
+            props: p,
+            eos,
+            mu_max,
+            pool,
+            ..
+        } = self;
+        let Eval {
+            volume,
+            pressure,
+            contacts,
+            ..
+        } = ev;
+        let (volume, contacts) = (&*volume, &*contacts);
+        let fault = on_pool(pool, par, || {
+            par::chunks3(
+                par,
+                u,
+                pressure,
+                cold_cache,
+                |o, us, prs, cache| {
+                    for (m, ((ui, out), cached)) in us
+                        .iter_mut()
+                        .zip(prs.iter_mut())
+                        .zip(cache.iter_mut())
+                        .enumerate()
+                    {
+                        let i = o + m;
+                        let mat = p.material[i] as usize;
+                        let eos = &eos[mat];
+                        let (v0, va, vb) = (p.rest_volume[i], v_old[i], volume[i]);
+                        let pr = if contacts[i] == 0 && va == vb {
+                            eos.gamma0 * (*ui / v0)
+                        } else {
+                            let b = eos.cold_point(v0, vb);
+                            if contacts[i] > 0 && b.mu > mu_max[mat] {
+                                return Some((i, Fault::EosRange { mu: b.mu }));
+                            }
+                            if va != vb {
+                                let a = if cached.0 == va {
+                                    cached.1
+                                } else {
+                                    eos.cold_point(v0, va)
+                                };
+                                *ui = eos.isentrope_between_inv(v0, cached.2, va, vb, *ui, &a, &b);
+                            }
+                            cached.0 = vb;
+                            cached.1 = b;
+                            let e = *ui / v0;
+                            if contacts[i] == 0 {
+                                eos.gamma0 * e
+                            } else {
+                                b.pc + eos.gruneisen(b.mu) * e
+                            }
+                        };
+                        if !pr.is_finite() {
+                            return Some((i, Fault::NonFinitePressure(pr)));
+                        }
+                        *out = pr;
+                    }
+                    None
+                },
+                || None,
+                first_fault,
+            )
+        });
+        self.pressure_fault(fault, time, ev)
+    }
+
+    /// `f` over the chunks `0..chunk`, `chunk..2 chunk`, … of `0..n` (at least one, possibly
+    /// empty), in parallel on the model's pool for large scenes; the results in chunk order.
+    /// The chunks do not depend on the thread count, so neither does anything reduced from
+    /// them in that order.
+    pub(crate) fn map_chunks<R: Send>(
+        &self,
+        n: usize,
+        chunk: usize,
+        f: impl Fn(std::ops::Range<usize>) -> R + Sync + Send,
+    ) -> Vec<R> {
+        use rayon::prelude::*;
+        let k = n.div_ceil(chunk).max(1);
+        let range = |c: usize| c * chunk..((c + 1) * chunk).min(n);
+        if k == 1 || !self.parallel(n) {
+            return (0..k).map(|c| f(range(c))).collect();
+        }
+        on_pool(&self.pool, true, || {
+            (0..k).into_par_iter().map(|c| f(range(c))).collect()
+        })
+    }
+
+    /// The symplectic steppers' kick and drift in one sweep: p ← p + F h_kick, then
+    /// c ← c + p h_drift/m (in parallel for large scenes; each particle on its own).
+    pub fn kick_drift(
+        &self,
+        pos: &mut [Vector3<f64>],
+        mom: &mut [Vector3<f64>],
+        force: &[Vector3<f64>],
+        h_kick: f64,
+        h_drift: f64,
+    ) {
+        let par = self.parallel(pos.len());
+        let inv_m = &self.props.inv_mass;
+        on_pool(&self.pool, par, || {
+            par::chunks2(
+                par,
+                pos,
+                mom,
+                |o, xs, ps| {
+                    for (m, (x, p)) in xs.iter_mut().zip(ps.iter_mut()).enumerate() {
+                        *p += force[o + m] * h_kick;
+                        *x += *p * (inv_m[o + m] * h_drift);
+                    }
+                },
+                || (),
+                |_, _| (),
+            )
+        });
+    }
+
+    /// The kick p ← p + F h (in parallel for large scenes).
+    pub fn kick(&self, mom: &mut [Vector3<f64>], force: &[Vector3<f64>], h: f64) {
+        let par = self.parallel(mom.len());
+        on_pool(&self.pool, par, || {
+            par::chunks1(
+                par,
+                mom,
+                |o, ps| {
+                    for (m, p) in ps.iter_mut().enumerate() {
+                        *p += force[o + m] * h;
+                    }
+                },
+                || (),
+                |_, _| (),
+            )
+        });
     }
 
     /// Pass 3: forces and, when `with_rate`, the volume rates V' for momenta `mom`.
@@ -565,29 +773,42 @@ impl Model {
                             let vi = if with_rate { vel[k] } else { Vector3::zeros() };
                             let partners = lists.of_slot(k);
                             let es = start[k] as usize;
-                            for (&l, &g) in partners.iter().zip(&geom[es..es + partners.len()]) {
-                                let l = l as usize;
-                                let [xj, yj, zj, rj] = xr[l];
-                                let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
-                                if cached {
+                            let gs = &geom[es..es + partners.len()];
+                            if cached && !with_rate {
+                                // The symplectic steppers' case: geometry from the volume pass.
+                                for (&l, &g) in partners.iter().zip(gs) {
                                     if g != 0.0 {
+                                        let l = l as usize;
+                                        let [xj, yj, zj, _] = xr[l];
+                                        let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
                                         f += dx * (g * (qi + q[l]));
-                                        if with_rate {
-                                            r += v0s[k] * g * dx.dot(&(vi - vel[l]));
-                                        }
                                     }
-                                    continue;
                                 }
-                                let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
-                                let r_sum = ri + rj;
-                                if d2 < r_sum * r_sum {
-                                    // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one
-                                    // root, and the same bits for i and for j.
-                                    let inv = 1.0 / r_sum;
-                                    let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
-                                    f += dx * (c3 * (qi + q[l]));
-                                    if with_rate {
-                                        r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
+                            } else {
+                                for (&l, &g) in partners.iter().zip(gs) {
+                                    let l = l as usize;
+                                    let [xj, yj, zj, rj] = xr[l];
+                                    let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
+                                    if cached {
+                                        if g != 0.0 {
+                                            f += dx * (g * (qi + q[l]));
+                                            if with_rate {
+                                                r += v0s[k] * g * dx.dot(&(vi - vel[l]));
+                                            }
+                                        }
+                                        continue;
+                                    }
+                                    let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
+                                    let r_sum = ri + rj;
+                                    if d2 < r_sum * r_sum {
+                                        // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one
+                                        // root, and the same bits for i and for j.
+                                        let inv = 1.0 / r_sum;
+                                        let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
+                                        f += dx * (c3 * (qi + q[l]));
+                                        if with_rate {
+                                            r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
+                                        }
                                     }
                                 }
                             }
@@ -760,6 +981,17 @@ impl Model {
     }
 }
 
+/// (2r)² and 1/(2r)³ when every radius is `r` (bitwise), else `None`.
+fn uniform_pair(radii: &[f64]) -> Option<(f64, f64)> {
+    let r = *radii.first()?;
+    if radii.iter().any(|&x| x.to_bits() != r.to_bits()) {
+        return None;
+    }
+    let r_sum = r + r;
+    let inv = 1.0 / r_sum;
+    Some((r_sum * r_sum, inv * inv * inv))
+}
+
 /// `xr[k] = (pos, radius)` of the particle in slot k.
 fn pack_positions(
     par: bool,
@@ -815,4 +1047,61 @@ pub(crate) fn apply_dissipation(
         }
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenes::FccBed;
+
+    /// The symplectic steppers' fused pass gives the same U and pressures, bit for bit, as
+    /// the separate isentrope and pressure passes, on a cached and an uncached start, with
+    /// particles compressing, expanding and leaving contact.
+    #[test]
+    fn fused_isentrope_pressure_pass_matches_the_separate_passes() {
+        let scene = FccBed {
+            cells: [3, 3, 3],
+            overlap: 2e-4,
+            ..FccBed::default()
+        }
+        .build()
+        .unwrap();
+        let mut a = Model::new(&scene);
+        let mut b = Model::new(&scene);
+        let n = scene.len();
+        let mut pos = scene.positions().to_vec();
+        let mut u: Vec<f64> = (0..n).map(|i| 1e-6 * (i % 7) as f64).collect();
+        let mut ev_a = Eval::new(&a.props);
+        let mut ev_b = Eval::new(&b.props);
+        a.volumes(&pos, 0.0, &mut ev_a).unwrap();
+        b.volumes(&pos, 0.0, &mut ev_b).unwrap();
+        let mut u_b = u.clone();
+        let mut cache = IsentropeCache::default();
+        for step in 0..6 {
+            // Move the spheres apart and together by amounts up to 1e-6 r, some out of contact.
+            for (i, x) in pos.iter_mut().enumerate() {
+                let s = ((i * 7 + step * 3) % 11) as f64 - 5.0;
+                x.x += 2e-10 * s * if step % 2 == 0 { 1.0 } else { -0.5 };
+                if step == 3 && i % 5 == 0 {
+                    x.z += 4e-7; // a jump that leaves the Hermite rule's range (RK4 path)
+                }
+            }
+            let (v_old_a, v_old_b) = (ev_a.volume.clone(), ev_b.volume.clone());
+            a.volumes(&pos, 0.0, &mut ev_a).unwrap();
+            b.volumes(&pos, 0.0, &mut ev_b).unwrap();
+            a.advance_isentropic(&v_old_a, &ev_a, &mut u);
+            a.pressures(&u, 0.0, &mut ev_a).unwrap();
+            b.advance_isentropic_pressures(&v_old_b, &mut cache, &mut u_b, 0.0, &mut ev_b)
+                .unwrap();
+            for i in 0..n {
+                assert_eq!(u[i].to_bits(), u_b[i].to_bits(), "step {step}, U of {i}");
+                assert_eq!(
+                    ev_a.pressure[i].to_bits(),
+                    ev_b.pressure[i].to_bits(),
+                    "step {step}, P of {i}"
+                );
+            }
+        }
+        assert!(u.iter().any(|&x| x != 0.0));
+    }
 }

@@ -20,12 +20,14 @@
 
 use super::Stepper;
 use crate::error::Result;
-use crate::model::{Eval, Model};
+use crate::model::{Eval, IsentropeCache, Model};
 use crate::state::State;
 
 /// Buffers shared by the kick–drift–kick kernel.
 struct Kdk {
     v_old: Vec<f64>,
+    /// The cold curve at each particle's last volume, for the next drift.
+    cold: IsentropeCache,
     scratch: Eval,
 }
 
@@ -33,6 +35,7 @@ impl Kdk {
     fn new(model: &Model) -> Self {
         Kdk {
             v_old: model.props.rest_volume.clone(),
+            cold: IsentropeCache::default(),
             scratch: Eval::new(&model.props),
         }
     }
@@ -71,23 +74,20 @@ impl Kdk {
         t_report: f64,
         h: f64,
     ) -> Result<()> {
-        let n = st.len();
         let half = 0.5 * h;
-        for i in 0..n {
-            st.momentum[i] += ev.force[i] * half;
-        }
-        let inv_m = &model.props.inv_mass;
-        for i in 0..n {
-            st.position[i] += st.momentum[i] * (inv_m[i] * h);
-        }
-        self.v_old.copy_from_slice(&ev.volume);
+        model.kick_drift(&mut st.position, &mut st.momentum, &ev.force, half, h);
+        // The volumes before the drift; `volumes` overwrites every entry of `ev.volume`.
+        std::mem::swap(&mut self.v_old, &mut ev.volume);
         model.volumes(&st.position, t_report, ev)?;
-        model.advance_isentropic(&self.v_old, ev, &mut st.internal_energy);
-        model.pressures(&st.internal_energy, t_report, ev)?;
+        model.advance_isentropic_pressures(
+            &self.v_old,
+            &mut self.cold,
+            &mut st.internal_energy,
+            t_report,
+            ev,
+        )?;
         model.forces(&st.position, &st.momentum, false, ev);
-        for i in 0..n {
-            st.momentum[i] += ev.force[i] * half;
-        }
+        model.kick(&mut st.momentum, &ev.force, half);
         Ok(())
     }
 }
