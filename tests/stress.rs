@@ -596,3 +596,42 @@ fn long_bounce_bounded_for_symplectic() {
     // RK4 drifts: twice the run, about twice the error.
     assert!(b > 1.5 * a && b < 2.5 * a, "rk4: {a:e} -> {b:e}");
 }
+
+/// Regression: in free flight nothing changes the momenta, so the tracked momentum and energy
+/// errors are exactly 0 — also past one tracking chunk (8192 particles), where the initial
+/// momentum was summed sequentially and the tracked one in chunks (7e-18 on 64 000 spheres).
+#[test]
+fn free_flight_errors_are_exactly_zero_past_one_chunk() {
+    let steel = Material::steel_4340();
+    let mut s = Scene::new();
+    let side = 22; // 10 648 spheres
+    let mut k = 0u64;
+    for i in 0..side {
+        for j in 0..side {
+            for l in 0..side {
+                // Deterministic pseudo-random velocities in (-1, 1) m/s.
+                k = k
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let v = |shift: u32| ((k >> shift) & 0xffff) as f64 / 32768.0 - 1.0;
+                s.add_particle(
+                    [i as f64 * 3e-3, j as f64 * 3e-3, l as f64 * 3e-3],
+                    [v(0), v(16), v(32)],
+                    1e-3,
+                    &steel,
+                    300.0,
+                )
+                .unwrap();
+            }
+        }
+    }
+    let dt = auto_dt(&s);
+    for st in [StepperKind::Verlet, StepperKind::Rk4] {
+        let mut set = settings(&s, st, Some(dt), false);
+        set.t_end = 4.0 * dt;
+        let sum = simulate(&s, &set, &mut NoObserver).unwrap();
+        assert!(sum.contact_start.is_none());
+        assert_eq!(sum.max_momentum_error, 0.0, "{st}");
+        assert_eq!(sum.max_energy_error, 0.0, "{st}");
+    }
+}

@@ -1332,9 +1332,9 @@ def velocity_md(rows: List[Dict[str, Any]], edge: Dict[str, Any]) -> List[str]:
     out += [
         "",
         f"**Where the EOS's range ends.** Steel's cold curve stops being physical at μ_max = {edge['mu_max']:.6f} "
-        f"(ρ = {edge['density_max']:.1f} kg/m³, `Material.mu_max`). Head-on at ±{edge['speed_ok']:.1f} m/s the "
+        f"(ρ = {edge['density_max']:.1f} kg/m³, `Material.mu_max`). Head-on at ±{edge['speed_ok']:.3f} m/s the "
         f"run still finishes (peak ρ = {b['peak_density']:.1f} kg/m³, peak P = {b['peak_pressure'] / 1e9:.1f} GPa); "
-        f"from ±{edge['speed_fail']:.1f} m/s on it stops with `EosRangeError` (bisection, DOP853). Just past it "
+        f"from ±{edge['speed_fail']:.3f} m/s on it stops with `EosRangeError` (bisection, DOP853). Just past it "
         f"(1 % faster) every stepper stops cleanly:" if b else "",
         "",
     ]
@@ -1397,13 +1397,16 @@ def roundoff_md(ro: Dict[str, Any]) -> List[str]:
         f"about 1 m/s, summed in order: naive {w['naive']:.1e}, pairwise {w['pairwise (numpy)']:.1e}, Neumaier "
         f"{w['Neumaier']:.1e} relative error.",
         "",
-        "Reading: at a few hundred particles every summation is within ~1e-15 of exact, far below any "
-        "stepper's energy error, so compensation changes nothing visible there. It pays when many small "
-        "terms meet a large one (the last line: a naive sum's error reaches the 1e-12–1e-10 range, where "
-        "DOP853's and small-dt RK4's true energy errors live), and it costs one extra add per term in a loop "
-        "that runs once per step. Momentum: pair forces cancel bitwise (`model.rs`), so the total momentum "
-        "only carries the round-off of the per-particle force sums and of p += F dt; it grows like a random "
-        "walk, staying near 1e-16 of Σ|p|.",
+        f"Reading: at {ro['n']} particles every summation is within a few 1e-15 of exact, far below any "
+        "stepper's energy error, so compensation changes nothing visible there. A naive sum's error grows "
+        "with the number of terms and with the spread of their sizes (the last line); Neumaier's sum stays "
+        "exact to the last bit at the cost of one extra add per term, once per step. Its real payoff is "
+        "that the engine's energy error is the integrator's alone: with E0 and every tracked energy summed "
+        "the same way, a state that does not change reports exactly 0 (free flight of 10⁶ particles, "
+        "Extremes), and the 1e-13–1e-15 errors of DOP853 and small-dt RK4 are not summation noise. "
+        "Momentum: pair forces cancel bitwise (`model.rs`), so the total momentum only carries the "
+        "round-off of the per-particle force sums and of p += F dt; it grows like a random walk, staying "
+        "near 1e-15 of Σ|p|.",
         "",
     ]
     return out

@@ -210,14 +210,31 @@ pub(crate) fn energy_reference(st: &State, props: &Properties, ev: &Eval, e0: f6
 }
 
 /// Energy totals of `st`; with `e0 = Some((E0, E_ref))`, `relative_error` = |E - E0|/E_ref.
+///
+/// Summed as [`Tracker::observe_step`]'s sweep sums: compensated within chunks of
+/// [`TRACK_CHUNK`] particles, the chunks' sums compensated in chunk order. E0 and every tracked
+/// energy are then the same function of the state, so an unchanged state has an error of
+/// exactly 0 at any size (a sequential E0 against chunked sums showed 1.6e-16 past one chunk).
 pub(crate) fn energy(st: &State, props: &Properties, e0: Option<(f64, f64)>) -> Energy {
-    let kinetic = compensated_sum(
-        st.momentum
-            .iter()
-            .zip(&props.inv_mass)
-            .map(|(p, im)| 0.5 * p.norm_squared() * im),
-    );
-    let internal = compensated_sum(st.internal_energy.iter().copied());
+    let kinetic_of = |range: std::ops::Range<usize>| {
+        compensated_sum(range.map(|i| 0.5 * st.momentum[i].norm_squared() * props.inv_mass[i]))
+    };
+    let internal_of =
+        |range: std::ops::Range<usize>| compensated_sum(st.internal_energy[range].iter().copied());
+    let n = st.len();
+    let (kinetic, internal) = if n <= TRACK_CHUNK {
+        (kinetic_of(0..n), internal_of(0..n))
+    } else {
+        let chunks = || {
+            (0..n)
+                .step_by(TRACK_CHUNK)
+                .map(|a| a..(a + TRACK_CHUNK).min(n))
+        };
+        (
+            compensated_sum(chunks().map(kinetic_of)),
+            compensated_sum(chunks().map(internal_of)),
+        )
+    };
     let total = kinetic + internal;
     let relative_error = match e0 {
         Some((e0, e_ref)) if e_ref != 0.0 => ((total - e0) / e_ref).abs(),
@@ -451,7 +468,7 @@ impl Tracker {
     pub(crate) fn new(st: &State, props: &Properties, ev: &Eval) -> Tracker {
         let e = energy(st, props, None);
         let e_ref = energy_reference(st, props, ev, e.total);
-        let p0 = st.momentum.iter().sum::<Vector3<f64>>();
+        let p0 = total_momentum(&st.momentum);
         let p_scale = st.momentum.iter().map(|p| p.norm()).sum::<f64>();
         Tracker {
             e0: e.total,
@@ -616,7 +633,7 @@ impl Tracker {
         }
         let e = energy(st, props, Some((self.e0, self.e_ref)));
         self.max_energy_error = self.max_energy_error.max(e.relative_error);
-        let p = st.momentum.iter().sum::<Vector3<f64>>();
+        let p = total_momentum(&st.momentum);
         self.max_momentum_error = self
             .max_momentum_error
             .max((p - self.p0).norm() / self.p_scale);
@@ -631,6 +648,18 @@ const SWEEP_MIN_PARTICLES: usize = 64;
 /// Particles per chunk of [`Tracker::observe_step`]'s sweep (a fixed number, so that the
 /// partial sums do not depend on the thread count).
 pub(crate) const TRACK_CHUNK: usize = 8192;
+
+/// Σ p in the order of [`Tracker::observe_step`]'s sweep: sequential within chunks of
+/// [`TRACK_CHUNK`] particles, the chunks' sums added in chunk order. The initial momentum and
+/// every tracked one are summed alike, so a run whose momenta do not change reports a
+/// momentum error of exactly 0 (a sequential p0 against chunked sums showed 7e-18 on 64 000
+/// particles in free flight; found by `thermodem stress`).
+fn total_momentum(momentum: &[Vector3<f64>]) -> Vector3<f64> {
+    momentum
+        .chunks(TRACK_CHUNK)
+        .map(|c| c.iter().sum::<Vector3<f64>>())
+        .sum()
+}
 
 /// What one chunk of [`Tracker::observe_step`]'s sweep found.
 #[derive(Debug, Clone, Copy, Default)]
