@@ -27,6 +27,18 @@ impl Observer for Capped {
     }
 }
 
+/// A steel fcc bed of `cells`³ cubic cells (r = 1 mm) in a six-wall box, nearest neighbours
+/// overlapping by `overlap` of the diameter.
+fn bed(cells: usize, overlap: f64) -> Scene {
+    FccBed {
+        cells: [cells; 3],
+        overlap,
+        ..FccBed::default()
+    }
+    .build()
+    .unwrap()
+}
+
 fn settings(scene: &Scene, stepper: StepperKind, dt: Option<f64>, events: bool) -> RunSettings {
     RunSettings {
         stepper,
@@ -103,13 +115,7 @@ fn events_step_longer_than_contact_terminates() {
 /// the same instant forever.
 #[test]
 fn bed_zero_gap_touch_terminates() {
-    let bed = FccBed {
-        cells: [2, 2, 2],
-        overlap: 1e-4,
-        ..FccBed::default()
-    }
-    .build()
-    .unwrap();
+    let bed = bed(2, 1e-4);
     for (st, f) in [
         (StepperKind::Rk4, 0.1),
         (StepperKind::Verlet, 0.5),
@@ -129,13 +135,7 @@ fn bed_zero_gap_touch_terminates() {
 /// (V' at round-off level) restarted each other's location forever.
 #[test]
 fn bed_event_driven_terminates() {
-    let bed = FccBed {
-        cells: [2, 2, 2],
-        overlap: 1e-3,
-        ..FccBed::default()
-    }
-    .build()
-    .unwrap();
+    let bed = bed(2, 1e-3);
     let mut s = settings(&bed, StepperKind::Rk4, Some(1e-2 * tc(1e-3)), true);
     s.t_end = 4.0 * tc(1e-3);
     let sum = simulate(&bed, &s, &mut Capped { left: 100_000 }).unwrap();
@@ -151,13 +151,7 @@ fn bed_event_driven_terminates() {
 /// for one full step.
 #[test]
 fn event_chatter_at_zero_gap_terminates() {
-    let bed = FccBed {
-        cells: [3, 3, 3],
-        overlap: 1e-4,
-        ..FccBed::default()
-    }
-    .build()
-    .unwrap();
+    let bed = bed(3, 1e-4);
     for f in [0.3, 0.5] {
         let mut s = settings(&bed, StepperKind::Yoshida4, Some(f * tc(1e-3)), true);
         s.t_end = 4.0 * tc(1e-3);
@@ -341,13 +335,7 @@ fn past_the_limit_errors_are_named() {
         }
     }
     // Regression: Yoshida's backward middle sub-step made failures at t = 0 report t < 0.
-    let bed = FccBed {
-        cells: [2, 2, 2],
-        overlap: 1e-3,
-        ..FccBed::default()
-    }
-    .build()
-    .unwrap();
+    let bed = bed(2, 1e-3);
     for f in [0.5, 0.7, 1.0] {
         let s = settings(&bed, StepperKind::Yoshida4, Some(f * tc(1e-3)), false);
         let e = simulate(&bed, &s, &mut NoObserver).unwrap_err();
@@ -389,12 +377,7 @@ fn auto_dt_is_inside_the_limit() {
 /// Yoshida4 3.0e-3, at `auto_dt_for` 1.4e-4 and 2.7e-4.
 #[test]
 fn auto_dt_for_symplectic_steppers_on_a_precompressed_bed() {
-    let bed = FccBed {
-        cells: [2, 2, 2],
-        ..FccBed::default()
-    }
-    .build()
-    .unwrap();
+    let bed = bed(2, 1e-4);
     assert!(bed.allow_initial_overlap);
     for st in [StepperKind::Verlet, StepperKind::Yoshida4] {
         let mut s = settings(&bed, st, None, false);

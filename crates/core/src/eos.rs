@@ -178,9 +178,6 @@ impl MieGruneisen {
         a: &ColdPoint,
         b: &ColdPoint,
     ) -> f64 {
-        if va == vb {
-            return ua;
-        }
         self.isentrope_between_inv(v0, 1.0 / v0, va, vb, ua, a, b)
     }
 

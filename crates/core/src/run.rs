@@ -236,16 +236,20 @@ pub(crate) fn energy(st: &State, props: &Properties, e0: Option<(f64, f64)>) -> 
         )
     };
     let total = kinetic + internal;
-    let relative_error = match e0 {
-        Some((e0, e_ref)) if e_ref != 0.0 => ((total - e0) / e_ref).abs(),
-        Some((e0, _)) => (total - e0).abs(),
-        None => 0.0,
-    };
     Energy {
         kinetic,
         internal,
         total,
-        relative_error,
+        relative_error: e0.map_or(0.0, |(e0, e_ref)| relative_error(total, e0, e_ref)),
+    }
+}
+
+/// |E - E0| / E_ref, or |E - E0| when E_ref = 0 (a scene with no energy at all).
+fn relative_error(total: f64, e0: f64, e_ref: f64) -> f64 {
+    if e_ref != 0.0 {
+        ((total - e0) / e_ref).abs()
+    } else {
+        (total - e0).abs()
     }
 }
 
@@ -578,41 +582,25 @@ impl Tracker {
         if bad {
             check_finite(st, t)?;
         }
-        if in_contact {
-            if self.contact_start.is_none() {
-                self.contact_start = Some(t);
-            }
-            self.contact_end = None;
-        } else if self.was_in_contact {
-            self.contact_end = Some(t);
-        }
-        self.was_in_contact = in_contact;
+        self.note_contact(t, in_contact);
         self.peak_pressure = peak_p;
         self.peak_density = peak_d;
         self.max_temperature = max_t;
         self.max_temperature_rise = max_rise;
         let total = kinetic + internal;
-        let relative_error = if self.e_ref != 0.0 {
-            ((total - self.e0) / self.e_ref).abs()
-        } else {
-            (total - self.e0).abs()
-        };
         let e = Energy {
             kinetic,
             internal,
             total,
-            relative_error,
+            relative_error: relative_error(total, self.e0, self.e_ref),
         };
-        self.max_energy_error = self.max_energy_error.max(e.relative_error);
-        self.max_momentum_error = self
-            .max_momentum_error
-            .max((p_sum - self.p0).norm() / self.p_scale);
-        self.last_energy = e;
+        self.note_errors(e, p_sum);
         Ok((e, too_long))
     }
 
-    pub(crate) fn observe(&mut self, t: f64, st: &State, ev: &Eval, props: &Properties) -> Energy {
-        let in_contact = ev.particles_in_contact > 0;
+    /// Contact start and end: the first instant with a contact, and the last instant at which
+    /// the contacts ended (cleared while a contact is on).
+    fn note_contact(&mut self, t: f64, in_contact: bool) {
         if in_contact {
             if self.contact_start.is_none() {
                 self.contact_start = Some(t);
@@ -622,6 +610,20 @@ impl Tracker {
             self.contact_end = Some(t);
         }
         self.was_in_contact = in_contact;
+    }
+
+    /// The largest energy and momentum errors so far, from this state's energy and Σ p.
+    fn note_errors(&mut self, e: Energy, p: Vector3<f64>) {
+        self.max_energy_error = self.max_energy_error.max(e.relative_error);
+        self.max_momentum_error = self
+            .max_momentum_error
+            .max((p - self.p0).norm() / self.p_scale);
+        self.last_energy = e;
+    }
+
+    pub(crate) fn observe(&mut self, t: f64, st: &State, ev: &Eval, props: &Properties) -> Energy {
+        let in_contact = ev.particles_in_contact > 0;
+        self.note_contact(t, in_contact);
         for i in 0..st.len() {
             if ev.contacts[i] > 0 {
                 self.peak_pressure = self.peak_pressure.max(ev.pressure[i]);
@@ -632,12 +634,7 @@ impl Tracker {
             self.max_temperature_rise = self.max_temperature_rise.max(temp - props.t0[i]);
         }
         let e = energy(st, props, Some((self.e0, self.e_ref)));
-        self.max_energy_error = self.max_energy_error.max(e.relative_error);
-        let p = total_momentum(&st.momentum);
-        self.max_momentum_error = self
-            .max_momentum_error
-            .max((p - self.p0).norm() / self.p_scale);
-        self.last_energy = e;
+        self.note_errors(e, total_momentum(&st.momentum));
         e
     }
 }

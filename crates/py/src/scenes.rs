@@ -97,6 +97,18 @@ fn material(py: Python<'_>, obj: &Bound<'_, PyAny>, field: &str) -> PyResult<Mat
     material_arg(py, obj, field)
 }
 
+/// `*slot = parse(arg)` when the argument was given (None keeps the core's default).
+fn set<T>(
+    slot: &mut T,
+    arg: Option<&Bound<'_, PyAny>>,
+    parse: impl FnOnce(&Bound<'_, PyAny>) -> PyResult<T>,
+) -> PyResult<()> {
+    if let Some(x) = arg {
+        *slot = parse(x)?;
+    }
+    Ok(())
+}
+
 /// Builds without the GIL (a big bed or gas takes a while) and wraps the result.
 fn finish(py: Python<'_>, build: impl FnOnce() -> CoreResult<Scene> + Send) -> PyResult<PyScene> {
     py.detach(build)
@@ -117,24 +129,16 @@ pub fn fcc_bed(
     temperature: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyScene> {
     let mut p = FccBed::default();
-    if let Some(c) = cells {
-        p.cells = self::cells(py, c, "cells")?;
-    }
-    if let Some(x) = radius {
-        p.radius = float(x, "radius")?;
-    }
-    if let Some(x) = overlap {
-        p.overlap = float(x, "overlap")?;
-    }
-    if let Some(x) = walls {
-        p.walls = bool_arg(x, "walls")?;
-    }
-    if let Some(m) = material {
-        p.material = self::material(py, m, "material")?;
-    }
-    if let Some(t) = temperature {
-        p.temperature = self::temperature(py, t)?;
-    }
+    set(&mut p.cells, cells, |c| self::cells(py, c, "cells"))?;
+    set(&mut p.radius, radius, |x| float(x, "radius"))?;
+    set(&mut p.overlap, overlap, |x| float(x, "overlap"))?;
+    set(&mut p.walls, walls, |x| bool_arg(x, "walls"))?;
+    set(&mut p.material, material, |m| {
+        self::material(py, m, "material")
+    })?;
+    set(&mut p.temperature, temperature, |t| {
+        self::temperature(py, t)
+    })?;
     finish(py, move || p.build())
 }
 
@@ -155,33 +159,23 @@ pub fn projectile_into_bed(
     temperature: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyScene> {
     let mut p = ProjectileIntoBed::default();
-    if let Some(c) = bed_cells {
-        p.bed_cells = cells(py, c, "bed_cells")?;
-    }
-    if let Some(x) = radius {
-        p.radius = float(x, "radius")?;
-    }
-    if let Some(x) = projectile_radius {
-        p.projectile_radius = float(x, "projectile_radius")?;
-    }
-    if let Some(x) = speed {
-        p.speed = float(x, "speed")?;
-    }
-    if let Some(x) = gap {
-        p.gap = float(x, "gap")?;
-    }
-    if let Some(x) = walls {
-        p.walls = bool_arg(x, "walls")?;
-    }
-    if let Some(m) = material {
-        p.material = self::material(py, m, "material")?;
-    }
-    if let Some(m) = projectile_material {
-        p.projectile_material = self::material(py, m, "projectile_material")?;
-    }
-    if let Some(t) = temperature {
-        p.temperature = self::temperature(py, t)?;
-    }
+    set(&mut p.bed_cells, bed_cells, |c| cells(py, c, "bed_cells"))?;
+    set(&mut p.radius, radius, |x| float(x, "radius"))?;
+    set(&mut p.projectile_radius, projectile_radius, |x| {
+        float(x, "projectile_radius")
+    })?;
+    set(&mut p.speed, speed, |x| float(x, "speed"))?;
+    set(&mut p.gap, gap, |x| float(x, "gap"))?;
+    set(&mut p.walls, walls, |x| bool_arg(x, "walls"))?;
+    set(&mut p.material, material, |m| {
+        self::material(py, m, "material")
+    })?;
+    set(&mut p.projectile_material, projectile_material, |m| {
+        self::material(py, m, "projectile_material")
+    })?;
+    set(&mut p.temperature, temperature, |t| {
+        self::temperature(py, t)
+    })?;
     finish(py, move || {
         // The bed's own checks name "cells"; say which argument it came from.
         p.build().map_err(|e| rename(e, &[("cells", "bed_cells")]))
@@ -228,24 +222,16 @@ pub fn chain(
     temperature: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyScene> {
     let mut p = Chain::default();
-    if let Some(x) = n {
-        p.n = size(py, x, "n", 2)?;
-    }
-    if let Some(x) = radius {
-        p.radius = float(x, "radius")?;
-    }
-    if let Some(x) = speed {
-        p.speed = float(x, "speed")?;
-    }
-    if let Some(x) = gap {
-        p.gap = float(x, "gap")?;
-    }
-    if let Some(m) = material {
-        p.material = self::material(py, m, "material")?;
-    }
-    if let Some(t) = temperature {
-        p.temperature = self::temperature(py, t)?;
-    }
+    set(&mut p.n, n, |x| size(py, x, "n", 2))?;
+    set(&mut p.radius, radius, |x| float(x, "radius"))?;
+    set(&mut p.speed, speed, |x| float(x, "speed"))?;
+    set(&mut p.gap, gap, |x| float(x, "gap"))?;
+    set(&mut p.material, material, |m| {
+        self::material(py, m, "material")
+    })?;
+    set(&mut p.temperature, temperature, |t| {
+        self::temperature(py, t)
+    })?;
     finish(py, move || p.build())
 }
 
@@ -265,30 +251,20 @@ pub fn granular_gas(
     temperature: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyScene> {
     let mut p = GranularGas::default();
-    if let Some(x) = n {
-        p.n = size(py, x, "n", 1)?;
-    }
-    if let Some(x) = radius_min {
-        p.radius_min = float(x, "radius_min")?;
-    }
-    if let Some(x) = radius_max {
-        p.radius_max = float(x, "radius_max")?;
-    }
-    if let Some(x) = volume_fraction {
-        p.volume_fraction = float(x, "volume_fraction")?;
-    }
-    if let Some(x) = rms_speed {
-        p.rms_speed = float(x, "rms_speed")?;
-    }
-    if let Some(x) = seed {
-        p.seed = count(py, x, "seed", 0)?;
-    }
-    if let Some(m) = material {
-        p.material = self::material(py, m, "material")?;
-    }
-    if let Some(t) = temperature {
-        p.temperature = self::temperature(py, t)?;
-    }
+    set(&mut p.n, n, |x| size(py, x, "n", 1))?;
+    set(&mut p.radius_min, radius_min, |x| float(x, "radius_min"))?;
+    set(&mut p.radius_max, radius_max, |x| float(x, "radius_max"))?;
+    set(&mut p.volume_fraction, volume_fraction, |x| {
+        float(x, "volume_fraction")
+    })?;
+    set(&mut p.rms_speed, rms_speed, |x| float(x, "rms_speed"))?;
+    set(&mut p.seed, seed, |x| count(py, x, "seed", 0))?;
+    set(&mut p.material, material, |m| {
+        self::material(py, m, "material")
+    })?;
+    set(&mut p.temperature, temperature, |t| {
+        self::temperature(py, t)
+    })?;
     finish(py, move || p.build())
 }
 
