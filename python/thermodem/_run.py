@@ -84,8 +84,9 @@ class Run:
     total_energy: np.ndarray
     scene: Scene
     settings: RunSettings
-    #: Metadata records of the MCAP log (`read_mcap`, or `simulate(log="x.mcap")`), else None.
-    metadata: Optional[Dict[str, Any]] = None
+    _metadata: Optional[Dict[str, Any]] = None
+    #: The MCAP log `metadata` is read from when first asked for.
+    _metadata_file: Optional[str] = None
     #: The log's `error` record when its run stopped early (`read_mcap`), else None.
     error: Optional[Dict[str, Any]] = None
 
@@ -112,6 +113,22 @@ class Run:
         final_energy [J], steps, dt [s], stepper, wall_time [s] (the stepping loop).
         """
         return copy.deepcopy(self._summary)
+
+    @property
+    def metadata(self) -> Optional[Dict[str, Any]]:
+        """Metadata records of the MCAP log (`read_mcap`, or `simulate(log="x.mcap")`), else None.
+
+        After `simulate(log=...)` they are read from the file when first asked for, so that
+        the run does not wait for the read (a tenth of a millisecond, 2 % of the paper's run).
+        """
+        if self._metadata is None and self._metadata_file is not None:
+            self._metadata = _core.inspect_mcap(self._metadata_file)["metadata"]
+            self._metadata_file = None
+        return self._metadata
+
+    @metadata.setter
+    def metadata(self, value: Optional[Dict[str, Any]]) -> None:
+        self._metadata, self._metadata_file = value, None
 
     @property
     def n_particles(self) -> int:
@@ -301,7 +318,7 @@ def simulate(
     summary = data.pop("summary")
     run = Run(data, summary, scene.copy(), data.pop("settings"))
     if mcap:
-        run.metadata = _core.inspect_mcap(str(log_path))["metadata"]
+        run._metadata_file = str(log_path)
     elif log_path is not None:
         run.save(log_path)
     return run

@@ -18,8 +18,10 @@
 //! = 10⁵: the paper's 25 μs run plays back in 2.5 s), in integer nanoseconds.
 //!
 //! Memory stays bounded whatever the run's length: the stepping thread copies each frame's
-//! values (only those the chosen channels need) into a batch of at least [`BATCH_BYTES`] or one
-//! frame; a background thread encodes, compresses and writes the other batch (through
+//! values (only those the chosen channels need) into a batch of at most [`BATCH_BYTES`] or one
+//! frame, handed over without a thread wake-up (`log/handoff.rs`); a background thread
+//! encodes, compresses and writes the other batch, and at the run's end the stepping thread
+//! writes the last frames and closes the file itself (through
 //! `log/writer.rs`, thermodem's own MCAP writer: the `mcap` crate's spends ~0.45 μs on each
 //! small message, a quarter of the paper's run for its 3003). Two batches of captured frames, one encoded
 //! message, the open chunk's records (up to [`DEFAULT_CHUNK_SIZE`] and one small message) and
@@ -28,6 +30,7 @@
 //! own) is held until it is written.
 
 pub mod foxglove;
+mod handoff;
 pub mod protobuf;
 mod read;
 mod writer;
@@ -46,8 +49,6 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
-use std::sync::mpsc::{self, Receiver, SyncSender};
-use std::thread::JoinHandle;
 
 /// Default playback scale: 1 μs of simulation is 0.1 s of log time.
 pub const DEFAULT_TIME_SCALE: f64 = 1e5;
@@ -55,13 +56,19 @@ pub const DEFAULT_TIME_SCALE: f64 = 1e5;
 pub const FORMAT: &str = "thermodem-run/1";
 /// Name of the scene attachment.
 pub const SCENE_ATTACHMENT: &str = "scene.toml";
-/// Encoded frames are handed to the writer thread in batches of at least this many bytes (or one
-/// frame, when a frame is larger), so small frames cost no thread hand-off each.
-pub const BATCH_BYTES: usize = 16 * 1024;
+/// A batch of captured frames grows to at most this many bytes (or one frame, when a frame is
+/// larger) before the stepping thread waits for the writer thread to take it: with two
+/// batches, the bound on what logging holds in memory. Batches are normally handed over much
+/// smaller, whenever the writer is free (`log/handoff.rs`); this is the slack for a writer
+/// that is late (a VM's idle core can take a millisecond to wake).
+pub const BATCH_BYTES: usize = 64 * 1024;
 /// Target uncompressed size of a zstd chunk [bytes]. Each chunk is compressed in one call when
 /// it closes: 128 KiB compresses faster and smaller than 1 MiB (zstd fits its tables to the
 /// input) and bounds the compression left for the end of a run.
 pub const DEFAULT_CHUNK_SIZE: u64 = 128 * 1024;
+/// The writer thread compresses the open chunk's records while it waits for frames once this
+/// many have gathered (a zstd block each; fewer bytes would cost ratio for little).
+const COMPRESS_AHEAD_BYTES: usize = 8 * 1024;
 
 /// The JSON schema of `/energy` messages.
 pub const ENERGY_SCHEMA: &str = r#"{
@@ -285,11 +292,6 @@ impl Batch {
     }
 }
 
-enum Job {
-    Batch(Batch),
-    Metadata(Metadata),
-}
-
 type McapWriter = writer::Writer<BufWriter<File>>;
 
 /// What the writer thread writes before the first frame.
@@ -325,8 +327,9 @@ fn energy_json(step: u64, time: f64, e: &Energy, buf: &mut Vec<u8>) {
 /// path or a full disk is reported before stepping starts. Each frame is copied on the stepping
 /// thread (only the quantities the chosen channels need) into a batch; a background thread
 /// writes the `run` metadata and the scene attachment, then encodes, compresses and writes the
-/// batches. Exactly two batches exist (one filling, one being written), so memory stays at
-/// about two captured frames plus one encoded message, whatever the run's length.
+/// batches (see [`Shared`] for how they are handed over). Exactly two batches exist (one
+/// filling, one being written), each of at most [`BATCH_BYTES`] or one frame, so memory stays
+/// at about two captured frames plus one encoded message, whatever the run's length.
 /// [`Observer::finish`] (called by [`crate::simulate`] with the outcome) writes the `summary`
 /// or `error` record and closes the file; dropping an unfinished logger does the same with an
 /// `error` record saying so.
@@ -335,9 +338,7 @@ pub struct McapLogger {
     channels: Channels,
     time_scale: f64,
     batch: Batch,
-    tx: Option<SyncSender<Job>>,
-    recycled: Receiver<Batch>,
-    worker: Option<JoinHandle<std::result::Result<(), String>>>,
+    handoff: handoff::Sender<Batch, FileState>,
     frames: u64,
     last: Option<(u64, f64)>,
     finished: bool,
@@ -412,22 +413,20 @@ impl McapLogger {
                 .temperature_range
                 .unwrap_or_else(|| default_temperature_range(scene)),
         };
-        // One slot: handing a batch over never waits for the writer to wake up; the two-batch
-        // pool (`recycled`) is what bounds memory.
-        let (tx, rx) = mpsc::sync_channel::<Job>(1);
-        let (back_tx, back_rx) = mpsc::channel::<Batch>();
+        let (mut handoff, inbox) = handoff::pair();
+        // The thread is not joined: the stepping thread closes the file itself (see
+        // `handoff`), and the thread ends by itself at its next look.
         let worker = std::thread::Builder::new()
             .name("thermodem-mcap".into())
-            .spawn(move || write_loop(w, start, rx, back_tx))
+            .spawn(move || write_loop(w, start, inbox))
             .map_err(|e| io_error(&path, format!("cannot start the writer thread: {e}")))?;
+        handoff.set_writer(worker.thread().clone());
         Ok(McapLogger {
             path,
             channels: options.channels,
             time_scale: options.time_scale,
             batch: Batch::default(),
-            tx: Some(tx),
-            recycled: back_rx,
-            worker: Some(worker),
+            handoff,
             frames: 0,
             last: None,
             finished: false,
@@ -444,61 +443,32 @@ impl McapLogger {
         self.frames
     }
 
-    /// The writer thread stopped: its error.
-    fn writer_error(&mut self) -> Error {
-        self.tx = None;
-        self.join()
-            .err()
-            .unwrap_or_else(|| io_error(&self.path, "the log writer stopped unexpectedly"))
-    }
-
-    /// Hands the current batch to the writer thread. Exactly two batches exist: this one and
-    /// the one the writer is on, so this waits until the writer hands that one back.
-    fn send_batch(&mut self) -> Result<()> {
-        if self.batch.heads.is_empty() {
-            return Ok(());
-        }
-        let Ok(next) = self.recycled.recv() else {
-            return Err(self.writer_error());
-        };
-        let batch = std::mem::replace(&mut self.batch, next);
-        self.send(Job::Batch(batch))
-    }
-
-    fn send(&mut self, job: Job) -> Result<()> {
-        let sent = match &self.tx {
-            Some(tx) => tx.send(job).is_ok(),
-            None => false,
-        };
-        if sent {
-            Ok(())
-        } else {
-            Err(self.writer_error())
+    /// Hands the current batch to the writer thread: now if `wait`, else only if the writer
+    /// is free.
+    fn hand_over(&mut self, wait: bool) -> Result<()> {
+        match self.handoff.offer(&mut self.batch, wait) {
+            Ok(_) => Ok(()),
+            Err(msg) => Err(io_error(&self.path, msg)),
         }
     }
 
-    fn join(&mut self) -> Result<()> {
-        match self.worker.take() {
-            None => Ok(()),
-            Some(h) => match h.join() {
-                Ok(Ok(())) => Ok(()),
-                Ok(Err(msg)) => Err(io_error(&self.path, msg)),
-                Err(_) => Err(io_error(&self.path, "the log writer panicked")),
-            },
-        }
-    }
-
+    /// Writes the last frames and `record` and closes the file (on this thread: see
+    /// `handoff`).
     fn close(&mut self, record: Metadata) -> Result<()> {
         if self.finished {
             return Ok(());
         }
         self.finished = true;
-        let sent = self
-            .send_batch()
-            .and_then(|()| self.send(Job::Metadata(record)));
-        self.tx = None;
-        let joined = self.join();
-        sent.and(joined)
+        self.handoff
+            .close(&mut self.batch, |file, pending, last| {
+                let written = pending
+                    .iter()
+                    .chain(std::iter::once(&*last))
+                    .try_for_each(|b| file.write(b))
+                    .and_then(|()| file.w.write_metadata(&record));
+                file.close(written)
+            })
+            .map_err(|msg| io_error(&self.path, msg))
     }
 
     fn error_record(&self, e: &Error) -> Metadata {
@@ -567,7 +537,9 @@ impl Observer for McapLogger {
         self.frames += 1;
         self.last = Some((f.step, f.time));
         if self.batch.bytes() >= BATCH_BYTES {
-            self.send_batch()?;
+            self.hand_over(true)?;
+        } else if self.handoff.hungry() {
+            self.hand_over(false)?;
         }
         Ok(())
     }
@@ -812,58 +784,85 @@ fn write_batch(
     Ok(())
 }
 
-/// The writer thread: writes the start records, then batches and records until the sender
-/// hangs up, then closes the file (summary section, footer) and flushes it.
-fn write_loop(
-    mut w: McapWriter,
-    start: Start,
-    rx: Receiver<Job>,
-    back: mpsc::Sender<Batch>,
-) -> std::result::Result<(), String> {
-    let mut result = Ok(());
-    match write_start(&mut w, &start) {
-        Ok(ids) => {
-            let [t_lo, t_hi] = start.temperature_range;
-            let scene = ids
-                .scene
-                .map(|_| foxglove::SceneEncoder::new(start.scene.radii(), t_lo, t_hi));
-            let props = Properties::from_scene(&start.scene);
-            drop(start);
-            // The second of the two batches starts out idle.
-            let _ = back.send(Batch::default());
-            let (mut buf, mut entropy) = (Vec::new(), Vec::new());
-            for job in rx.iter() {
-                let r = match job {
-                    Job::Batch(mut b) => {
-                        let r = write_batch(
-                            &mut w,
-                            ids,
-                            scene.as_ref(),
-                            &props,
-                            &b,
-                            &mut buf,
-                            &mut entropy,
-                        );
-                        b.clear();
-                        let _ = back.send(b);
-                        r
-                    }
-                    Job::Metadata(m) => w.write_metadata(&m),
-                };
-                if let Err(e) = r {
-                    result = Err(chain(&e));
-                    break;
-                }
-            }
-        }
-        Err(e) => result = Err(chain(&e)),
+/// The open file and what encoding a batch needs: the writer thread's while the run steps,
+/// the stepping thread's at its end.
+struct FileState {
+    w: McapWriter,
+    ids: Ids,
+    scene: Option<foxglove::SceneEncoder>,
+    props: Properties,
+    buf: Vec<u8>,
+    entropy: Vec<f64>,
+}
+
+impl FileState {
+    fn write(&mut self, b: &Batch) -> std::io::Result<()> {
+        write_batch(
+            &mut self.w,
+            self.ids,
+            self.scene.as_ref(),
+            &self.props,
+            b,
+            &mut self.buf,
+            &mut self.entropy,
+        )
     }
-    // Close the file whatever happened: a valid file with every frame written so far.
-    drop(rx);
-    drop(back);
-    // `finish` flushes; the file closes when `w` drops.
-    let closed = w.finish().map_err(|e| chain(&e));
-    result.and(closed)
+
+    /// Closes the file whatever `written` says (summary section, footer, flushed): a valid
+    /// file with every frame written so far.
+    fn close(&mut self, written: std::io::Result<()>) -> std::result::Result<(), String> {
+        let closed = self.w.finish();
+        written.and(closed).map_err(|e| chain(&e))
+    }
+}
+
+/// The writer thread: writes the start records, then the batches handed over, until the
+/// stepping thread takes the file over at the run's end (`handoff`). On an error it closes the
+/// file (a valid file with every frame written so far) and reports the error.
+fn write_loop(mut w: McapWriter, start: Start, inbox: handoff::Receiver<Batch, FileState>) {
+    let ids = match write_start(&mut w, &start) {
+        Ok(ids) => ids,
+        Err(e) => {
+            let _ = w.finish();
+            drop(w);
+            return inbox.failed(chain(&e));
+        }
+    };
+    let [t_lo, t_hi] = start.temperature_range;
+    let file = FileState {
+        w,
+        ids,
+        scene: ids
+            .scene
+            .map(|_| foxglove::SceneEncoder::new(start.scene.radii(), t_lo, t_hi)),
+        props: Properties::from_scene(&start.scene),
+        buf: Vec::new(),
+        entropy: Vec::new(),
+    };
+    drop(start);
+    inbox.start(file, Batch::default());
+    // Between batches, compress what the open chunk holds, so that the chunk that closes the
+    // file has little left to compress on the stepping thread's time (an error here shows up
+    // at the next write).
+    let ahead = |file: &mut FileState| {
+        let _ = file.w.compress_pending(COMPRESS_AHEAD_BYTES);
+    };
+    while let Some((mut b, mut state)) = inbox.next(ahead) {
+        let file = state
+            .as_mut()
+            .expect("started above; only a take-over removes it");
+        let written = file.write(&b);
+        if let Err(e) = written {
+            let msg = file.close(Err(e)).expect_err("an error stays an error");
+            // The file is closed: nobody may write to it again.
+            *state = None;
+            drop(state);
+            return inbox.failed(msg);
+        }
+        drop(state);
+        b.clear();
+        inbox.give_back(b);
+    }
 }
 
 /// The `run` metadata: settings, materials, particles, walls, versions. Every value is JSON.

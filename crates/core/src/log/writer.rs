@@ -288,6 +288,18 @@ impl<W: Write> Writer<W> {
         self.out.flush()
     }
 
+    /// Compresses the open chunk's pending records now, if there are at least `min_bytes`,
+    /// so that closing the chunk later has less to do (the log's writer thread calls this when
+    /// it is idle: the chunk that closes the file is compressed on the stepping thread's
+    /// time). The chunk stays open; its zstd frame gets one more block.
+    pub fn compress_pending(&mut self, min_bytes: usize) -> io::Result<()> {
+        self.check_open()?;
+        if self.level.is_none() || self.chunk.pending.len() < min_bytes {
+            return Ok(());
+        }
+        self.feed(ZSTD_EndDirective::ZSTD_e_flush)
+    }
+
     /// Registers a schema (its record goes into the open chunk); returns its id (from 1).
     pub fn add_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> io::Result<u16> {
         self.check_open()?;
@@ -368,27 +380,23 @@ impl<W: Write> Writer<W> {
         c.pending.extend_from_slice(a);
         if b.len() >= FEED_BYTES {
             // A large message: feed it from the caller's buffer rather than copying it.
-            self.feed(false)?;
+            self.feed(ZSTD_EndDirective::ZSTD_e_continue)?;
             self.chunk.crc.update(b);
             self.compress(b, ZSTD_EndDirective::ZSTD_e_continue)?;
         } else {
             self.chunk.pending.extend_from_slice(b);
             if self.chunk.pending.len() >= FEED_BYTES {
-                self.feed(false)?;
+                self.feed(ZSTD_EndDirective::ZSTD_e_continue)?;
             }
         }
         Ok(())
     }
 
-    /// Feeds the pending records to the compressor (ending the frame when `end`).
-    fn feed(&mut self, end: bool) -> io::Result<()> {
+    /// Feeds the pending records to the compressor: `e_continue` (zstd may hold them),
+    /// `e_flush` (compressed now, as a block of their own), `e_end` (the frame ends).
+    fn feed(&mut self, directive: ZSTD_EndDirective) -> io::Result<()> {
         let pending = std::mem::take(&mut self.chunk.pending);
         self.chunk.crc.update(&pending);
-        let directive = if end {
-            ZSTD_EndDirective::ZSTD_e_end
-        } else {
-            ZSTD_EndDirective::ZSTD_e_continue
-        };
         let r = self.compress(&pending, directive);
         self.chunk.pending = pending;
         self.chunk.pending.clear();
@@ -441,8 +449,8 @@ impl<W: Write> Writer<W> {
                 .compress_stream2(&mut dst, &mut src, directive)
                 .map_err(zstd_err)?;
             let done = match directive {
-                ZSTD_EndDirective::ZSTD_e_end => left == 0,
-                _ => src.pos() == input.len(),
+                ZSTD_EndDirective::ZSTD_e_continue => src.pos() == input.len(),
+                _ => left == 0,
             };
             if done {
                 return Ok(());
@@ -456,7 +464,7 @@ impl<W: Write> Writer<W> {
             return Ok(());
         }
         if self.level.is_some() {
-            self.feed(true)?;
+            self.feed(ZSTD_EndDirective::ZSTD_e_end)?;
         } else {
             let c = &mut self.chunk;
             c.crc.update(&c.data);
@@ -731,7 +739,14 @@ mod tests {
     use std::io::Cursor;
 
     /// The same records through the `mcap` crate's writer and this one.
-    fn both(level: Option<i32>, chunk_size: u64, messages: &[(u16, u64, Vec<u8>)]) -> [Vec<u8>; 2] {
+    /// `ahead`: call [`Writer::compress_pending`] with this threshold after every message, as
+    /// the log's writer thread does when idle.
+    fn both(
+        level: Option<i32>,
+        chunk_size: u64,
+        ahead: Option<usize>,
+        messages: &[(u16, u64, Vec<u8>)],
+    ) -> [Vec<u8>; 2] {
         let meta = Metadata {
             name: "run".into(),
             metadata: [
@@ -792,6 +807,9 @@ mod tests {
             };
             theirs.write_to_known_channel(&h, data).unwrap();
             ours.write_message(&h, data).unwrap();
+            if let Some(min) = ahead {
+                ours.compress_pending(min).unwrap();
+            }
         }
         let end = Metadata {
             name: "summary".into(),
@@ -821,8 +839,8 @@ mod tests {
 
     #[test]
     fn uncompressed_files_are_the_mcap_crates_byte_for_byte() {
-        for chunk_size in [1 << 20, 4096] {
-            let [theirs, ours] = both(None, chunk_size, &messages());
+        for (chunk_size, ahead) in [(1 << 20, None), (4096, None), (1 << 20, Some(1))] {
+            let [theirs, ours] = both(None, chunk_size, ahead, &messages());
             assert_eq!(theirs.len(), ours.len(), "chunk size {chunk_size}");
             assert!(theirs == ours, "chunk size {chunk_size}");
         }
@@ -831,8 +849,15 @@ mod tests {
     #[test]
     fn compressed_files_read_back_with_the_mcap_crate() {
         let msgs = messages();
-        for (level, chunk_size) in [(1, 1 << 20), (3, 4096), (1, 64 * 1024)] {
-            let [theirs, ours] = both(Some(level), chunk_size, &msgs);
+        for (level, chunk_size, ahead) in [
+            (1, 1 << 20, None),
+            (3, 4096, None),
+            (1, 64 * 1024, None),
+            // Chunks compressed ahead, in zstd blocks of one or several messages.
+            (1, 128 * 1024, Some(1)),
+            (1, 128 * 1024, Some(8192)),
+        ] {
+            let [theirs, ours] = both(Some(level), chunk_size, ahead, &msgs);
             // The summaries agree but for where the chunks end (compressed sizes differ).
             let a = mcap::Summary::read(&theirs).unwrap().unwrap();
             let b = mcap::Summary::read(&ours).unwrap().unwrap();
@@ -857,7 +882,10 @@ mod tests {
                 (m.channel.id, m.log_time, m.data.into_owned())
             })
             .collect();
-            assert_eq!(got, msgs, "level {level}, chunk size {chunk_size}");
+            assert_eq!(
+                got, msgs,
+                "level {level}, chunk size {chunk_size}, ahead {ahead:?}"
+            );
             // Every message found again through the chunk and message indexes.
             let mut indexed = Vec::new();
             for chunk in &b.chunk_indexes {
