@@ -41,6 +41,7 @@ use crate::neighbours::{self, par, NeighbourSearch};
 use crate::scene::Scene;
 use crate::state::Properties;
 use nalgebra::Vector3;
+use std::sync::Arc;
 
 /// Scenes with fewer particles run every pass on the calling thread: below this a pass takes
 /// a few tens of microseconds and handing it to a pool costs more than it saves.
@@ -159,9 +160,10 @@ fn first_fault(a: Option<(usize, Fault)>, b: Option<(usize, Fault)>) -> Option<(
     }
 }
 
-/// Runs `f` on `pool` when `par`, else on the calling thread.
+/// Runs `f` on `pool` when `par`, else on the calling thread. Called from one of the pool's
+/// own threads (inside [`in_pool`]) it runs `f` directly: no hand-off.
 fn on_pool<R: Send>(
-    pool: &Option<rayon::ThreadPool>,
+    pool: &Option<Arc<rayon::ThreadPool>>,
     par: bool,
     f: impl FnOnce() -> R + Send,
 ) -> R {
@@ -169,6 +171,21 @@ fn on_pool<R: Send>(
         Some(p) if par => p.install(f),
         _ => f(),
     }
+}
+
+/// Runs `f` on one of `pool`'s threads (on the calling thread without a pool), waiting for it.
+///
+/// Every pass hands its work to the pool with [`rayon::ThreadPool::install`] when called from
+/// outside it: the calling thread sleeps and a pool thread wakes, twice per pass. On the
+/// development VM a wake-up costs ~25 μs to the waker and 50–100 μs before the sleeper runs,
+/// and a velocity-Verlet step has five passes, so for a 32 000-sphere bed (1.6 ms a step on
+/// two threads) the hand-offs were a quarter of the step. The run loop therefore runs whole
+/// batches of steps through this, and the passes inside find themselves on the pool already.
+pub(crate) fn in_pool<R: Send>(
+    pool: &Option<Arc<rayon::ThreadPool>>,
+    f: impl FnOnce() -> R + Send,
+) -> R {
+    on_pool(pool, true, f)
 }
 
 /// Everything constant during a run plus the neighbour search: evaluates the dynamics.
@@ -188,7 +205,7 @@ pub struct Model {
     /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
     /// division (the same bits as computing them per pair).
     uniform: Option<(f64, f64)>,
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<Arc<rayon::ThreadPool>>,
     threads: usize,
 }
 
@@ -238,8 +255,13 @@ impl Model {
             .build()
             .map_err(|e| Error::invalid("threads", format!("{threads:?}"), e.to_string()))?;
         self.threads = pool.current_num_threads();
-        self.pool = (self.threads > 1).then_some(pool);
+        self.pool = (self.threads > 1).then(|| Arc::new(pool));
         Ok(())
+    }
+
+    /// The model's thread pool (`None`: the calling thread), for [`in_pool`].
+    pub(crate) fn pool(&self) -> Option<Arc<rayon::ThreadPool>> {
+        self.pool.clone()
     }
 
     /// The number of threads the passes use (1 until [`Model::set_threads`]).

@@ -301,8 +301,10 @@ impl Frame<'_> {
 pub trait Observer {
     /// Called for each recorded frame.
     fn frame(&mut self, frame: &Frame<'_>) -> Result<()>;
-    /// Polled once per step; returning true stops the run with [`Error::Interrupted`].
-    /// Implementations should rate-limit any expensive check.
+    /// Polled before each batch of steps (a batch ends at a recorded frame or after
+    /// [`BATCH_TIME`], 20 ms; the event-driven runs poll once per step); returning true stops
+    /// the run with [`Error::Interrupted`]. Implementations should rate-limit any expensive
+    /// check.
     fn interrupted(&mut self) -> bool {
         false
     }
@@ -842,6 +844,10 @@ pub(crate) fn check_step_length(
     Ok(())
 }
 
+/// The run loop steps at most this long between two calls of [`Observer::interrupted`] (and
+/// between recorded frames it steps in batches of this length: see `run_loop`).
+const BATCH_TIME: std::time::Duration = std::time::Duration::from_millis(20);
+
 /// Runs `scene` with `settings`, handing recorded frames to `observer`.
 pub fn simulate(
     scene: &Scene,
@@ -885,7 +891,7 @@ pub fn simulate_with(
     Ok(summary)
 }
 
-fn run_loop<S: Stepper>(
+fn run_loop<S: Stepper + Send>(
     scene: &Scene,
     settings: &RunSettings,
     mut model: Model,
@@ -940,29 +946,50 @@ fn run_loop<S: Stepper>(
         energy: e,
     })?;
     let clock = std::time::Instant::now();
-    let mut t = 0.0;
-    for k in 1..=n_steps {
+    let pool = model.pool();
+    let record_every = settings.record_every;
+    let (mut k, mut t) = (0u64, 0.0);
+    while k < n_steps {
         if observer.interrupted() {
-            return Err(Error::Interrupted {
-                time: t,
-                steps: k - 1,
-            });
+            return Err(Error::Interrupted { time: t, steps: k });
         }
-        let t_next = if k == n_steps { t_end } else { k as f64 * dt };
-        stepper.step(&mut model, &mut st, &mut ev, t, t_next - t)?;
-        t = t_next;
-        // One sweep: finiteness, tracking and the next step's length.
-        let next = (k < n_steps).then_some((has_walls, dt));
-        let (e, too_long) = tracker.observe_step(&model, t, &st, &ev, &props_snapshot, next)?;
-        if let Some(tol) = settings.energy_tolerance {
-            if e.relative_error > tol {
-                return Err(energy_drift(&ev, t, e.relative_error, tol, dt));
-            }
-        }
-        if too_long {
-            check_step_length(&st, &props_snapshot, has_walls, t, dt)?;
-        }
-        if k % settings.record_every == 0 || k == n_steps {
+        // The steps up to the next recorded frame, or [`BATCH_TIME`] of them, in one go on the
+        // model's pool (`model::in_pool`): the stepping thread hands the passes to the pool's
+        // threads once per batch rather than once per pass. Observers are called between
+        // batches, on the calling thread.
+        let until = (k / record_every + 1)
+            .saturating_mul(record_every)
+            .min(n_steps);
+        let (st_ref, ev_ref, model_ref) = (&mut st, &mut ev, &mut model);
+        let (stepper_ref, tracker_ref, props) = (&mut stepper, &mut tracker, &props_snapshot);
+        let (k_done, t_done, e) =
+            crate::model::in_pool(&pool, || -> Result<(u64, f64, Energy)> {
+                let started = std::time::Instant::now();
+                let (mut k, mut t) = (k, t);
+                loop {
+                    k += 1;
+                    let t_next = if k == n_steps { t_end } else { k as f64 * dt };
+                    stepper_ref.step(model_ref, st_ref, ev_ref, t, t_next - t)?;
+                    t = t_next;
+                    // One sweep: finiteness, tracking and the next step's length.
+                    let next = (k < n_steps).then_some((has_walls, dt));
+                    let (e, too_long) =
+                        tracker_ref.observe_step(model_ref, t, st_ref, ev_ref, props, next)?;
+                    if let Some(tol) = settings.energy_tolerance {
+                        if e.relative_error > tol {
+                            return Err(energy_drift(ev_ref, t, e.relative_error, tol, dt));
+                        }
+                    }
+                    if too_long {
+                        check_step_length(st_ref, props, has_walls, t, dt)?;
+                    }
+                    if k == until || (k % 16 == 0 && started.elapsed() >= BATCH_TIME) {
+                        return Ok((k, t, e));
+                    }
+                }
+            })?;
+        (k, t) = (k_done, t_done);
+        if k % record_every == 0 || k == n_steps {
             observer.frame(&Frame {
                 step: k,
                 time: t,
