@@ -435,8 +435,14 @@ impl Model {
                 &|a, b| (a.0 + b.0, first_fault(a.1, b.1)),
             );
             slots.geom_for = Some((pos.as_ptr() as usize, pos.len()));
-            par::gather(par, &mut ev.volume, &slots.volume, &lists.slot);
-            par::gather(par, &mut ev.contacts, &slots.contacts, &lists.slot);
+            par::gather2(
+                par,
+                &mut ev.volume,
+                &slots.volume,
+                &mut ev.contacts,
+                &slots.contacts,
+                &lists.slot,
+            );
             result
         });
         ev.particles_in_contact = in_contact;
@@ -751,8 +757,12 @@ impl Model {
                     |_, _| (),
                 );
             }
-            slots.contacts.resize(n, 0);
-            par::gather(par, &mut slots.contacts, &ev.contacts, order);
+            if !cached {
+                // With the geometry cached, `slots.contacts` holds this evaluation's counts
+                // already: the volume pass wrote them (and `ev.contacts` from them).
+                slots.contacts.resize(n, 0);
+                par::gather(par, &mut slots.contacts, &ev.contacts, order);
+            }
             if with_rate {
                 slots.vel.resize(n, Vector3::zeros());
                 let inv_mass = &props.inv_mass;

@@ -141,6 +141,31 @@ pub(crate) fn gather<T: Copy + Send + Sync>(par: bool, out: &mut [T], src: &[T],
     )
 }
 
+/// `out_a[k] = src_a[idx[k]]` and `out_b[k] = src_b[idx[k]]` in one pass (one parallel region
+/// instead of two: on two threads each region boundary may cost a wake-up).
+pub(crate) fn gather2<T: Copy + Send + Sync, U: Copy + Send + Sync>(
+    par: bool,
+    out_a: &mut [T],
+    src_a: &[T],
+    out_b: &mut [U],
+    src_b: &[U],
+    idx: &[u32],
+) {
+    chunks2(
+        par,
+        out_a,
+        out_b,
+        |o, a, b| {
+            for ((x, y), &k) in a.iter_mut().zip(b.iter_mut()).zip(&idx[o..]) {
+                *x = src_a[k as usize];
+                *y = src_b[k as usize];
+            }
+        },
+        || (),
+        |_, _| (),
+    )
+}
+
 /// Runs `f(first_slot, a, b, e)` over chunks of slots, where `a` and `b` hold one item per
 /// slot and `e` one item per list entry (CSR `start`, as in [`super::NeighbourLists`]): each
 /// chunk gets its slots' items and exactly its slots' entries. Reduces with `red`. Splits
