@@ -301,8 +301,8 @@ impl Frame<'_> {
 pub trait Observer {
     /// Called for each recorded frame.
     fn frame(&mut self, frame: &Frame<'_>) -> Result<()>;
-    /// Polled before each batch of steps (a batch ends at a recorded frame or after
-    /// [`BATCH_TIME`], 20 ms; the event-driven runs poll once per step); returning true stops
+    /// Polled before each batch of steps (a batch ends at a recorded frame or after 20 ms of
+    /// stepping; the event-driven runs poll once per step); returning true stops
     /// the run with [`Error::Interrupted`]. Implementations should rate-limit any expensive
     /// check.
     fn interrupted(&mut self) -> bool {
