@@ -22,7 +22,7 @@
 //! * At the end the stepping thread does not wake the writer and wait for it (two wake-ups,
 //!   ~0.2 ms): it waits only for a batch the writer is in the middle of, then takes the
 //!   writer's state (the open file, behind a mutex the writer holds only while it writes a
-//!   batch) and writes the last batches and the closing records itself. The writer thread
+//!   batch or compresses ahead) and writes the last batches and the closing records itself. The writer thread
 //!   finds the state gone at its next look and ends on its own; nobody joins it.
 
 use std::cell::Cell;
