@@ -14,18 +14,26 @@
 use proptest::prelude::*;
 use thermodem::{simulate, Error, Frame, Observer, RunSettings, Scene, StepperKind};
 
-/// Stops a run after `left` polls (one per step): a fixed-step run of 50 steps that needs more
-/// is hung.
+/// Stops a run once it has taken `left` steps (as the run loop reports them through
+/// `Observer::progress`): a fixed-step run of 50 steps that needs more is hung.
 struct Capped {
     left: u64,
+    steps: u64,
+}
+impl Capped {
+    fn new(left: u64) -> Capped {
+        Capped { left, steps: 0 }
+    }
 }
 impl Observer for Capped {
     fn frame(&mut self, _: &Frame<'_>) -> thermodem::Result<()> {
         Ok(())
     }
+    fn progress(&mut self, steps_done: u64) {
+        self.steps = steps_done;
+    }
     fn interrupted(&mut self) -> bool {
-        self.left = self.left.saturating_sub(1);
-        self.left == 0
+        self.steps >= self.left
     }
 }
 
@@ -221,7 +229,7 @@ fn load_and_run(text: &str) -> Result<Scene, Error> {
 /// Runs `scene`: any outcome is fine, as long as it is an outcome (no panic, no hang), and a
 /// run that succeeds reports only finite numbers.
 fn check_outcome(scene: &Scene, settings: &RunSettings, may_be_stopped: bool) {
-    let outcome = simulate(scene, settings, &mut Capped { left: 200_000 });
+    let outcome = simulate(scene, settings, &mut Capped::new(200_000));
     assert!(
         may_be_stopped || !matches!(outcome, Err(Error::Interrupted { .. })),
         "the run hung: {settings:?}"

@@ -13,17 +13,26 @@ fn tc(r: f64) -> f64 {
     std::f64::consts::PI * r / (3.0 * Material::steel_4340().sound_speed)
 }
 
-/// Stops a run after `left` steps: a run that needs more is hung.
+/// Stops a run once it has taken `left` steps (as the run loop reports them through
+/// `Observer::progress`): a run that needs more is hung.
 struct Capped {
     left: u64,
+    steps: u64,
+}
+impl Capped {
+    fn new(left: u64) -> Capped {
+        Capped { left, steps: 0 }
+    }
 }
 impl Observer for Capped {
     fn frame(&mut self, _: &Frame<'_>) -> thermodem::Result<()> {
         Ok(())
     }
+    fn progress(&mut self, steps_done: u64) {
+        self.steps = steps_done;
+    }
     fn interrupted(&mut self) -> bool {
-        self.left = self.left.saturating_sub(1);
-        self.left == 0
+        self.steps >= self.left
     }
 }
 
@@ -96,7 +105,7 @@ fn events_step_longer_than_contact_terminates() {
         for f in [1.0, 1.5, 2.0] {
             let mut s = settings(&paper, st, Some(f * tc(0.02)), true);
             s.energy_tolerance = None;
-            match simulate(&paper, &s, &mut Capped { left: 100_000 }) {
+            match simulate(&paper, &s, &mut Capped::new(100_000)) {
                 Ok(sum) => {
                     assert!(sum.steps < 100, "{st} dt = {f} t_c: {} steps", sum.steps);
                     assert!(summary_is_finite(&sum), "{sum:?}");
@@ -124,7 +133,7 @@ fn bed_zero_gap_touch_terminates() {
         let mut s = settings(&bed, st, Some(f * tc(1e-3)), true);
         s.t_end = 4.0 * tc(1e-3);
         s.energy_tolerance = None;
-        let sum = simulate(&bed, &s, &mut Capped { left: 100_000 })
+        let sum = simulate(&bed, &s, &mut Capped::new(100_000))
             .unwrap_or_else(|e| panic!("{st} at {f} t_c: {e}"));
         assert!(sum.steps < 10_000, "{st}: {} steps", sum.steps);
         assert!(summary_is_finite(&sum));
@@ -138,7 +147,7 @@ fn bed_event_driven_terminates() {
     let bed = bed(2, 1e-3);
     let mut s = settings(&bed, StepperKind::Rk4, Some(1e-2 * tc(1e-3)), true);
     s.t_end = 4.0 * tc(1e-3);
-    let sum = simulate(&bed, &s, &mut Capped { left: 100_000 }).unwrap();
+    let sum = simulate(&bed, &s, &mut Capped::new(100_000)).unwrap();
     // Event location keeps the energy where a fixed step at the same dt loses 6e-3
     // (docs/STABILITY.md): measured 5e-7.
     assert!(sum.max_energy_error < 1e-5, "{}", sum.max_energy_error);
@@ -158,7 +167,7 @@ fn event_chatter_at_zero_gap_terminates() {
         s.energy_tolerance = None;
         // Past the limit the run may finish (with a large energy error: no tolerance) or stop
         // on a numerical error; it may not run into the step cap.
-        match simulate(&bed, &s, &mut Capped { left: 100_000 }) {
+        match simulate(&bed, &s, &mut Capped::new(100_000)) {
             Ok(sum) => {
                 assert!(sum.steps < 50_000, "{f}: {} steps", sum.steps);
                 assert!(summary_is_finite(&sum));
@@ -308,7 +317,7 @@ fn past_the_limit_errors_are_named() {
                 for tol in [Some(1e-3), None] {
                     let mut s = settings(&paper, st, Some(f * tc(0.02)), events);
                     s.energy_tolerance = tol;
-                    match simulate(&paper, &s, &mut Capped { left: 100_000 }) {
+                    match simulate(&paper, &s, &mut Capped::new(100_000)) {
                         Ok(sum) => {
                             assert!(summary_is_finite(&sum), "{st} {f}: {sum:?}");
                             if let Some(tol) = tol {
@@ -616,5 +625,61 @@ fn free_flight_errors_are_exactly_zero_past_one_chunk() {
         assert!(sum.contact_start.is_none());
         assert_eq!(sum.max_momentum_error, 0.0, "{st}");
         assert_eq!(sum.max_energy_error, 0.0, "{st}");
+    }
+}
+
+/// `Observer::progress` reports the steps actually taken, before each poll: the fixed-step loop
+/// polls once per batch (a batch ends at a recorded frame or after 20 ms of stepping), so a
+/// progress display cannot count polls.
+#[test]
+fn progress_reports_the_steps_taken() {
+    struct Seen {
+        progress: Vec<u64>,
+        frames: Vec<u64>,
+        polls: u64,
+    }
+    impl Observer for Seen {
+        fn frame(&mut self, f: &Frame<'_>) -> thermodem::Result<()> {
+            self.frames.push(f.step);
+            Ok(())
+        }
+        fn progress(&mut self, steps_done: u64) {
+            self.progress.push(steps_done);
+        }
+        fn interrupted(&mut self) -> bool {
+            self.polls += 1;
+            false
+        }
+    }
+    let paper = Scene::paper();
+    for stepper in [StepperKind::Rk4, StepperKind::Verlet] {
+        let s = RunSettings {
+            stepper,
+            record_every: 1000,
+            ..paper.run.clone()
+        };
+        let mut seen = Seen {
+            progress: Vec::new(),
+            frames: Vec::new(),
+            polls: 0,
+        };
+        let sum = simulate(&paper, &s, &mut seen).unwrap();
+        assert_eq!(sum.steps, 25_000);
+        // One report per poll, starting at 0, increasing, never past the run.
+        assert_eq!(seen.progress.len() as u64, seen.polls);
+        assert_eq!(seen.progress[0], 0);
+        assert!(
+            seen.progress.windows(2).all(|w| w[0] < w[1]),
+            "{:?}",
+            seen.progress
+        );
+        assert!(*seen.progress.last().unwrap() < sum.steps);
+        // Every recorded frame but the last is followed by a poll at its step.
+        for &k in &seen.frames[..seen.frames.len() - 1] {
+            assert!(
+                seen.progress.contains(&k),
+                "{stepper:?}: no poll at frame step {k}"
+            );
+        }
     }
 }

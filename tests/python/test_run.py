@@ -119,6 +119,10 @@ def test_progress_callback_sees_monotone_steps() -> None:
     assert len(calls) >= 3  # a 2-million-step run takes longer than one 50 ms interval
     done = [c[0] for c in calls]
     assert done == sorted(done)
+    # Reports are steps taken, not polls (the engine polls once per batch of steps): 50 ms
+    # into a run of 0.2-microsecond steps is ~10^5 steps; fewer than 1000 would mean a report
+    # counted something else.
+    assert all(d >= 1000 for d in done[1:-1]), done
 
 
 def test_progress_bar_with_tqdm(capsys: pytest.CaptureFixture) -> None:

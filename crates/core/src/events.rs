@@ -842,6 +842,7 @@ pub fn run_events(
     let clock = std::time::Instant::now();
     let max_steps: u64 = 1 << 40;
     while t < t_end {
+        observer.progress(steps);
         if observer.interrupted() {
             return Err(Error::Interrupted { time: t, steps });
         }

@@ -308,6 +308,9 @@ pub trait Observer {
     fn interrupted(&mut self) -> bool {
         false
     }
+    /// Called right before each [`Observer::interrupted`] poll with the number of steps taken
+    /// so far (for progress displays: polls are not one per step).
+    fn progress(&mut self, _steps_done: u64) {}
     /// Called once at the end, with the summary or the error that stopped the run.
     fn finish(&mut self, _outcome: std::result::Result<&Summary, &Error>) -> Result<()> {
         Ok(())
@@ -331,6 +334,10 @@ impl Observer for Tee<'_> {
     }
     fn interrupted(&mut self) -> bool {
         self.0.interrupted() || self.1.interrupted()
+    }
+    fn progress(&mut self, steps_done: u64) {
+        self.0.progress(steps_done);
+        self.1.progress(steps_done);
     }
     fn finish(&mut self, outcome: std::result::Result<&Summary, &Error>) -> Result<()> {
         let a = self.0.finish(outcome);
@@ -950,6 +957,7 @@ fn run_loop<S: Stepper + Send>(
     let record_every = settings.record_every;
     let (mut k, mut t) = (0u64, 0.0);
     while k < n_steps {
+        observer.progress(k);
         if observer.interrupted() {
             return Err(Error::Interrupted { time: t, steps: k });
         }

@@ -26,7 +26,8 @@ struct PyObserver {
     rec: Recorder,
     progress: Option<Py<PyAny>>,
     total_steps: u64,
-    polls: u64,
+    /// Steps taken so far, as the run loop reports them ([`Observer::progress`]).
+    steps_done: u64,
     countdown: u32,
     stride: u32,
     last_clock: Instant,
@@ -43,7 +44,7 @@ impl PyObserver {
             rec: Recorder::default(),
             progress,
             total_steps,
-            polls: 0,
+            steps_done: 0,
             countdown: 1,
             stride: 1,
             last_clock: now,
@@ -54,7 +55,7 @@ impl PyObserver {
 
     /// Attaches to Python: runs pending signal handlers and reports progress.
     fn poll_python(&mut self) -> bool {
-        let done = self.polls.saturating_sub(1);
+        let done = self.steps_done;
         let total = self.total_steps;
         let progress = &self.progress;
         let outcome = Python::attach(|py| -> PyResult<()> {
@@ -79,9 +80,13 @@ impl Observer for PyObserver {
         self.rec.frame(frame)
     }
 
+    fn progress(&mut self, steps_done: u64) {
+        self.steps_done = steps_done;
+    }
+
     fn interrupted(&mut self) -> bool {
-        // Called once per step: count, and look at the clock only every `stride` steps.
-        self.polls += 1;
+        // Called before each batch of steps (once per step in event-driven runs): look at the
+        // clock only every `stride` calls.
         self.countdown -= 1;
         if self.countdown > 0 {
             return false;
