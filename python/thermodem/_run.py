@@ -85,8 +85,10 @@ class Run:
     scene: Scene
     settings: RunSettings
     _metadata: Optional[Dict[str, Any]] = None
-    #: The MCAP log `metadata` is read from when first asked for.
+    #: The MCAP log `metadata` is read from when first asked for, and its identity
+    #: (inode, size, mtime) when the run closed it.
     _metadata_file: Optional[str] = None
+    _metadata_stamp: Optional[tuple] = None
     #: The log's `error` record when its run stopped early (`read_mcap`), else None.
     error: Optional[Dict[str, Any]] = None
 
@@ -122,7 +124,16 @@ class Run:
         the run does not wait for the read (a tenth of a millisecond, 2 % of the paper's run).
         """
         if self._metadata is None and self._metadata_file is not None:
-            self._metadata = _core.inspect_mcap(self._metadata_file)["metadata"]
+            path = self._metadata_file
+            try:
+                stamp = _file_stamp(path)
+            except OSError as e:
+                raise _file_error(Path(path), e) from None
+            if stamp != self._metadata_stamp:
+                raise _core.FileError(
+                    0, "the log file has changed since this run wrote it "
+                    "(read the new one with thermodem.read_mcap)", path)
+            self._metadata = _core.inspect_mcap(path)["metadata"]
             self._metadata_file = None
         return self._metadata
 
@@ -194,6 +205,12 @@ def _same_summary(a: Dict[str, Any], b: Dict[str, Any]) -> bool:
 
 def _file_error(path: Path, e: OSError) -> Exception:
     return _core.FileError(e.errno, e.strerror or str(e), str(path))
+
+
+def _file_stamp(path: str) -> tuple:
+    """What identifies a file's contents cheaply: inode, size, modification time [ns]."""
+    st = os.stat(path)
+    return (st.st_ino, st.st_size, st.st_mtime_ns)
 
 
 def _log_path(path: PathLike) -> Path:
@@ -319,6 +336,7 @@ def simulate(
     run = Run(data, summary, scene.copy(), data.pop("settings"))
     if mcap:
         run._metadata_file = str(log_path)
+        run._metadata_stamp = _file_stamp(run._metadata_file)
     elif log_path is not None:
         run.save(log_path)
     return run

@@ -287,3 +287,19 @@ def test_cli_logs_and_inspects(tmp_path: Path) -> None:
 
     bad = cli("inspect", str(tmp_path / "nope.mcap"))
     assert bad.returncode == 1 and "nope.mcap" in bad.stderr
+
+
+def test_run_metadata_is_read_lazily_and_never_from_another_run(tmp_path: Path) -> None:
+    path = tmp_path / "lazy.mcap"
+    first = td.simulate(td.Scene.paper(), t_end=2e-6, log=path)
+    assert first.metadata["run"]["t_end"] == 2e-6 and "summary" in first.metadata
+    second = td.simulate(td.Scene.paper(), t_end=3e-6, log=path)
+    # The same path rewritten by another run: the second run reads its own file...
+    third = td.simulate(td.Scene.paper(), t_end=4e-6, log=tmp_path / "other.mcap")
+    assert third.metadata["run"]["t_end"] == 4e-6
+    # ...and a run whose file was replaced says so rather than return the other run's records.
+    stale = td.simulate(td.Scene.paper(), t_end=5e-6, log=tmp_path / "stale.mcap")
+    td.simulate(td.Scene.paper(), t_end=6e-6, log=tmp_path / "stale.mcap")
+    with pytest.raises(td.FileError, match="changed since this run wrote it"):
+        stale.metadata
+    assert second.metadata["run"]["t_end"] == 3e-6

@@ -301,8 +301,9 @@ impl Frame<'_> {
 pub trait Observer {
     /// Called for each recorded frame.
     fn frame(&mut self, frame: &Frame<'_>) -> Result<()>;
-    /// Polled before each batch of steps (a batch ends at a recorded frame or after 20 ms of
-    /// stepping; the event-driven runs poll once per step); returning true stops
+    /// Polled before each batch of steps (a batch ends at a recorded frame or at the first
+    /// step that ends 20 ms or more after the batch began; the event-driven runs poll once per
+    /// step); returning true stops
     /// the run with [`Error::Interrupted`]. Implementations should rate-limit any expensive
     /// check.
     fn interrupted(&mut self) -> bool {
@@ -955,6 +956,10 @@ fn run_loop<S: Stepper + Send>(
     let clock = std::time::Instant::now();
     let pool = model.pool();
     let record_every = settings.record_every;
+    // Steps between two looks at the batch's clock: every step for scenes whose steps may be
+    // slow (a 10⁶-sphere step takes ~0.1 s, and a batch must end within ~20 ms of its last
+    // step), every 16 for small ones, whose steps take well under a microsecond.
+    let clock_stride: u64 = if st.len() >= 256 { 1 } else { 16 };
     let (mut k, mut t) = (0u64, 0.0);
     while k < n_steps {
         observer.progress(k);
@@ -991,7 +996,7 @@ fn run_loop<S: Stepper + Send>(
                     if too_long {
                         check_step_length(st_ref, props, has_walls, t, dt)?;
                     }
-                    if k == until || (k % 16 == 0 && started.elapsed() >= BATCH_TIME) {
+                    if k == until || (k % clock_stride == 0 && started.elapsed() >= BATCH_TIME) {
                         return Ok((k, t, e));
                     }
                 }

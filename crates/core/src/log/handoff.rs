@@ -37,6 +37,8 @@ pub(super) const POLL_MIN: Duration = Duration::from_micros(200);
 pub(super) const POLL_MAX: Duration = Duration::from_micros(3200);
 /// …and after this many empty looks at the longest interval it sleeps until woken.
 pub(super) const IDLE_POLLS: u32 = 10;
+/// The error of a hand-off after the end.
+const CLOSED: &str = "the log is already closed";
 /// The stepping thread spins this long for the writer before it sleeps.
 pub(super) const SPIN: Duration = Duration::from_millis(2);
 
@@ -162,7 +164,7 @@ impl<B, S> Sender<B, S> {
         loop {
             let seen = shared.epoch.load(Ordering::SeqCst);
             let mut x = shared.lock();
-            if ready(&x) || x.stopped.is_some() {
+            if ready(&x) || x.stopped.is_some() || x.taken_over {
                 return x;
             }
             if Instant::now() < deadline {
@@ -202,6 +204,9 @@ impl<B, S> Sender<B, S> {
         if let Some(e) = &x.stopped {
             return Err(e.clone());
         }
+        if x.taken_over {
+            return Err(CLOSED.into());
+        }
         if !matches!(x.other, Other::Empty(_)) {
             return Ok(false);
         }
@@ -231,6 +236,9 @@ impl<B, S> Sender<B, S> {
         let mut x = self.wait_until(|x| !matches!(x.other, Other::Writing));
         if let Some(e) = &x.stopped {
             return Err(e.clone());
+        }
+        if x.taken_over {
+            return Err(CLOSED.into());
         }
         x.taken_over = true;
         let pending = match std::mem::replace(&mut x.other, Other::Writing) {
@@ -272,6 +280,12 @@ impl<B, S> Receiver<B, S> {
         self.shared.changed(&mut x);
     }
 
+    /// Whether [`Receiver::take`] would find a batch or the take-over.
+    fn has_work(&self) -> bool {
+        let x = self.shared.lock();
+        x.taken_over || matches!(x.other, Other::Full(_))
+    }
+
     /// A batch handed over, `Some(None)` for none yet, `None` once the stepping thread has
     /// taken over.
     fn take(&self) -> Option<Option<B>> {
@@ -297,7 +311,7 @@ impl<B, S> Receiver<B, S> {
         &self,
         mut idle: impl FnMut(&mut S),
     ) -> Option<(B, MutexGuard<'_, Option<S>>)> {
-        // 50 μs, 100 μs, … 1.6 ms, then IDLE_POLLS more looks at 1.6 ms.
+        // 200 μs, 400 μs, … 3.2 ms, then IDLE_POLLS more looks at 3.2 ms.
         const BACK_OFF: u32 = POLL_MAX.as_micros().ilog2() - POLL_MIN.as_micros().ilog2();
         let shared = &*self.shared;
         let lock_state = || shared.state.lock().unwrap_or_else(|e| e.into_inner());
@@ -322,9 +336,11 @@ impl<B, S> Receiver<B, S> {
             let idle = self.idle_polls.get();
             if idle >= BACK_OFF + IDLE_POLLS {
                 shared.asleep.store(true, Ordering::SeqCst);
+                #[cfg(test)]
+                tests::pause_before_sleep();
                 // A batch handed over before `asleep` was set would wait for a wake-up that
-                // never comes: look once more.
-                if !matches!(self.take(), Some(None)) {
+                // never comes: look once more (without taking it: the top of the loop does).
+                if self.has_work() {
                     shared.asleep.store(false, Ordering::SeqCst);
                     shared.parked.store(false, Ordering::SeqCst);
                     self.idle_polls.set(0);
@@ -364,6 +380,73 @@ impl<B, S> Drop for Receiver<B, S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::atomic::AtomicU64;
+
+    /// Test hook: how long the writer pauses between marking itself asleep and its last look
+    /// [μs], to widen that window.
+    static PAUSE_BEFORE_SLEEP_US: AtomicU64 = AtomicU64::new(0);
+
+    pub(super) fn pause_before_sleep() {
+        let us = PAUSE_BEFORE_SLEEP_US.load(Ordering::SeqCst);
+        if us > 0 {
+            std::thread::sleep(Duration::from_micros(us));
+        }
+    }
+
+    /// A batch handed over while the writer is going to sleep (after it marked itself asleep,
+    /// before its last look) is written, not dropped; the run does not hang (found in review:
+    /// the last look took the batch and threw it away).
+    #[test]
+    fn a_batch_handed_over_as_the_writer_falls_asleep_is_written() {
+        PAUSE_BEFORE_SLEEP_US.store(30_000, Ordering::SeqCst);
+        let (mut tx, rx) = pair::<Vec<u32>, Seen>();
+        let shared = Arc::clone(&tx.shared);
+        let w = std::thread::spawn(move || writer(rx, Duration::ZERO));
+        tx.set_writer(w.thread().clone());
+        // The writer backs off (200 μs … 3.2 ms, ~35 ms in all), then marks itself asleep.
+        while !shared.asleep.load(Ordering::SeqCst) {
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        let mut batch = vec![1, 2, 3];
+        assert!(tx.offer(&mut batch, false).unwrap());
+        // Let the writer finish its pause and its last look before the end comes.
+        std::thread::sleep(Duration::from_millis(60));
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let mut seen = Vec::new();
+            let mut last = vec![4];
+            let r = tx.close(&mut last, |state, pending, last| {
+                state.extend(pending.unwrap_or_default());
+                state.append(last);
+                seen = std::mem::take(state);
+                Ok(())
+            });
+            let _ = done_tx.send((r, seen));
+        });
+        let (r, seen) = done_rx
+            .recv_timeout(Duration::from_secs(5))
+            .expect("close hung: the handed-over batch was dropped");
+        PAUSE_BEFORE_SLEEP_US.store(0, Ordering::SeqCst);
+        assert_eq!(r, Ok(()));
+        assert_eq!(seen, vec![1, 2, 3, 4]);
+        w.join().unwrap();
+    }
+
+    /// After the end, the hand-off says so instead of waiting.
+    #[test]
+    fn a_second_close_is_an_error_not_a_wait() {
+        let (mut tx, rx) = pair::<Vec<u32>, Seen>();
+        let w = std::thread::spawn(move || writer(rx, Duration::ZERO));
+        tx.set_writer(w.thread().clone());
+        let mut batch = vec![1];
+        assert_eq!(tx.close(&mut batch, |_, _, _| Ok(())), Ok(()));
+        assert_eq!(
+            tx.close(&mut batch, |_, _, _| Ok(())),
+            Err(CLOSED.to_string())
+        );
+        assert_eq!(tx.offer(&mut batch, true), Err(CLOSED.to_string()));
+        w.join().unwrap();
+    }
 
     /// The writer's state in the tests: what it has written.
     type Seen = Vec<u32>;

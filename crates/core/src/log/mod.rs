@@ -56,8 +56,8 @@ pub const DEFAULT_TIME_SCALE: f64 = 1e5;
 pub const FORMAT: &str = "thermodem-run/1";
 /// Name of the scene attachment.
 pub const SCENE_ATTACHMENT: &str = "scene.toml";
-/// A batch of captured frames grows to at most this many bytes (or one frame, when a frame is
-/// larger) before the stepping thread waits for the writer thread to take it: with two
+/// A batch of captured frames grows until it holds at least this many bytes (at most this
+/// plus one frame) before the stepping thread waits for the writer thread to take it: with two
 /// batches, the bound on what logging holds in memory. Batches are normally handed over much
 /// smaller, whenever the writer is free (`log/handoff.rs`); this is the slack for a writer
 /// that is late (a VM's idle core can take a millisecond to wake).
@@ -328,7 +328,7 @@ fn energy_json(step: u64, time: f64, e: &Energy, buf: &mut Vec<u8>) {
 /// thread (only the quantities the chosen channels need) into a batch; a background thread
 /// writes the `run` metadata and the scene attachment, then encodes, compresses and writes the
 /// batches (see [`Shared`] for how they are handed over). Exactly two batches exist (one
-/// filling, one being written), each of at most [`BATCH_BYTES`] or one frame, so memory stays
+/// filling, one being written), each of at most [`BATCH_BYTES`] plus one frame, so memory stays
 /// at about two captured frames plus one encoded message, whatever the run's length.
 /// [`Observer::finish`] (called by [`crate::simulate`] with the outcome) writes the `summary`
 /// or `error` record and closes the file; dropping an unfinished logger does the same with an
@@ -788,6 +788,9 @@ fn write_batch(
 /// the stepping thread's at its end.
 struct FileState {
     w: McapWriter,
+    /// The first error of the compression done ahead while idle (`write_loop`), reported by
+    /// the next write instead of that write's "an earlier write failed".
+    ahead_error: Option<std::io::Error>,
     ids: Ids,
     scene: Option<foxglove::SceneEncoder>,
     props: Properties,
@@ -797,6 +800,9 @@ struct FileState {
 
 impl FileState {
     fn write(&mut self, b: &Batch) -> std::io::Result<()> {
+        if let Some(e) = self.ahead_error.take() {
+            return Err(e);
+        }
         write_batch(
             &mut self.w,
             self.ids,
@@ -831,6 +837,7 @@ fn write_loop(mut w: McapWriter, start: Start, inbox: handoff::Receiver<Batch, F
     let [t_lo, t_hi] = start.temperature_range;
     let file = FileState {
         w,
+        ahead_error: None,
         ids,
         scene: ids
             .scene
@@ -842,10 +849,12 @@ fn write_loop(mut w: McapWriter, start: Start, inbox: handoff::Receiver<Batch, F
     drop(start);
     inbox.start(file, Batch::default());
     // Between batches, compress what the open chunk holds, so that the chunk that closes the
-    // file has little left to compress on the stepping thread's time (an error here shows up
-    // at the next write).
+    // file has little left to compress on the stepping thread's time (an error here is
+    // reported by the next write).
     let ahead = |file: &mut FileState| {
-        let _ = file.w.compress_pending(COMPRESS_AHEAD_BYTES);
+        if let Err(e) = file.w.compress_pending(COMPRESS_AHEAD_BYTES) {
+            file.ahead_error.get_or_insert(e);
+        }
     };
     while let Some((mut b, mut state)) = inbox.next(ahead) {
         let file = state
