@@ -174,15 +174,22 @@ pub struct Energy {
 pub(crate) fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut c) = (0.0f64, 0.0f64);
     for x in values {
-        let t = s + x;
-        c += if s.abs() >= x.abs() {
-            (s - t) + x
-        } else {
-            (x - t) + s
-        };
-        s = t;
+        neumaier_add(&mut s, &mut c, x);
     }
     s + c
+}
+
+/// One term of Neumaier's sum: `s` the running sum, `c` its compensation (the result is
+/// `s + c`).
+#[inline(always)]
+fn neumaier_add(s: &mut f64, c: &mut f64, x: f64) {
+    let t = *s + x;
+    *c += if s.abs() >= x.abs() {
+        (*s - t) + x
+    } else {
+        (x - t) + *s
+    };
+    *s = t;
 }
 
 /// The energy that relative energy errors are measured against: max(|E0|, K0 + W0), with K0
@@ -731,20 +738,8 @@ fn sweep(
         let im = props.inv_mass[i];
         let k = 0.5 * p.norm_squared() * im;
         // Neumaier, as `compensated_sum`, for both sums in one sweep.
-        let tk = ks + k;
-        kc += if ks.abs() >= k.abs() {
-            (ks - tk) + k
-        } else {
-            (k - tk) + ks
-        };
-        ks = tk;
-        let tu = us + u;
-        uc += if us.abs() >= u.abs() {
-            (us - tu) + u
-        } else {
-            (u - tu) + us
-        };
-        us = tu;
+        neumaier_add(&mut ks, &mut kc, k);
+        neumaier_add(&mut us, &mut uc, u);
         p_sum += p;
         if check_len {
             // The expression of `check_step_length`, so that both agree to the bit.
