@@ -79,8 +79,12 @@ impl MieGruneisen {
         let n = 1.0 + a1 * mu - 0.5 * self.b * mu * mu;
         let dn = a1 - self.b * mu;
         let (d, dd) = denominator(self, mu);
-        let p = k * mu * n / (d * d);
-        let dp = k * ((n + mu * dn) / (d * d) - 2.0 * mu * n * dd / (d * d * d));
+        // One division: every run evaluates this once per particle in contact and step, and
+        // a division's latency (not its result's last bit) is what the pressure pass waits on.
+        let inv_d = 1.0 / d;
+        let inv_d2 = inv_d * inv_d;
+        let p = k * mu * n * inv_d2;
+        let dp = k * ((n + mu * dn) * inv_d2 - 2.0 * mu * n * dd * (inv_d2 * inv_d));
         (p, dp)
     }
 

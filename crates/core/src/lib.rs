@@ -25,6 +25,7 @@ pub mod log;
 pub mod material;
 pub mod model;
 pub mod neighbours;
+mod pair_rows;
 pub mod run;
 pub mod scene;
 pub mod scenes;

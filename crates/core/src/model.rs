@@ -38,6 +38,7 @@ use crate::eos::{ColdPoint, MieGruneisen};
 use crate::error::{Error, Result};
 use crate::material::Dissipation;
 use crate::neighbours::{self, par, NeighbourSearch};
+use crate::pair_rows::{self, Simd};
 use crate::scene::Scene;
 use crate::state::Properties;
 use nalgebra::Vector3;
@@ -205,6 +206,8 @@ pub struct Model {
     /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
     /// division (the same bits as computing them per pair).
     uniform: Option<(f64, f64)>,
+    /// The instruction set the pair loops run with (`pair_rows`): speed only, same bits.
+    simd: Simd,
     pool: Option<Arc<rayon::ThreadPool>>,
     threads: usize,
 }
@@ -231,6 +234,7 @@ impl Model {
             total_pressure: Vec::new(),
             slots: Slots::default(),
             uniform: uniform_pair(scene.radii()),
+            simd: Simd::detect(),
             pool: None,
             threads: 1,
         }
@@ -334,9 +338,10 @@ impl Model {
             slots,
             pool,
             uniform,
+            simd,
             ..
         } = self;
-        let uniform = *uniform;
+        let (uniform, simd) = (*uniform, *simd);
         let (in_contact, fault) = on_pool(pool, par, || {
             let rebuilt = search.update(pos, &props.radius, par);
             let lists = search.lists();
@@ -356,53 +361,20 @@ impl Model {
                 &mut slots.contacts,
                 &mut slots.geom,
                 &|o, vol, cnt, geom| {
+                    // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] over each row (`contact.rs`), with
+                    // one square root per contact and one division (none for equal spheres).
+                    let rows = pair_rows::Rows {
+                        start,
+                        list: &lists.list,
+                        xr,
+                    };
+                    pair_rows::volume_rows(simd, rows, o, uniform, vol, cnt, geom);
                     let mut in_contact = 0usize;
                     let mut fault = None;
-                    let e0 = start[o] as usize;
                     for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
                         let k = o + m;
-                        let es = start[k] as usize - e0;
                         let [xi, yi, zi, ri] = xr[k];
-                        let v0 = v0s[k];
-                        // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] (`contact.rs`), with one
-                        // division and one square root per contact.
-                        let mut sum = 0.0;
-                        let mut c = 0u32;
-                        let partners = lists.of_slot(k);
-                        let g = &mut geom[es..es + partners.len()];
-                        if let Some((r_sum2, inv3)) = uniform {
-                            // Equal spheres: (2r)² and 1/(2r)³ once for the scene, no division.
-                            for (&l, g) in partners.iter().zip(g.iter_mut()) {
-                                let [xj, yj, zj, _] = xr[l as usize];
-                                let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
-                                let d2 = dx * dx + dy * dy + dz * dz;
-                                *g = if d2 < r_sum2 {
-                                    let d = d2.sqrt();
-                                    sum += d2 * d * inv3 - 1.0;
-                                    c += 1;
-                                    // For the force pass: the same bits for (i, j) and (j, i).
-                                    3.0 * d * inv3
-                                } else {
-                                    0.0
-                                };
-                            }
-                        } else {
-                            for (&l, g) in partners.iter().zip(g.iter_mut()) {
-                                let [xj, yj, zj, rj] = xr[l as usize];
-                                let (dx, dy, dz) = (xi - xj, yi - yj, zi - zj);
-                                let d2 = dx * dx + dy * dy + dz * dz;
-                                let r_sum = ri + rj;
-                                *g = 0.0;
-                                if d2 < r_sum * r_sum {
-                                    let inv = 1.0 / r_sum;
-                                    let (d, inv3) = (d2.sqrt(), inv * inv * inv);
-                                    sum += d2 * d * inv3 - 1.0;
-                                    // For the force pass: the same bits for (i, j) and (j, i).
-                                    *g = 3.0 * d * inv3;
-                                    c += 1;
-                                }
-                            }
-                        }
+                        let (v0, sum, mut c) = (v0s[k], *vk, *ck);
                         let mut v = v0 + v0 * sum;
                         if !walls.is_empty() {
                             let x = Vector3::new(xi, yi, zi);
@@ -486,7 +458,8 @@ impl Model {
                     for (m, out) in chunk.iter_mut().enumerate() {
                         let i = o + m;
                         let mat = p.material[i] as usize;
-                        let e = u[i] / p.rest_volume[i];
+                        // U (1/V0), as the fused pass (with its cached 1/V0) computes it.
+                        let e = u[i] * (1.0 / p.rest_volume[i]);
                         let pr = if contacts[i] == 0 {
                             eos[mat].gamma0 * e
                         } else {
@@ -598,7 +571,7 @@ impl Model {
                         let eos = &eos[mat];
                         let (v0, va, vb) = (p.rest_volume[i], v_old[i], volume[i]);
                         let pr = if contacts[i] == 0 && va == vb {
-                            eos.gamma0 * (*ui / v0)
+                            eos.gamma0 * (*ui * cached.2)
                         } else {
                             let b = eos.cold_point(v0, vb);
                             if contacts[i] > 0 && b.mu > mu_max[mat] {
@@ -614,7 +587,7 @@ impl Model {
                             }
                             cached.0 = vb;
                             cached.1 = b;
-                            let e = *ui / v0;
+                            let e = *ui * cached.2;
                             if contacts[i] == 0 {
                                 eos.gamma0 * e
                             } else {
@@ -727,8 +700,10 @@ impl Model {
             search,
             slots,
             pool,
+            simd,
             ..
         } = self;
+        let simd = *simd;
         on_pool(pool, par, || {
             let lists = search.lists();
             let order = &lists.order;
@@ -795,6 +770,17 @@ impl Model {
                 &mut slots.force,
                 &mut slots.rate,
                 |o, force, rate| {
+                    let symplectic = cached && !with_rate;
+                    if symplectic {
+                        // The symplectic steppers' case: geometry from the volume pass.
+                        let list = &lists.list;
+                        let rows = pair_rows::Rows { start, list, xr };
+                        pair_rows::force_rows(simd, rows, o, q, geom, cnt, force);
+                        // `rate` is not read without `with_rate`.
+                        if walls.is_empty() {
+                            return;
+                        }
+                    }
                     for (m, (fk, rk)) in force.iter_mut().zip(rate.iter_mut()).enumerate() {
                         let k = o + m;
                         let mut f = Vector3::zeros();
@@ -806,16 +792,8 @@ impl Model {
                             let partners = lists.of_slot(k);
                             let es = start[k] as usize;
                             let gs = &geom[es..es + partners.len()];
-                            if cached && !with_rate {
-                                // The symplectic steppers' case: geometry from the volume pass.
-                                for (&l, &g) in partners.iter().zip(gs) {
-                                    if g != 0.0 {
-                                        let l = l as usize;
-                                        let [xj, yj, zj, _] = xr[l];
-                                        let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
-                                        f += dx * (g * (qi + q[l]));
-                                    }
-                                }
+                            if symplectic {
+                                f = *fk;
                             } else {
                                 for (&l, &g) in partners.iter().zip(gs) {
                                     let l = l as usize;

@@ -1,0 +1,482 @@
+//! The pair loops' rows: one slot's candidate partners, in the two passes that cost most.
+//!
+//! The volume pass sums, over slot k's row, ΔV/V0 = (d/(r_i + r_j))³ − 1 for the partners in
+//! contact and keeps g = 3 d/(r_i + r_j)³ per list entry; the force pass, from that cache,
+//! sums (x_i − x_j) g (q_i + q_j) with q = P V0 (`docs/MODEL.md`, `model.rs`).
+//!
+//! **Summation order.** Entry e of a row adds into partial sum e mod [`LANES`]; the row's sum
+//! is (s₀ + s₁) + (s₂ + s₃). That order depends on the row alone (so on the geometry, not on
+//! threads or particle order), and it lets a vector unit take four entries at once. Two
+//! copies compute it:
+//!
+//! * [`scalar`], one entry at a time, for any CPU;
+//! * `avx2` (x86-64), four entries per block in 256-bit registers: one `vsqrtpd` for four
+//!   roots, the partners' positions transposed in registers for the volume pass, and one
+//!   vector of (x, y, z) per entry in the force pass.
+//!
+//! Both perform the same IEEE operations in the same order (no fused multiply-adds; Rust
+//! never contracts `a * b + c`), so they give the same bits: `tests` checks it on random
+//! polydisperse rows. [`Simd::detect`] picks the copy once per process.
+
+use nalgebra::Vector3;
+
+/// Partial sums per row (and entries per vector block).
+pub(crate) const LANES: usize = 4;
+
+/// Which copy of the rows runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Simd {
+    /// [`scalar`]: any CPU.
+    Scalar,
+    /// `avx2`: x86-64 CPUs with AVX2, detected at run time.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Simd {
+    /// The fastest copy this CPU runs. `THERMODEM_SIMD=scalar` forces [`Simd::Scalar`], for
+    /// comparisons (the results are the same bits).
+    pub(crate) fn detect() -> Simd {
+        static DETECTED: std::sync::OnceLock<Simd> = std::sync::OnceLock::new();
+        *DETECTED.get_or_init(|| {
+            if std::env::var("THERMODEM_SIMD").is_ok_and(|v| v == "scalar") {
+                return Simd::Scalar;
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+            Simd::Scalar
+        })
+    }
+}
+
+/// The neighbour lists and packed positions the rows read, in slot order.
+#[derive(Clone, Copy)]
+pub(crate) struct Rows<'a> {
+    /// Row k is `list[start[k]..start[k + 1]]` (CSR over slots).
+    pub start: &'a [u32],
+    /// Partner slots.
+    pub list: &'a [u32],
+    /// `[x, y, z, r]` per slot.
+    pub xr: &'a [[f64; 4]],
+}
+
+impl Rows<'_> {
+    #[inline]
+    fn range(&self, k: usize) -> std::ops::Range<usize> {
+        self.start[k] as usize..self.start[k + 1] as usize
+    }
+}
+
+/// Volume-pass rows of slots `o..o + sums.len()`: `sums[m]` = Σ ΔV/V0 and `counts[m]` = the
+/// pairs in contact of slot o + m; `geom` (the entries of those rows, from `start[o]` on)
+/// gets each entry's g (0 out of contact). `uniform` = ((2r)², 1/(2r)³) when every sphere
+/// has radius r: no division then.
+pub(crate) fn volume_rows(
+    simd: Simd,
+    rows: Rows,
+    o: usize,
+    uniform: Option<(f64, f64)>,
+    sums: &mut [f64],
+    counts: &mut [u32],
+    geom: &mut [f64],
+) {
+    match simd {
+        Simd::Scalar => scalar::volume_rows(rows, o, uniform, sums, counts, geom),
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Simd::Avx2` is only made by `detect` after `is_x86_feature_detected!`
+        // found AVX2 on this CPU, so the instructions `avx2` is compiled with exist here.
+        Simd::Avx2 => unsafe { avx2::volume_rows(rows, o, uniform, sums, counts, geom) },
+    }
+}
+
+/// Force-pass rows of slots `o..o + force.len()` from the volume pass's `geom`:
+/// `force[m]` = Σ (x_i − x_j) g (q_i + q_j) over slot o + m's row (zero when `contacts` of
+/// the slot is 0).
+pub(crate) fn force_rows(
+    simd: Simd,
+    rows: Rows,
+    o: usize,
+    q: &[f64],
+    geom: &[f64],
+    contacts: &[u32],
+    force: &mut [Vector3<f64>],
+) {
+    match simd {
+        Simd::Scalar => scalar::force_rows(rows, o, q, geom, contacts, force),
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as in `volume_rows`: AVX2 was detected on this CPU.
+        Simd::Avx2 => unsafe { avx2::force_rows(rows, o, q, geom, contacts, force) },
+    }
+}
+
+/// One entry at a time, partial sum e mod [`LANES`] (rows walked in blocks of four so that
+/// the partial sums stay in registers).
+pub(crate) mod scalar {
+    use super::{Rows, LANES};
+    use nalgebra::Vector3;
+
+    /// The entry's (ΔV/V0, g) when in contact.
+    #[inline(always)]
+    fn volume_entry(
+        xi: &[f64; 4],
+        xj: &[f64; 4],
+        uniform: Option<(f64, f64)>,
+    ) -> Option<(f64, f64)> {
+        let (dx, dy, dz) = (xi[0] - xj[0], xi[1] - xj[1], xi[2] - xj[2]);
+        let d2 = dx * dx + dy * dy + dz * dz;
+        let (r_sum2, inv3) = match uniform {
+            Some(u) => u,
+            None => {
+                let r_sum = xi[3] + xj[3];
+                let inv = 1.0 / r_sum;
+                (r_sum * r_sum, inv * inv * inv)
+            }
+        };
+        if d2 < r_sum2 {
+            let d = d2.sqrt();
+            Some((d2 * d * inv3 - 1.0, 3.0 * d * inv3))
+        } else {
+            None
+        }
+    }
+
+    pub(crate) fn volume_rows(
+        rows: Rows,
+        o: usize,
+        uniform: Option<(f64, f64)>,
+        sums: &mut [f64],
+        counts: &mut [u32],
+        geom: &mut [f64],
+    ) {
+        let e0 = rows.start[o] as usize;
+        let xr = rows.xr;
+        for (m, (sum, count)) in sums.iter_mut().zip(counts.iter_mut()).enumerate() {
+            let k = o + m;
+            let range = rows.range(k);
+            let g = &mut geom[range.start - e0..range.end - e0];
+            let xi = &xr[k];
+            let mut acc = [0.0; LANES];
+            let mut c = 0u32;
+            // Out of contact the vector copy adds +0.0, which leaves a partial sum as it is
+            // (a partial sum is never -0.0: x - 1.0 and x + (-x) round to +0.0).
+            let mut entry =
+                |j: usize, l: u32, g: &mut f64| match volume_entry(xi, &xr[l as usize], uniform) {
+                    Some((dv, gv)) => {
+                        acc[j] += dv;
+                        *g = gv;
+                        c += 1;
+                    }
+                    None => *g = 0.0,
+                };
+            let partners = &rows.list[range];
+            let mut blocks = partners.chunks_exact(LANES).zip(g.chunks_exact_mut(LANES));
+            for (ls, gs) in &mut blocks {
+                for j in 0..LANES {
+                    entry(j, ls[j], &mut gs[j]);
+                }
+            }
+            let done = partners.len() / LANES * LANES;
+            for (j, (&l, g)) in partners[done..].iter().zip(&mut g[done..]).enumerate() {
+                entry(j, l, g);
+            }
+            *sum = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+            *count = c;
+        }
+    }
+
+    pub(crate) fn force_rows(
+        rows: Rows,
+        o: usize,
+        q: &[f64],
+        geom: &[f64],
+        contacts: &[u32],
+        force: &mut [Vector3<f64>],
+    ) {
+        let xr = rows.xr;
+        for (m, f) in force.iter_mut().enumerate() {
+            let k = o + m;
+            *f = Vector3::zeros();
+            if contacts[k] == 0 {
+                continue;
+            }
+            let range = rows.range(k);
+            let [xi, yi, zi, _] = xr[k];
+            let qi = q[k];
+            let mut acc = [[0.0; 3]; LANES];
+            // g = 0 adds ±0.0 in the vector copy: no change to a sum that starts at +0.0.
+            let mut entry = |j: usize, l: u32, g: f64| {
+                if g != 0.0 {
+                    let l = l as usize;
+                    let [xj, yj, zj, _] = xr[l];
+                    let w = g * (qi + q[l]);
+                    let a = &mut acc[j];
+                    a[0] += (xi - xj) * w;
+                    a[1] += (yi - yj) * w;
+                    a[2] += (zi - zj) * w;
+                }
+            };
+            let (partners, gs) = (&rows.list[range.clone()], &geom[range]);
+            let mut blocks = partners.chunks_exact(LANES).zip(gs.chunks_exact(LANES));
+            for (ls, gb) in &mut blocks {
+                for j in 0..LANES {
+                    entry(j, ls[j], gb[j]);
+                }
+            }
+            let done = partners.len() / LANES * LANES;
+            for (j, (&l, &g)) in partners[done..].iter().zip(&gs[done..]).enumerate() {
+                entry(j, l, g);
+            }
+            let [a0, a1, a2, a3] = acc;
+            *f = Vector3::new(
+                (a0[0] + a1[0]) + (a2[0] + a3[0]),
+                (a0[1] + a1[1]) + (a2[1] + a3[1]),
+                (a0[2] + a1[2]) + (a2[2] + a3[2]),
+            );
+        }
+    }
+}
+
+/// Four entries per block in 256-bit registers.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Rows, LANES};
+    use nalgebra::Vector3;
+    use std::arch::x86_64::*;
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn load(p: &[f64; 4]) -> __m256d {
+        // SAFETY: `p` is four initialised, contiguous f64; the load allows any alignment.
+        unsafe { _mm256_loadu_pd(p.as_ptr()) }
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn store(p: &mut [f64; 4], v: __m256d) {
+        // SAFETY: `p` is four contiguous f64 we hold exclusively; any alignment is allowed.
+        unsafe { _mm256_storeu_pd(p.as_mut_ptr(), v) }
+    }
+
+    /// (s₀ + s₁) + (s₂ + s₃) of the four lanes.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn lane_sum(v: __m256d) -> f64 {
+        let pairs = _mm_hadd_pd(_mm256_castpd256_pd128(v), _mm256_extractf128_pd(v, 1));
+        _mm_cvtsd_f64(_mm_add_sd(pairs, _mm_unpackhi_pd(pairs, pairs)))
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn volume_rows(
+        rows: Rows,
+        o: usize,
+        uniform: Option<(f64, f64)>,
+        sums: &mut [f64],
+        counts: &mut [u32],
+        geom: &mut [f64],
+    ) {
+        let e0 = rows.start[o] as usize;
+        let xr = rows.xr;
+        let (one, three) = (_mm256_set1_pd(1.0), _mm256_set1_pd(3.0));
+        let lane = _mm256_set_pd(3.0, 2.0, 1.0, 0.0);
+        for (m, (sum, count)) in sums.iter_mut().zip(counts.iter_mut()).enumerate() {
+            let k = o + m;
+            let range = rows.range(k);
+            let partners = &rows.list[range.clone()];
+            let g = &mut geom[range.start - e0..range.end - e0];
+            let xi = load(&xr[k]);
+            let ri = _mm256_set1_pd(xr[k][3]);
+            let mut acc = _mm256_setzero_pd();
+            let mut c = 0u32;
+            for (b, ls) in partners.chunks(LANES).enumerate() {
+                let len = ls.len();
+                // A short last block repeats its last partner; `past` masks those lanes.
+                let slot = |j: usize| ls[j.min(len - 1)] as usize;
+                let (p0, p1) = (load(&xr[slot(0)]), load(&xr[slot(1)]));
+                let (p2, p3) = (load(&xr[slot(2)]), load(&xr[slot(3)]));
+                // Squared offsets per partner, transposed: lane j of x2 is dx_j², and so on.
+                let (s0, s1, s2, s3) = (
+                    _mm256_sub_pd(xi, p0),
+                    _mm256_sub_pd(xi, p1),
+                    _mm256_sub_pd(xi, p2),
+                    _mm256_sub_pd(xi, p3),
+                );
+                let (s0, s1, s2, s3) = (
+                    _mm256_mul_pd(s0, s0),
+                    _mm256_mul_pd(s1, s1),
+                    _mm256_mul_pd(s2, s2),
+                    _mm256_mul_pd(s3, s3),
+                );
+                let (lo01, hi01) = (_mm256_unpacklo_pd(s0, s1), _mm256_unpackhi_pd(s0, s1));
+                let (lo23, hi23) = (_mm256_unpacklo_pd(s2, s3), _mm256_unpackhi_pd(s2, s3));
+                let x2 = _mm256_permute2f128_pd(lo01, lo23, 0x20);
+                let y2 = _mm256_permute2f128_pd(hi01, hi23, 0x20);
+                let z2 = _mm256_permute2f128_pd(lo01, lo23, 0x31);
+                let mut d2 = _mm256_add_pd(_mm256_add_pd(x2, y2), z2);
+                if len < LANES {
+                    let past = _mm256_cmp_pd(lane, _mm256_set1_pd(len as f64), _CMP_GE_OQ);
+                    d2 = _mm256_blendv_pd(d2, _mm256_set1_pd(f64::INFINITY), past);
+                }
+                let (r_sum2, inv3) = match uniform {
+                    Some((r_sum2, inv3)) => (_mm256_set1_pd(r_sum2), _mm256_set1_pd(inv3)),
+                    None => {
+                        let h01 = _mm256_unpackhi_pd(p0, p1);
+                        let h23 = _mm256_unpackhi_pd(p2, p3);
+                        let r_sum = _mm256_add_pd(ri, _mm256_permute2f128_pd(h01, h23, 0x31));
+                        let inv = _mm256_div_pd(one, r_sum);
+                        (
+                            _mm256_mul_pd(r_sum, r_sum),
+                            _mm256_mul_pd(_mm256_mul_pd(inv, inv), inv),
+                        )
+                    }
+                };
+                let inside = _mm256_cmp_pd(d2, r_sum2, _CMP_LT_OQ);
+                let d = _mm256_sqrt_pd(d2);
+                let term = _mm256_sub_pd(_mm256_mul_pd(_mm256_mul_pd(d2, d), inv3), one);
+                acc = _mm256_add_pd(acc, _mm256_and_pd(inside, term));
+                let gv = _mm256_and_pd(inside, _mm256_mul_pd(_mm256_mul_pd(three, d), inv3));
+                let gs = &mut g[b * LANES..b * LANES + len];
+                match <&mut [f64; 4]>::try_from(&mut *gs) {
+                    Ok(full) => store(full, gv),
+                    Err(_) => {
+                        let mut tmp = [0.0; 4];
+                        store(&mut tmp, gv);
+                        gs.copy_from_slice(&tmp[..len]);
+                    }
+                }
+                c += _mm256_movemask_pd(inside).count_ones();
+            }
+            *sum = lane_sum(acc);
+            *count = c;
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn force_rows(
+        rows: Rows,
+        o: usize,
+        q: &[f64],
+        geom: &[f64],
+        contacts: &[u32],
+        force: &mut [Vector3<f64>],
+    ) {
+        let xr = rows.xr;
+        for (m, f) in force.iter_mut().enumerate() {
+            let k = o + m;
+            if contacts[k] == 0 {
+                *f = Vector3::zeros();
+                continue;
+            }
+            let range = rows.range(k);
+            let (partners, gs) = (&rows.list[range.clone()], &geom[range]);
+            let xi = load(&xr[k]);
+            let qi = q[k];
+            // acc[j]: lanes (x, y, z, -) of the partial sum of entries e ≡ j (mod 4).
+            let mut acc = [_mm256_setzero_pd(); LANES];
+            for (ls, gb) in partners.chunks(LANES).zip(gs.chunks(LANES)) {
+                for (j, (&l, &g)) in ls.iter().zip(gb).enumerate() {
+                    let l = l as usize;
+                    let w = _mm256_set1_pd(g * (qi + q[l]));
+                    let dx = _mm256_sub_pd(xi, load(&xr[l]));
+                    acc[j] = _mm256_add_pd(acc[j], _mm256_mul_pd(dx, w));
+                }
+            }
+            let s = _mm256_add_pd(_mm256_add_pd(acc[0], acc[1]), _mm256_add_pd(acc[2], acc[3]));
+            let mut out = [0.0; 4];
+            store(&mut out, s);
+            *f = Vector3::new(out[0], out[1], out[2]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator (xorshift64*), so the test needs no dependency.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Random rows of 0–13 partners among 40 slots in a small box, radii in [0.5, 1.5]
+    /// (or all 1 with `uniform`), so that some partners are in contact and some are not.
+    fn scene(seed: u64, uniform: bool) -> (Vec<u32>, Vec<u32>, Vec<[f64; 4]>, Vec<f64>) {
+        let mut rng = Rng(seed);
+        let n = 40;
+        let xr: Vec<[f64; 4]> = (0..n)
+            .map(|_| {
+                let r = if uniform { 1.0 } else { 0.5 + rng.next() };
+                [4.0 * rng.next(), 4.0 * rng.next(), 4.0 * rng.next(), r]
+            })
+            .collect();
+        let q: Vec<f64> = (0..n).map(|_| 1e9 * (rng.next() - 0.2)).collect();
+        let (mut start, mut list) = (vec![0u32], Vec::new());
+        for k in 0..n {
+            let len = (rng.next() * 14.0) as usize;
+            for _ in 0..len {
+                let mut l = (rng.next() * n as f64) as u32;
+                if l as usize == k {
+                    l = ((k + 1) % n) as u32;
+                }
+                list.push(l);
+            }
+            start.push(list.len() as u32);
+        }
+        (start, list, xr, q)
+    }
+
+    #[test]
+    fn every_copy_gives_the_same_bits_as_the_scalar_rows() {
+        let simd = Simd::detect();
+        if simd == Simd::Scalar {
+            eprintln!("no vector copy on this CPU: nothing to compare");
+            return;
+        }
+        let mut compared = 0;
+        for seed in 1..200u64 {
+            for uniform in [false, true] {
+                let (start, list, xr, q) = scene(seed, uniform);
+                let rows = Rows {
+                    start: &start,
+                    list: &list,
+                    xr: &xr,
+                };
+                let u = uniform.then_some((4.0, 1.0 / 8.0));
+                let n = xr.len();
+                // Two chunks, the second starting mid-way, as the parallel passes split them.
+                for (o, len) in [(0, n / 3), (n / 3, n - n / 3)] {
+                    let es = start[o] as usize..start[o + len] as usize;
+                    let run = |s: Simd| {
+                        let (mut sums, mut counts) = (vec![0.0; len], vec![0; len]);
+                        let mut geom = vec![f64::NAN; es.len()];
+                        volume_rows(s, rows, o, u, &mut sums, &mut counts, &mut geom);
+                        let mut full_geom = vec![0.0; list.len()];
+                        full_geom[es.clone()].copy_from_slice(&geom);
+                        let mut force = vec![Vector3::zeros(); len];
+                        let contacts: Vec<u32> = (0..n).map(|k| (k % 5 != 0) as u32).collect();
+                        force_rows(s, rows, o, &q, &full_geom, &contacts, &mut force);
+                        (sums, counts, geom, force)
+                    };
+                    let (a, b) = (run(Simd::Scalar), run(simd));
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&a.0), bits(&b.0), "sums, seed {seed}");
+                    assert_eq!(a.1, b.1, "counts, seed {seed}");
+                    assert_eq!(bits(&a.2), bits(&b.2), "geometry, seed {seed}");
+                    let fa: Vec<f64> = a.3.iter().flat_map(|f| f.iter().copied()).collect();
+                    let fb: Vec<f64> = b.3.iter().flat_map(|f| f.iter().copied()).collect();
+                    assert_eq!(bits(&fa), bits(&fb), "forces, seed {seed}");
+                    compared += a.1.iter().sum::<u32>();
+                }
+            }
+        }
+        // The scenes must have contacts for the comparison to mean anything.
+        assert!(compared > 1000, "only {compared} contacts compared");
+    }
+}
