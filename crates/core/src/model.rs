@@ -716,10 +716,25 @@ impl Model {
             if !cached {
                 pack_positions(par, &mut slots.xr, pos, &props.radius, order);
             }
-            // q = P V0 per slot; contacts per slot from this evaluation's volume pass.
-            slots.q.resize(n, 0.0);
-            {
-                let (pr, v0s) = (&ev.pressure, &slots.v0);
+            // q = P V0 per slot. The symplectic steppers' force rows read it from the fourth
+            // lane of the packed positions (`pair_rows::force_rows`), where the radius was:
+            // every volume pass packs the radii again.
+            let symplectic = cached && !with_rate;
+            let (pr, v0s) = (&ev.pressure, &slots.v0);
+            if symplectic {
+                par::chunks1(
+                    par,
+                    &mut slots.xr,
+                    |o, chunk| {
+                        for (m, x) in chunk.iter_mut().enumerate() {
+                            x[3] = pr[order[o + m] as usize] * v0s[o + m];
+                        }
+                    },
+                    || (),
+                    |_, _| (),
+                );
+            } else {
+                slots.q.resize(n, 0.0);
                 par::chunks1(
                     par,
                     &mut slots.q,
@@ -770,12 +785,11 @@ impl Model {
                 &mut slots.force,
                 &mut slots.rate,
                 |o, force, rate| {
-                    let symplectic = cached && !with_rate;
                     if symplectic {
                         // The symplectic steppers' case: geometry from the volume pass.
                         let list = &lists.list;
                         let rows = pair_rows::Rows { start, list, xr };
-                        pair_rows::force_rows(simd, rows, o, q, geom, cnt, force);
+                        pair_rows::force_rows(simd, rows, o, geom, cnt, force);
                         // `rate` is not read without `with_rate`.
                         if walls.is_empty() {
                             return;
@@ -786,8 +800,12 @@ impl Model {
                         let mut f = Vector3::zeros();
                         let mut r = 0.0;
                         if cnt[k] > 0 {
-                            let [xi, yi, zi, ri] = xr[k];
-                            let qi = q[k];
+                            let [xi, yi, zi, lane3] = xr[k];
+                            let (ri, qi) = if symplectic {
+                                (props.radius[order[k] as usize], lane3)
+                            } else {
+                                (lane3, q[k])
+                            };
                             let vi = if with_rate { vel[k] } else { Vector3::zeros() };
                             let partners = lists.of_slot(k);
                             let es = start[k] as usize;

@@ -93,21 +93,21 @@ pub(crate) fn volume_rows(
 
 /// Force-pass rows of slots `o..o + force.len()` from the volume pass's `geom`:
 /// `force[m]` = Σ (x_i − x_j) g (q_i + q_j) over slot o + m's row (zero when `contacts` of
-/// the slot is 0).
+/// the slot is 0). `rows.xr` holds q = P V0 in its fourth lane here, in place of the radius
+/// (which the force rows do not need), so that an entry loads one 32-byte record.
 pub(crate) fn force_rows(
     simd: Simd,
     rows: Rows,
     o: usize,
-    q: &[f64],
     geom: &[f64],
     contacts: &[u32],
     force: &mut [Vector3<f64>],
 ) {
     match simd {
-        Simd::Scalar => scalar::force_rows(rows, o, q, geom, contacts, force),
+        Simd::Scalar => scalar::force_rows(rows, o, geom, contacts, force),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as in `volume_rows`: AVX2 was detected on this CPU.
-        Simd::Avx2 => unsafe { avx2::force_rows(rows, o, q, geom, contacts, force) },
+        Simd::Avx2 => unsafe { avx2::force_rows(rows, o, geom, contacts, force) },
     }
 }
 
@@ -189,7 +189,6 @@ pub(crate) mod scalar {
     pub(crate) fn force_rows(
         rows: Rows,
         o: usize,
-        q: &[f64],
         geom: &[f64],
         contacts: &[u32],
         force: &mut [Vector3<f64>],
@@ -202,15 +201,13 @@ pub(crate) mod scalar {
                 continue;
             }
             let range = rows.range(k);
-            let [xi, yi, zi, _] = xr[k];
-            let qi = q[k];
+            let [xi, yi, zi, qi] = xr[k];
             let mut acc = [[0.0; 3]; LANES];
             // g = 0 adds ±0.0 in the vector copy: no change to a sum that starts at +0.0.
             let mut entry = |j: usize, l: u32, g: f64| {
                 if g != 0.0 {
-                    let l = l as usize;
-                    let [xj, yj, zj, _] = xr[l];
-                    let w = g * (qi + q[l]);
+                    let [xj, yj, zj, qj] = xr[l as usize];
+                    let w = g * (qi + qj);
                     let a = &mut acc[j];
                     a[0] += (xi - xj) * w;
                     a[1] += (yi - yj) * w;
@@ -267,6 +264,64 @@ mod avx2 {
         _mm_cvtsd_f64(_mm_add_sd(pairs, _mm_unpackhi_pd(pairs, pairs)))
     }
 
+    /// One block of four partners `p` of a particle at `xi` (radius lanes `ri`): the lanes'
+    /// ΔV/V0 and g, both zero out of contact or at and past `len`, and the contact mask.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn volume_block(
+        xi: __m256d,
+        ri: __m256d,
+        p: [__m256d; 4],
+        len: usize,
+        uniform: Option<(f64, f64)>,
+    ) -> (__m256d, __m256d, __m256d) {
+        let one = _mm256_set1_pd(1.0);
+        // Squared offsets per partner, transposed: lane j of x2 is dx_j², and so on.
+        let s = p.map(|pj| {
+            let d = _mm256_sub_pd(xi, pj);
+            _mm256_mul_pd(d, d)
+        });
+        let (lo01, hi01) = (
+            _mm256_unpacklo_pd(s[0], s[1]),
+            _mm256_unpackhi_pd(s[0], s[1]),
+        );
+        let (lo23, hi23) = (
+            _mm256_unpacklo_pd(s[2], s[3]),
+            _mm256_unpackhi_pd(s[2], s[3]),
+        );
+        let x2 = _mm256_permute2f128_pd(lo01, lo23, 0x20);
+        let y2 = _mm256_permute2f128_pd(hi01, hi23, 0x20);
+        let z2 = _mm256_permute2f128_pd(lo01, lo23, 0x31);
+        let mut d2 = _mm256_add_pd(_mm256_add_pd(x2, y2), z2);
+        if len < LANES {
+            let lane = _mm256_set_pd(3.0, 2.0, 1.0, 0.0);
+            let past = _mm256_cmp_pd(lane, _mm256_set1_pd(len as f64), _CMP_GE_OQ);
+            d2 = _mm256_blendv_pd(d2, _mm256_set1_pd(f64::INFINITY), past);
+        }
+        let (r_sum2, inv3) = match uniform {
+            Some((r_sum2, inv3)) => (_mm256_set1_pd(r_sum2), _mm256_set1_pd(inv3)),
+            None => {
+                let h01 = _mm256_unpackhi_pd(p[0], p[1]);
+                let h23 = _mm256_unpackhi_pd(p[2], p[3]);
+                let r_sum = _mm256_add_pd(ri, _mm256_permute2f128_pd(h01, h23, 0x31));
+                let inv = _mm256_div_pd(one, r_sum);
+                (
+                    _mm256_mul_pd(r_sum, r_sum),
+                    _mm256_mul_pd(_mm256_mul_pd(inv, inv), inv),
+                )
+            }
+        };
+        let inside = _mm256_cmp_pd(d2, r_sum2, _CMP_LT_OQ);
+        let d = _mm256_sqrt_pd(d2);
+        let term = _mm256_sub_pd(_mm256_mul_pd(_mm256_mul_pd(d2, d), inv3), one);
+        let g = _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(3.0), d), inv3);
+        (
+            _mm256_and_pd(inside, term),
+            _mm256_and_pd(inside, g),
+            inside,
+        )
+    }
+
     #[target_feature(enable = "avx2")]
     pub(super) fn volume_rows(
         rows: Rows,
@@ -278,8 +333,6 @@ mod avx2 {
     ) {
         let e0 = rows.start[o] as usize;
         let xr = rows.xr;
-        let (one, three) = (_mm256_set1_pd(1.0), _mm256_set1_pd(3.0));
-        let lane = _mm256_set_pd(3.0, 2.0, 1.0, 0.0);
         for (m, (sum, count)) in sums.iter_mut().zip(counts.iter_mut()).enumerate() {
             let k = o + m;
             let range = rows.range(k);
@@ -289,61 +342,27 @@ mod avx2 {
             let ri = _mm256_set1_pd(xr[k][3]);
             let mut acc = _mm256_setzero_pd();
             let mut c = 0u32;
-            for (b, ls) in partners.chunks(LANES).enumerate() {
-                let len = ls.len();
-                // A short last block repeats its last partner; `past` masks those lanes.
-                let slot = |j: usize| ls[j.min(len - 1)] as usize;
-                let (p0, p1) = (load(&xr[slot(0)]), load(&xr[slot(1)]));
-                let (p2, p3) = (load(&xr[slot(2)]), load(&xr[slot(3)]));
-                // Squared offsets per partner, transposed: lane j of x2 is dx_j², and so on.
-                let (s0, s1, s2, s3) = (
-                    _mm256_sub_pd(xi, p0),
-                    _mm256_sub_pd(xi, p1),
-                    _mm256_sub_pd(xi, p2),
-                    _mm256_sub_pd(xi, p3),
-                );
-                let (s0, s1, s2, s3) = (
-                    _mm256_mul_pd(s0, s0),
-                    _mm256_mul_pd(s1, s1),
-                    _mm256_mul_pd(s2, s2),
-                    _mm256_mul_pd(s3, s3),
-                );
-                let (lo01, hi01) = (_mm256_unpacklo_pd(s0, s1), _mm256_unpackhi_pd(s0, s1));
-                let (lo23, hi23) = (_mm256_unpacklo_pd(s2, s3), _mm256_unpackhi_pd(s2, s3));
-                let x2 = _mm256_permute2f128_pd(lo01, lo23, 0x20);
-                let y2 = _mm256_permute2f128_pd(hi01, hi23, 0x20);
-                let z2 = _mm256_permute2f128_pd(lo01, lo23, 0x31);
-                let mut d2 = _mm256_add_pd(_mm256_add_pd(x2, y2), z2);
-                if len < LANES {
-                    let past = _mm256_cmp_pd(lane, _mm256_set1_pd(len as f64), _CMP_GE_OQ);
-                    d2 = _mm256_blendv_pd(d2, _mm256_set1_pd(f64::INFINITY), past);
-                }
-                let (r_sum2, inv3) = match uniform {
-                    Some((r_sum2, inv3)) => (_mm256_set1_pd(r_sum2), _mm256_set1_pd(inv3)),
-                    None => {
-                        let h01 = _mm256_unpackhi_pd(p0, p1);
-                        let h23 = _mm256_unpackhi_pd(p2, p3);
-                        let r_sum = _mm256_add_pd(ri, _mm256_permute2f128_pd(h01, h23, 0x31));
-                        let inv = _mm256_div_pd(one, r_sum);
-                        (
-                            _mm256_mul_pd(r_sum, r_sum),
-                            _mm256_mul_pd(_mm256_mul_pd(inv, inv), inv),
-                        )
-                    }
-                };
-                let inside = _mm256_cmp_pd(d2, r_sum2, _CMP_LT_OQ);
-                let d = _mm256_sqrt_pd(d2);
-                let term = _mm256_sub_pd(_mm256_mul_pd(_mm256_mul_pd(d2, d), inv3), one);
-                acc = _mm256_add_pd(acc, _mm256_and_pd(inside, term));
-                let gv = _mm256_and_pd(inside, _mm256_mul_pd(_mm256_mul_pd(three, d), inv3));
-                let gs = &mut g[b * LANES..b * LANES + len];
-                match <&mut [f64; 4]>::try_from(&mut *gs) {
-                    Ok(full) => store(full, gv),
-                    Err(_) => {
-                        let mut tmp = [0.0; 4];
-                        store(&mut tmp, gv);
-                        gs.copy_from_slice(&tmp[..len]);
-                    }
+            let mut blocks = partners.chunks_exact(LANES);
+            let mut gblocks = g.chunks_exact_mut(LANES);
+            for (ls, gs) in (&mut blocks).zip(&mut gblocks) {
+                let p = [0, 1, 2, 3].map(|j| load(&xr[ls[j] as usize]));
+                let (dv, gv, inside) = volume_block(xi, ri, p, LANES, uniform);
+                acc = _mm256_add_pd(acc, dv);
+                store(gs.try_into().expect("a block of four"), gv);
+                c += _mm256_movemask_pd(inside).count_ones();
+            }
+            let (ls, gs) = (blocks.remainder(), gblocks.into_remainder());
+            if let Some(&last) = ls.last() {
+                // The short last block repeats its last partner in the lanes past its end,
+                // which `volume_block` masks out.
+                let p =
+                    [0, 1, 2, 3].map(|j| load(&xr[ls.get(j).copied().unwrap_or(last) as usize]));
+                let (dv, gv, inside) = volume_block(xi, ri, p, ls.len(), uniform);
+                acc = _mm256_add_pd(acc, dv);
+                let mut tmp = [0.0; 4];
+                store(&mut tmp, gv);
+                for (g, t) in gs.iter_mut().zip(tmp) {
+                    *g = t;
                 }
                 c += _mm256_movemask_pd(inside).count_ones();
             }
@@ -356,12 +375,13 @@ mod avx2 {
     pub(super) fn force_rows(
         rows: Rows,
         o: usize,
-        q: &[f64],
         geom: &[f64],
         contacts: &[u32],
         force: &mut [Vector3<f64>],
     ) {
         let xr = rows.xr;
+        // Flips the sign of the fourth lane: (x, y, z, q) → (x, y, z, -q).
+        let neg_q = _mm256_set_pd(-0.0, 0.0, 0.0, 0.0);
         for (m, f) in force.iter_mut().enumerate() {
             let k = o + m;
             if contacts[k] == 0 {
@@ -370,16 +390,17 @@ mod avx2 {
             }
             let range = rows.range(k);
             let (partners, gs) = (&rows.list[range.clone()], &geom[range]);
-            let xi = load(&xr[k]);
-            let qi = q[k];
+            let xi = _mm256_xor_pd(load(&xr[k]), neg_q);
             // acc[j]: lanes (x, y, z, -) of the partial sum of entries e ≡ j (mod 4).
             let mut acc = [_mm256_setzero_pd(); LANES];
             for (ls, gb) in partners.chunks(LANES).zip(gs.chunks(LANES)) {
-                for (j, (&l, &g)) in ls.iter().zip(gb).enumerate() {
-                    let l = l as usize;
-                    let w = _mm256_set1_pd(g * (qi + q[l]));
-                    let dx = _mm256_sub_pd(xi, load(&xr[l]));
-                    acc[j] = _mm256_add_pd(acc[j], _mm256_mul_pd(dx, w));
+                for (j, (&l, g)) in ls.iter().zip(gb).enumerate() {
+                    // d = (x_i - x_j, y_i - y_j, z_i - z_j, -(q_i + q_j)) exactly, so
+                    // w = g d₃ = -g (q_i + q_j) and acc - d w = acc + (x_i - x_j) g (q_i + q_j),
+                    // the scalar copy's bits.
+                    let d = _mm256_sub_pd(xi, load(&xr[l as usize]));
+                    let w = _mm256_mul_pd(_mm256_broadcast_sd(g), _mm256_permute4x64_pd(d, 0xff));
+                    acc[j] = _mm256_sub_pd(acc[j], _mm256_mul_pd(d, w));
                 }
             }
             let s = _mm256_add_pd(_mm256_add_pd(acc[0], acc[1]), _mm256_add_pd(acc[2], acc[3]));
@@ -461,7 +482,14 @@ mod tests {
                         full_geom[es.clone()].copy_from_slice(&geom);
                         let mut force = vec![Vector3::zeros(); len];
                         let contacts: Vec<u32> = (0..n).map(|k| (k % 5 != 0) as u32).collect();
-                        force_rows(s, rows, o, &q, &full_geom, &contacts, &mut force);
+                        // The force pass's records: q in place of the radius.
+                        let xq: Vec<[f64; 4]> = xr
+                            .iter()
+                            .zip(&q)
+                            .map(|(p, &q)| [p[0], p[1], p[2], q])
+                            .collect();
+                        let rows = Rows { xr: &xq, ..rows };
+                        force_rows(s, rows, o, &full_geom, &contacts, &mut force);
                         (sums, counts, geom, force)
                     };
                     let (a, b) = (run(Simd::Scalar), run(simd));
