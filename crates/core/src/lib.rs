@@ -20,6 +20,7 @@ pub mod contact;
 pub mod eos;
 pub mod error;
 pub mod events;
+mod isentrope_rows;
 #[cfg(feature = "mcap")]
 pub mod log;
 pub mod material;

@@ -36,6 +36,7 @@
 use crate::contact::{wall_volume_change, Wall};
 use crate::eos::{ColdPoint, MieGruneisen};
 use crate::error::{Error, Result};
+use crate::isentrope_rows::{self, CachedCold};
 use crate::material::Dissipation;
 use crate::neighbours::{self, par, NeighbourSearch};
 use crate::pair_rows::{self, Simd};
@@ -94,15 +95,18 @@ impl Eval {
 }
 
 /// Per particle, for [`Model::advance_isentropic_pressures`]: the volume of the last
-/// cold-curve evaluation, its result (the next step's start) and 1/V0. 40 B per particle,
-/// owned by the symplectic steppers.
+/// cold-curve evaluation and its result (the next step's start) as [V, mu, P_c, dP_c/dmu],
+/// and 1/V0. 40 B per particle, owned by the symplectic steppers.
 #[derive(Debug, Clone, Default)]
-pub struct IsentropeCache(Vec<(f64, ColdPoint, f64)>);
+pub struct IsentropeCache {
+    cold: Vec<CachedCold>,
+    inv_v0: Vec<f64>,
+}
 
 impl IsentropeCache {
     /// Heap memory [bytes].
     pub fn heap_bytes(&self) -> usize {
-        40 * self.0.capacity()
+        32 * self.cold.capacity() + 8 * self.inv_v0.capacity()
     }
 }
 
@@ -530,22 +534,21 @@ impl Model {
     ) -> Result<()> {
         let n = self.props.len();
         let par = self.parallel(n);
-        if cache.0.len() != n {
-            cache.0 = self
-                .props
-                .rest_volume
-                .iter()
-                .map(|v0| (f64::NAN, ColdPoint::default(), 1.0 / v0))
-                .collect();
+        if cache.cold.len() != n {
+            cache.cold = vec![[f64::NAN; 4]; n];
+            cache.inv_v0 = self.props.rest_volume.iter().map(|v0| 1.0 / v0).collect();
         }
-        let cold_cache = &mut cache.0;
+        let IsentropeCache { cold, inv_v0 } = cache;
+        let inv_v0 = &*inv_v0;
         let Model {
             props: p,
             eos,
             mu_max,
             pool,
+            simd,
             ..
         } = self;
+        let simd = *simd;
         let Eval {
             volume,
             pressure,
@@ -553,51 +556,84 @@ impl Model {
             ..
         } = ev;
         let (volume, contacts) = (&*volume, &*contacts);
+        // One particle: the isentrope step from the cached cold curve (when it is at the old
+        // volume) and the pressure at the new volume, or the fault.
+        let particle = |i: usize, ui: &mut f64, out: &mut f64, cached: &mut CachedCold| {
+            let mat = p.material[i] as usize;
+            let eos = &eos[mat];
+            let (v0, va, vb) = (p.rest_volume[i], v_old[i], volume[i]);
+            let pr = if contacts[i] == 0 && va == vb {
+                eos.gamma0 * (*ui * inv_v0[i])
+            } else {
+                let b = eos.cold_point(v0, vb);
+                if contacts[i] > 0 && b.mu > mu_max[mat] {
+                    return Some((i, Fault::EosRange { mu: b.mu }));
+                }
+                if va != vb {
+                    let [cv, mu, pc, dpc] = *cached;
+                    let a = if cv == va {
+                        ColdPoint { mu, pc, dpc }
+                    } else {
+                        eos.cold_point(v0, va)
+                    };
+                    *ui = eos.isentrope_between_inv(v0, inv_v0[i], va, vb, *ui, &a, &b);
+                }
+                *cached = [vb, b.mu, b.pc, b.dpc];
+                let e = *ui * inv_v0[i];
+                if contacts[i] == 0 {
+                    eos.gamma0 * e
+                } else {
+                    b.pc + eos.gruneisen(b.mu) * e
+                }
+            };
+            if !pr.is_finite() {
+                return Some((i, Fault::NonFinitePressure(pr)));
+            }
+            *out = pr;
+            None
+        };
+        // Four consecutive values, in place (a copy would be stored as scalars and loaded as
+        // one vector: a store-forwarding stall per block).
+        fn four(x: &[f64], i: usize) -> &[f64; 4] {
+            x[i..i + 4].try_into().expect("four")
+        }
         let fault = on_pool(pool, par, || {
             par::chunks3(
                 par,
                 u,
                 pressure,
-                cold_cache,
+                cold,
                 |o, us, prs, cache| {
-                    for (m, ((ui, out), cached)) in us
-                        .iter_mut()
-                        .zip(prs.iter_mut())
-                        .zip(cache.iter_mut())
-                        .enumerate()
-                    {
+                    let mut m = 0;
+                    while m < us.len() {
                         let i = o + m;
-                        let mat = p.material[i] as usize;
-                        let eos = &eos[mat];
-                        let (v0, va, vb) = (p.rest_volume[i], v_old[i], volume[i]);
-                        let pr = if contacts[i] == 0 && va == vb {
-                            eos.gamma0 * (*ui * cached.2)
-                        } else {
-                            let b = eos.cold_point(v0, vb);
-                            if contacts[i] > 0 && b.mu > mu_max[mat] {
-                                return Some((i, Fault::EosRange { mu: b.mu }));
+                        // Four particles of one material, all in contact: try them as one
+                        // block (`isentrope_rows`), which declines anything uncommon.
+                        if m + 4 <= us.len()
+                            && p.material[i..i + 4].iter().all(|&k| k == p.material[i])
+                            && contacts[i..i + 4].iter().all(|&c| c > 0)
+                        {
+                            let mat = p.material[i] as usize;
+                            let block = isentrope_rows::Block {
+                                eos: &eos[mat],
+                                mu_max: mu_max[mat],
+                                v0: four(&p.rest_volume, i),
+                                inv_v0: four(inv_v0, i),
+                                va: four(v_old, i),
+                                vb: four(volume, i),
+                            };
+                            let u4 = (&mut us[m..m + 4]).try_into().expect("four");
+                            let p4 = (&mut prs[m..m + 4]).try_into().expect("four");
+                            let c4 = (&mut cache[m..m + 4]).try_into().expect("four");
+                            if isentrope_rows::block(simd, &block, u4, p4, c4) {
+                                m += 4;
+                                continue;
                             }
-                            if va != vb {
-                                let a = if cached.0 == va {
-                                    cached.1
-                                } else {
-                                    eos.cold_point(v0, va)
-                                };
-                                *ui = eos.isentrope_between_inv(v0, cached.2, va, vb, *ui, &a, &b);
-                            }
-                            cached.0 = vb;
-                            cached.1 = b;
-                            let e = *ui * cached.2;
-                            if contacts[i] == 0 {
-                                eos.gamma0 * e
-                            } else {
-                                b.pc + eos.gruneisen(b.mu) * e
-                            }
-                        };
-                        if !pr.is_finite() {
-                            return Some((i, Fault::NonFinitePressure(pr)));
                         }
-                        *out = pr;
+                        if let Some(f) = particle(i, &mut us[m], &mut prs[m], &mut cache[m]) {
+                            return Some(f);
+                        }
+                        m += 1;
                     }
                     None
                 },

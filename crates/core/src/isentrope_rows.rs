@@ -1,0 +1,195 @@
+//! The symplectic steppers' per-particle pass, four particles at a time.
+//!
+//! [`Model::advance_isentropic_pressures`](crate::model::Model::advance_isentropic_pressures)
+//! moves each particle's U along its isentrope from its old to its new volume with one step
+//! of the Hermite rule ([`MieGruneisen::isentrope_hermite_inv`]) and evaluates its pressure
+//! there. Per particle that is a chain of three divisions and some forty multiplications and
+//! additions, each waiting on the last; one particle at a time the CPU spends most of the
+//! pass waiting. [`block`] runs the common case of four consecutive particles in the lanes of
+//! 256-bit registers: same material (with S2 = S3 = 0), all in contact, compressed (mu > 0,
+//! the cold curve's compression branch) within the EOS range, and each either at rest (U
+//! kept) or moved within the Hermite rule's step from its cached cold curve. Any other block, and the rest of
+//! a chunk, takes the particle-at-a-time path, which decides the errors.
+//!
+//! Every lane performs [`MieGruneisen::cold_compression`] and
+//! [`MieGruneisen::isentrope_hermite_inv`]'s IEEE operations in their order (no fused
+//! multiply-adds), so a block gives the same bits as the particle-at-a-time path:
+//! `model::tests::fused_isentrope_pressure_pass_matches_the_separate_passes` compares it with
+//! the separate passes, which never take this path.
+
+use crate::eos::MieGruneisen;
+use crate::pair_rows::Simd;
+
+/// A particle's cached cold curve: [volume it was evaluated at, mu, P_c, dP_c/dmu].
+pub(crate) type CachedCold = [f64; 4];
+
+/// The inputs of one block of four particles, all of one material.
+pub(crate) struct Block<'a> {
+    pub eos: &'a MieGruneisen,
+    /// The material's largest valid compression.
+    pub mu_max: f64,
+    pub v0: &'a [f64; 4],
+    pub inv_v0: &'a [f64; 4],
+    /// Volumes before and after the drift.
+    pub va: &'a [f64; 4],
+    pub vb: &'a [f64; 4],
+}
+
+/// Steps the four particles of `b` and writes their U, pressures and cold-curve caches, if
+/// every lane is on the common path; otherwise writes nothing and returns false.
+pub(crate) fn block(
+    simd: Simd,
+    b: &Block,
+    u: &mut [f64; 4],
+    pressure: &mut [f64; 4],
+    cache: &mut [CachedCold; 4],
+) -> bool {
+    if b.eos.s2 != 0.0 || b.eos.s3 != 0.0 {
+        return false;
+    }
+    match simd {
+        Simd::Scalar => false,
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Simd::Avx2` is only made by `Simd::detect` after
+        // `is_x86_feature_detected!` found AVX2 on this CPU.
+        Simd::Avx2 => unsafe { avx2::block(b, u, pressure, cache) },
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Block, CachedCold};
+    use crate::eos::ISENTROPE_HERMITE_MAX_DMU;
+    use std::arch::x86_64::*;
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn load(p: &[f64; 4]) -> __m256d {
+        // SAFETY: `p` is four initialised, contiguous f64; the load allows any alignment.
+        unsafe { _mm256_loadu_pd(p.as_ptr()) }
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn store(p: &mut [f64; 4], v: __m256d) {
+        // SAFETY: `p` is four contiguous f64 we hold exclusively; any alignment is allowed.
+        unsafe { _mm256_storeu_pd(p.as_mut_ptr(), v) }
+    }
+
+    /// The 4×4 transpose: rows to columns.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
+        let (lo01, hi01) = (
+            _mm256_unpacklo_pd(r[0], r[1]),
+            _mm256_unpackhi_pd(r[0], r[1]),
+        );
+        let (lo23, hi23) = (
+            _mm256_unpacklo_pd(r[2], r[3]),
+            _mm256_unpackhi_pd(r[2], r[3]),
+        );
+        [
+            _mm256_permute2f128_pd(lo01, lo23, 0x20),
+            _mm256_permute2f128_pd(hi01, hi23, 0x20),
+            _mm256_permute2f128_pd(lo01, lo23, 0x31),
+            _mm256_permute2f128_pd(hi01, hi23, 0x31),
+        ]
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn all(mask: __m256d) -> bool {
+        _mm256_movemask_pd(mask) == 0b1111
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn block(
+        b: &Block,
+        u: &mut [f64; 4],
+        pressure: &mut [f64; 4],
+        cache: &mut [CachedCold; 4],
+    ) -> bool {
+        let e = b.eos;
+        let set = _mm256_set1_pd;
+        let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
+        let neg = |x: __m256d| _mm256_xor_pd(x, set(-0.0));
+        let (one, zero) = (set(1.0), _mm256_setzero_pd());
+        let (v0, inv_v0, va, vb) = (load(b.v0), load(b.inv_v0), load(b.va), load(b.vb));
+        // The cache's columns: the volume it holds, and the cold curve there (the start a).
+        let [cached_v, mu_a, pc_a, dpc_a] = transpose(cache.map(|c| load(&c)));
+        // A particle that did not move keeps its U (it needs no start a); one that moved
+        // needs its start cached.
+        let moved = _mm256_cmp_pd(va, vb, _CMP_NEQ_UQ);
+        let hit = _mm256_cmp_pd(cached_v, va, _CMP_EQ_OQ);
+        if _mm256_movemask_pd(_mm256_andnot_pd(hit, moved)) != 0 {
+            return false;
+        }
+        // The end b: `MieGruneisen::cold_point` and `cold_compression`, for mu > 0.
+        let mu = sub(_mm256_div_pd(v0, vb), one);
+        let in_range = _mm256_and_pd(
+            _mm256_cmp_pd(mu, zero, _CMP_GT_OQ),
+            _mm256_cmp_pd(mu, set(b.mu_max), _CMP_LE_OQ),
+        );
+        let step_ok = _mm256_cmp_pd(
+            _mm256_andnot_pd(set(-0.0), sub(mu, mu_a)),
+            set(ISENTROPE_HERMITE_MAX_DMU),
+            _CMP_LE_OQ,
+        );
+        if !all(_mm256_and_pd(
+            in_range,
+            _mm256_or_pd(step_ok, _mm256_cmp_pd(va, vb, _CMP_EQ_OQ)),
+        )) {
+            return false;
+        }
+        let k = set(e.bulk_modulus());
+        let a1 = 1.0 - 0.5 * e.gamma0;
+        let n = sub(add(one, mul(set(a1), mu)), mul(mul(set(0.5 * e.b), mu), mu));
+        let dn = sub(set(a1), mul(set(e.b), mu));
+        let d = sub(one, mul(set(e.s1 - 1.0), mu));
+        let dd = set(-(e.s1 - 1.0));
+        let inv_d = _mm256_div_pd(one, d);
+        let inv_d2 = mul(inv_d, inv_d);
+        let pc_b = mul(mul(mul(k, mu), n), inv_d2);
+        let dpc_b = mul(
+            k,
+            sub(
+                mul(add(n, mul(mu, dn)), inv_d2),
+                mul(mul(mul(mul(set(2.0), mu), n), dd), mul(inv_d2, inv_d)),
+            ),
+        );
+        // `MieGruneisen::isentrope_hermite_inv` from a to b over h = vb - va.
+        let gruneisen = |m: __m256d| add(set(e.gamma0), mul(set(e.b), m));
+        let ua = load(u);
+        let h = sub(vb, va);
+        let sa = mul(mul(add(one, mu_a), add(one, mu_a)), inv_v0);
+        let sb = mul(mul(add(one, mu), add(one, mu)), inv_v0);
+        let (ca, cb) = (neg(pc_a), neg(pc_b));
+        let ba = mul(neg(gruneisen(mu_a)), inv_v0);
+        let bb = mul(neg(gruneisen(mu)), inv_v0);
+        let (dca, dcb) = (mul(dpc_a, sa), mul(dpc_b, sb));
+        let dbb = mul(mul(set(e.b), sb), inv_v0);
+        let dba = mul(mul(set(e.b), sa), inv_v0);
+        let fa = add(ca, mul(ba, ua));
+        let dfa = add(add(dca, mul(dba, ua)), mul(ba, fa));
+        let (h2, h12) = (mul(set(0.5), h), mul(mul(h, h), set(1.0 / 12.0)));
+        let rhs = add(
+            add(ua, mul(h2, add(fa, cb))),
+            mul(h12, sub(sub(dfa, dcb), mul(bb, cb))),
+        );
+        let den = add(sub(one, mul(h2, bb)), mul(h12, add(dbb, mul(bb, bb))));
+        let ub = _mm256_blendv_pd(ua, _mm256_div_pd(rhs, den), moved);
+        // The pressure at b: P_c + Γ(mu) U/V0.
+        let p = add(pc_b, mul(gruneisen(mu), mul(ub, inv_v0)));
+        let finite = _mm256_cmp_pd(sub(p, p), zero, _CMP_EQ_OQ);
+        if !all(finite) {
+            return false;
+        }
+        store(u, ub);
+        store(pressure, p);
+        let rows = transpose([vb, mu, pc_b, dpc_b]);
+        for (c, r) in cache.iter_mut().zip(rows) {
+            store(c, r);
+        }
+        true
+    }
+}
