@@ -20,16 +20,15 @@ pub mod contact;
 pub mod eos;
 pub mod error;
 pub mod events;
-mod isentrope_rows;
 #[cfg(feature = "mcap")]
 pub mod log;
 pub mod material;
 pub mod model;
 pub mod neighbours;
-mod pair_rows;
 pub mod run;
 pub mod scene;
 pub mod scenes;
+mod simd;
 pub mod state;
 pub mod stepper;
 

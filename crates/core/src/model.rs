@@ -36,11 +36,11 @@
 use crate::contact::{wall_volume_change, Wall};
 use crate::eos::{ColdPoint, MieGruneisen};
 use crate::error::{Error, Result};
-use crate::isentrope_rows::{self, CachedCold};
 use crate::material::Dissipation;
 use crate::neighbours::{self, par, NeighbourSearch};
-use crate::pair_rows::{self, Simd};
 use crate::scene::Scene;
+use crate::simd::isentrope::{self, CachedCold};
+use crate::simd::{pair_rows, Simd};
 use crate::state::Properties;
 use nalgebra::Vector3;
 use std::sync::Arc;
@@ -210,7 +210,7 @@ pub struct Model {
     /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
     /// division (the same bits as computing them per pair).
     uniform: Option<(f64, f64)>,
-    /// The instruction set the pair loops run with (`pair_rows`): speed only, same bits.
+    /// The instruction set the pair loops run with (`simd::pair_rows`): speed only, same bits.
     simd: Simd,
     pool: Option<Arc<rayon::ThreadPool>>,
     threads: usize,
@@ -608,13 +608,13 @@ impl Model {
                     while m < us.len() {
                         let i = o + m;
                         // Four particles of one material, all in contact: try them as one
-                        // block (`isentrope_rows`), which declines anything uncommon.
+                        // block (`simd::isentrope`), which declines anything uncommon.
                         if m + 4 <= us.len()
                             && p.material[i..i + 4].iter().all(|&k| k == p.material[i])
                             && contacts[i..i + 4].iter().all(|&c| c > 0)
                         {
                             let mat = p.material[i] as usize;
-                            let block = isentrope_rows::Block {
+                            let block = isentrope::Block {
                                 eos: &eos[mat],
                                 mu_max: mu_max[mat],
                                 v0: four(&p.rest_volume, i),
@@ -625,7 +625,7 @@ impl Model {
                             let u4 = (&mut us[m..m + 4]).try_into().expect("four");
                             let p4 = (&mut prs[m..m + 4]).try_into().expect("four");
                             let c4 = (&mut cache[m..m + 4]).try_into().expect("four");
-                            if isentrope_rows::block(simd, &block, u4, p4, c4) {
+                            if isentrope::block(simd, &block, u4, p4, c4) {
                                 m += 4;
                                 continue;
                             }

@@ -18,38 +18,11 @@
 //! never contracts `a * b + c`), so they give the same bits: `tests` checks it on random
 //! polydisperse rows. [`Simd::detect`] picks the copy once per process.
 
+use super::Simd;
 use nalgebra::Vector3;
 
 /// Partial sums per row (and entries per vector block).
 pub(crate) const LANES: usize = 4;
-
-/// Which copy of the rows runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Simd {
-    /// [`scalar`]: any CPU.
-    Scalar,
-    /// `avx2`: x86-64 CPUs with AVX2, detected at run time.
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-}
-
-impl Simd {
-    /// The fastest copy this CPU runs. `THERMODEM_SIMD=scalar` forces [`Simd::Scalar`], for
-    /// comparisons (the results are the same bits).
-    pub(crate) fn detect() -> Simd {
-        static DETECTED: std::sync::OnceLock<Simd> = std::sync::OnceLock::new();
-        *DETECTED.get_or_init(|| {
-            if std::env::var("THERMODEM_SIMD").is_ok_and(|v| v == "scalar") {
-                return Simd::Scalar;
-            }
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Simd::Avx2;
-            }
-            Simd::Scalar
-        })
-    }
-}
 
 /// The neighbour lists and packed positions the rows read, in slot order.
 #[derive(Clone, Copy)]
@@ -238,23 +211,10 @@ pub(crate) mod scalar {
 /// Four entries per block in 256-bit registers.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
+    use super::super::x86::{load, store, transpose};
     use super::{Rows, LANES};
     use nalgebra::Vector3;
     use std::arch::x86_64::*;
-
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn load(p: &[f64; 4]) -> __m256d {
-        // SAFETY: `p` is four initialised, contiguous f64; the load allows any alignment.
-        unsafe { _mm256_loadu_pd(p.as_ptr()) }
-    }
-
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn store(p: &mut [f64; 4], v: __m256d) {
-        // SAFETY: `p` is four contiguous f64 we hold exclusively; any alignment is allowed.
-        unsafe { _mm256_storeu_pd(p.as_mut_ptr(), v) }
-    }
 
     /// (s₀ + s₁) + (s₂ + s₃) of the four lanes.
     #[target_feature(enable = "avx2")]
@@ -281,17 +241,7 @@ mod avx2 {
             let d = _mm256_sub_pd(xi, pj);
             _mm256_mul_pd(d, d)
         });
-        let (lo01, hi01) = (
-            _mm256_unpacklo_pd(s[0], s[1]),
-            _mm256_unpackhi_pd(s[0], s[1]),
-        );
-        let (lo23, hi23) = (
-            _mm256_unpacklo_pd(s[2], s[3]),
-            _mm256_unpackhi_pd(s[2], s[3]),
-        );
-        let x2 = _mm256_permute2f128_pd(lo01, lo23, 0x20);
-        let y2 = _mm256_permute2f128_pd(hi01, hi23, 0x20);
-        let z2 = _mm256_permute2f128_pd(lo01, lo23, 0x31);
+        let [x2, y2, z2, _] = transpose(s);
         let mut d2 = _mm256_add_pd(_mm256_add_pd(x2, y2), z2);
         if len < LANES {
             let lane = _mm256_set_pd(3.0, 2.0, 1.0, 0.0);
@@ -301,9 +251,7 @@ mod avx2 {
         let (r_sum2, inv3) = match uniform {
             Some((r_sum2, inv3)) => (_mm256_set1_pd(r_sum2), _mm256_set1_pd(inv3)),
             None => {
-                let h01 = _mm256_unpackhi_pd(p[0], p[1]);
-                let h23 = _mm256_unpackhi_pd(p[2], p[3]);
-                let r_sum = _mm256_add_pd(ri, _mm256_permute2f128_pd(h01, h23, 0x31));
+                let r_sum = _mm256_add_pd(ri, transpose(p)[3]);
                 let inv = _mm256_div_pd(one, r_sum);
                 (
                     _mm256_mul_pd(r_sum, r_sum),

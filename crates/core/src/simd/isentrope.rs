@@ -17,8 +17,8 @@
 //! `model::tests::fused_isentrope_pressure_pass_matches_the_separate_passes` compares it with
 //! the separate passes, which never take this path.
 
+use super::Simd;
 use crate::eos::MieGruneisen;
-use crate::pair_rows::Simd;
 
 /// A particle's cached cold curve: [volume it was evaluated at, mu, P_c, dP_c/dmu].
 pub(crate) type CachedCold = [f64; 4];
@@ -58,43 +58,10 @@ pub(crate) fn block(
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
+    use super::super::x86::{load, store, transpose};
     use super::{Block, CachedCold};
     use crate::eos::ISENTROPE_HERMITE_MAX_DMU;
     use std::arch::x86_64::*;
-
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn load(p: &[f64; 4]) -> __m256d {
-        // SAFETY: `p` is four initialised, contiguous f64; the load allows any alignment.
-        unsafe { _mm256_loadu_pd(p.as_ptr()) }
-    }
-
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn store(p: &mut [f64; 4], v: __m256d) {
-        // SAFETY: `p` is four contiguous f64 we hold exclusively; any alignment is allowed.
-        unsafe { _mm256_storeu_pd(p.as_mut_ptr(), v) }
-    }
-
-    /// The 4×4 transpose: rows to columns.
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn transpose(r: [__m256d; 4]) -> [__m256d; 4] {
-        let (lo01, hi01) = (
-            _mm256_unpacklo_pd(r[0], r[1]),
-            _mm256_unpackhi_pd(r[0], r[1]),
-        );
-        let (lo23, hi23) = (
-            _mm256_unpacklo_pd(r[2], r[3]),
-            _mm256_unpackhi_pd(r[2], r[3]),
-        );
-        [
-            _mm256_permute2f128_pd(lo01, lo23, 0x20),
-            _mm256_permute2f128_pd(hi01, hi23, 0x20),
-            _mm256_permute2f128_pd(lo01, lo23, 0x31),
-            _mm256_permute2f128_pd(hi01, hi23, 0x31),
-        ]
-    }
 
     #[target_feature(enable = "avx2")]
     #[inline]
