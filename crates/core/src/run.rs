@@ -712,13 +712,10 @@ fn sweep(
     let (mut bad, mut too_long) = (false, false);
     for i in range {
         let (x, p, u) = (&st.position[i], &st.momentum[i], st.internal_energy[i]);
-        bad |= !(x.x.is_finite()
-            && x.y.is_finite()
-            && x.z.is_finite()
-            && p.x.is_finite()
-            && p.y.is_finite()
-            && p.z.is_finite()
-            && u.is_finite());
+        let p2 = p.norm_squared();
+        // Not finite if any term is inf or NaN (or if finite terms overflow: then the exact
+        // check after the sweep finds nothing and the step goes on).
+        bad |= !(x.x + x.y + x.z + p2 + u).is_finite();
         if ev.contacts[i] > 0 {
             peak_p = peak_p.max(ev.pressure[i]);
         }
@@ -736,14 +733,14 @@ fn sweep(
             max_rise = max_rise.max(temp - t0);
         }
         let im = props.inv_mass[i];
-        let k = 0.5 * p.norm_squared() * im;
+        let k = 0.5 * p2 * im;
         // Neumaier, as `compensated_sum`, for both sums in one sweep.
         neumaier_add(&mut ks, &mut kc, k);
         neumaier_add(&mut us, &mut uc, u);
         p_sum += p;
         if check_len {
             // The expression of `check_step_length`, so that both agree to the bit.
-            let s = p.norm_squared() * im * im * dt * dt;
+            let s = p2 * im * im * dt * dt;
             let r = props.radius[i];
             too_long |= s > r * r;
         }

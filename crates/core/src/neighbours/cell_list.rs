@@ -266,11 +266,20 @@ impl NeighbourSearch for CellList {
             parallel,
             n,
             |r| {
-                let mut m = 0.0f64;
-                for i in r {
-                    m = m.max((position[i] - x_build[i]).norm_squared());
+                // Four running maxima, so that the comparisons do not wait on each other.
+                let (x, x0) = (&position[r.clone()], &x_build[r]);
+                let mut m = [0.0f64; 4];
+                let mut blocks = x.chunks_exact(4).zip(x0.chunks_exact(4));
+                for (a, b) in &mut blocks {
+                    for j in 0..4 {
+                        m[j] = m[j].max((a[j] - b[j]).norm_squared());
+                    }
                 }
-                m
+                let done = x.len() / 4 * 4;
+                for (a, b) in x[done..].iter().zip(&x0[done..]) {
+                    m[0] = m[0].max((a - b).norm_squared());
+                }
+                m[0].max(m[1]).max(m[2].max(m[3]))
             },
             || 0.0,
             f64::max,

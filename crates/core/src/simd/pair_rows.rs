@@ -341,15 +341,23 @@ mod avx2 {
             let xi = _mm256_xor_pd(load(&xr[k]), neg_q);
             // acc[j]: lanes (x, y, z, -) of the partial sum of entries e ≡ j (mod 4).
             let mut acc = [_mm256_setzero_pd(); LANES];
-            for (ls, gb) in partners.chunks(LANES).zip(gs.chunks(LANES)) {
-                for (j, (&l, g)) in ls.iter().zip(gb).enumerate() {
-                    // d = (x_i - x_j, y_i - y_j, z_i - z_j, -(q_i + q_j)) exactly, so
-                    // w = g d₃ = -g (q_i + q_j) and acc - d w = acc + (x_i - x_j) g (q_i + q_j),
-                    // the scalar copy's bits.
-                    let d = _mm256_sub_pd(xi, load(&xr[l as usize]));
-                    let w = _mm256_mul_pd(_mm256_broadcast_sd(g), _mm256_permute4x64_pd(d, 0xff));
-                    acc[j] = _mm256_sub_pd(acc[j], _mm256_mul_pd(d, w));
+            // d = (x_i - x_j, y_i - y_j, z_i - z_j, -(q_i + q_j)) exactly, so w = g d₃ =
+            // -g (q_i + q_j) and acc - d w = acc + (x_i - x_j) g (q_i + q_j): the scalar
+            // copy's bits.
+            let entry = |acc: __m256d, l: u32, g: &f64| {
+                let d = _mm256_sub_pd(xi, load(&xr[l as usize]));
+                let w = _mm256_mul_pd(_mm256_broadcast_sd(g), _mm256_permute4x64_pd(d, 0xff));
+                _mm256_sub_pd(acc, _mm256_mul_pd(d, w))
+            };
+            let mut blocks = partners.chunks_exact(LANES).zip(gs.chunks_exact(LANES));
+            for (ls, gb) in &mut blocks {
+                for j in 0..LANES {
+                    acc[j] = entry(acc[j], ls[j], &gb[j]);
                 }
+            }
+            let done = partners.len() / LANES * LANES;
+            for (j, (&l, g)) in partners[done..].iter().zip(&gs[done..]).enumerate() {
+                acc[j] = entry(acc[j], l, g);
             }
             let s = _mm256_add_pd(_mm256_add_pd(acc[0], acc[1]), _mm256_add_pd(acc[2], acc[3]));
             let mut out = [0.0; 4];
