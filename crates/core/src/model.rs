@@ -186,11 +186,54 @@ fn on_pool<R: Send>(
 /// and a velocity-Verlet step has five passes, so for a 32 000-sphere bed (1.6 ms a step on
 /// two threads) the hand-offs were a quarter of the step. The run loop therefore runs whole
 /// batches of steps through this, and the passes inside find themselves on the pool already.
+///
+/// Inside a batch the other pool threads do not go to sleep between passes: rayon parks a
+/// thread that found no work for ~30 μs, and waking it again costs the stepping thread a
+/// system call and the pass the sleeper's 50–100 μs wake-up, at each of a step's dozen
+/// parallel passes (7.5 % of a two-thread run of the 32 000-sphere bed went to
+/// `try_to_wake_up` and the scheduler). So each other thread runs a task that keeps taking
+/// work (`rayon::yield_now`) until the batch ends: it spins for at most a batch (~20 ms), on
+/// a pool that exists only for scenes large enough to use it (`Model::set_threads`).
 pub(crate) fn in_pool<R: Send>(
     pool: &Option<Arc<rayon::ThreadPool>>,
     f: impl FnOnce() -> R + Send,
 ) -> R {
-    on_pool(pool, true, f)
+    let Some(p) = pool else {
+        return f();
+    };
+    if p.current_num_threads() < 2 {
+        return p.install(f);
+    }
+    p.install(|| {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        /// Ends the spinning however `f` ends (a panic included), so the scope can close.
+        struct Done<'a>(&'a AtomicBool);
+        impl Drop for Done<'_> {
+            fn drop(&mut self) {
+                self.0.store(true, Ordering::Release);
+            }
+        }
+        let done = AtomicBool::new(false);
+        let stepping = rayon::current_thread_index();
+        rayon::scope(|s| {
+            for _ in 1..rayon::current_num_threads() {
+                s.spawn(|_| {
+                    // The stepping thread may pick a spinner off its own queue while it
+                    // waits in a pass: it must not spin there (nobody would end the batch).
+                    if rayon::current_thread_index() == stepping {
+                        return;
+                    }
+                    while !done.load(Ordering::Acquire) {
+                        if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                            std::hint::spin_loop();
+                        }
+                    }
+                });
+            }
+            let _done = Done(&done);
+            f()
+        })
+    })
 }
 
 /// Everything constant during a run plus the neighbour search: evaluates the dynamics.
