@@ -193,7 +193,8 @@ fn on_pool<R: Send>(
 /// parallel passes (7.5 % of a two-thread run of the 32 000-sphere bed went to
 /// `try_to_wake_up` and the scheduler). So each other thread runs a task that keeps taking
 /// work (`rayon::yield_now`) until the batch ends: it spins for at most a batch (~20 ms), on
-/// a pool that exists only for scenes large enough to use it (`Model::set_threads`).
+/// a pool that exists only for scenes large enough to use it (`Model::set_threads`), and
+/// only when the pool has no more threads than the process has cores.
 pub(crate) fn in_pool<R: Send>(
     pool: &Option<Arc<rayon::ThreadPool>>,
     f: impl FnOnce() -> R + Send,
@@ -201,7 +202,10 @@ pub(crate) fn in_pool<R: Send>(
     let Some(p) = pool else {
         return f();
     };
-    if p.current_num_threads() < 2 {
+    // Spinning threads would take cores from the stepping thread if there are more threads
+    // than cores (a CPU quota, or `threads` set above the CPU count).
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    if p.current_num_threads() < 2 || p.current_num_threads() > cores {
         return p.install(f);
     }
     p.install(|| {
@@ -879,12 +883,15 @@ impl Model {
                         let mut f = Vector3::zeros();
                         let mut r = 0.0;
                         if cnt[k] > 0 {
+                            // The fourth lane is the radius only when this pass packed the
+                            // records: a symplectic pass on these positions leaves q there.
                             let [xi, yi, zi, lane3] = xr[k];
-                            let (ri, qi) = if symplectic {
-                                (props.radius[order[k] as usize], lane3)
+                            let ri = if cached {
+                                props.radius[order[k] as usize]
                             } else {
-                                (lane3, q[k])
+                                lane3
                             };
+                            let qi = if symplectic { lane3 } else { q[k] };
                             let vi = if with_rate { vel[k] } else { Vector3::zeros() };
                             let partners = lists.of_slot(k);
                             let es = start[k] as usize;
@@ -1160,6 +1167,50 @@ pub(crate) fn apply_dissipation(
 mod tests {
     use super::*;
     use crate::scenes::FccBed;
+
+    /// A force pass with volume rates after a symplectic one on the same positions (the
+    /// dissipative half-step of Verlet) sees the radii, not the q = P V0 the symplectic pass
+    /// left in the packed records: a sphere pressed into a wall gets the wall's volume rate
+    /// and force of a fresh model.
+    #[test]
+    fn a_rate_pass_after_a_symplectic_pass_reads_the_radii() {
+        let steel = crate::Material {
+            dissipation: Some(Dissipation {
+                linear: 0.06,
+                quadratic: 1.5,
+            }),
+            ..crate::Material::steel_4340()
+        };
+        let mut scene = Scene::new();
+        // Each sphere 1 μm into the wall below it, moving into it; the pair 2 μm apart.
+        for x in [0.0, 2.002e-3] {
+            scene
+                .add_particle([x, 0.0, 0.999e-3], [0.0, 0.0, -10.0], 1e-3, &steel, 298.15)
+                .unwrap();
+        }
+        scene.add_wall([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]).unwrap();
+        let pos = scene.positions().to_vec();
+        let mom: Vec<_> = scene.velocities().iter().map(|v| v * 1.0).collect();
+        let u = vec![0.0; pos.len()];
+        let rate_pass = |model: &mut Model, symplectic_first: bool| {
+            let mut ev = Eval::new(&model.props);
+            model.volumes(&pos, 0.0, &mut ev).unwrap();
+            model.pressures(&u, 0.0, &mut ev).unwrap();
+            if symplectic_first {
+                model.forces(&pos, &mom, false, &mut ev);
+            }
+            model.forces(&pos, &mom, true, &mut ev);
+            (ev.force.clone(), ev.volume_rate.clone())
+        };
+        let (f_fresh, r_fresh) = rate_pass(&mut Model::new(&scene), false);
+        let (f, r) = rate_pass(&mut Model::new(&scene), true);
+        assert!(
+            r_fresh[0] < 0.0 && f_fresh[0].z > 1e3,
+            "{r_fresh:?} {f_fresh:?}"
+        );
+        assert_eq!(f, f_fresh);
+        assert_eq!(r, r_fresh);
+    }
 
     /// The symplectic steppers' fused pass gives the same U and pressures, bit for bit, as
     /// the separate isentrope and pressure passes, on a cached and an uncached start, with

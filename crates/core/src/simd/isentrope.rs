@@ -17,7 +17,7 @@
 //! `model::tests::fused_isentrope_pressure_pass_matches_the_separate_passes` compares it with
 //! the separate passes, which never take this path.
 
-use super::Simd;
+use super::{Level, Simd};
 use crate::eos::MieGruneisen;
 
 /// A particle's cached cold curve: [volume it was evaluated at, mu, P_c, dP_c/dmu].
@@ -47,12 +47,12 @@ pub(crate) fn block(
     if b.eos.s2 != 0.0 || b.eos.s3 != 0.0 {
         return false;
     }
-    match simd {
-        Simd::Scalar => false,
+    match simd.0 {
+        Level::Scalar => false,
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Simd::Avx2` is only made by `Simd::detect` after
+        // SAFETY: a `Level::Avx2` value is only made by `Simd::cpu` after
         // `is_x86_feature_detected!` found AVX2 on this CPU.
-        Simd::Avx2 => unsafe { avx2::block(b, u, pressure, cache) },
+        Level::Avx2 => unsafe { avx2::block(b, u, pressure, cache) },
     }
 }
 
@@ -158,5 +158,136 @@ mod avx2 {
             store(c, r);
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eos::{ColdPoint, ISENTROPE_HERMITE_MAX_DMU};
+
+    /// The particle-at-a-time path of `Model::advance_isentropic_pressures` for a particle in
+    /// contact: (U, P, cache) or `None` for a fault.
+    fn one(
+        eos: &MieGruneisen,
+        mu_max: f64,
+        (v0, inv_v0, va, vb): (f64, f64, f64, f64),
+        mut u: f64,
+        cached: CachedCold,
+    ) -> Option<(f64, f64, CachedCold)> {
+        let b = eos.cold_point(v0, vb);
+        if b.mu > mu_max {
+            return None;
+        }
+        if va != vb {
+            let [cv, mu, pc, dpc] = cached;
+            let a = if cv == va {
+                ColdPoint { mu, pc, dpc }
+            } else {
+                eos.cold_point(v0, va)
+            };
+            u = eos.isentrope_between_inv(v0, inv_v0, va, vb, u, &a, &b);
+        }
+        let p = b.pc + eos.gruneisen(b.mu) * (u * inv_v0);
+        p.is_finite().then_some((u, p, [vb, b.mu, b.pc, b.dpc]))
+    }
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// Random blocks — lanes at rest, moved within and just past the Hermite step, cached and
+    /// not, near mu = 0 and past mu_max — against the particle-at-a-time path: an accepted
+    /// block gives its bits in every lane; a declined one writes nothing and has a lane the
+    /// block cannot take.
+    #[test]
+    fn a_block_gives_the_bits_of_one_particle_at_a_time_or_writes_nothing() {
+        let simd = Simd::cpu();
+        if simd == Simd::SCALAR {
+            eprintln!("no vector copy on this CPU: nothing to compare");
+            return;
+        }
+        let eos = crate::Material::steel_4340().eos();
+        let mu_max = 0.02;
+        let v0 = 4.0 / 3.0 * std::f64::consts::PI * 1e-9;
+        let mut rng = Rng(7);
+        let (mut accepted, mut at_rest, mut declined) = (0, 0, 0);
+        for _ in 0..20_000 {
+            let mut lanes = [(0.0, 0.0, 0.0, 0.0); 4];
+            let (mut u, mut cache) = ([0.0; 4], [[0.0; 4]; 4]);
+            for j in 0..4 {
+                let near_zero = rng.next() < 0.05;
+                let mu_a = if near_zero {
+                    1e-5 * rng.next()
+                } else {
+                    0.021 * rng.next()
+                };
+                let va = v0 / (1.0 + mu_a);
+                let step = ISENTROPE_HERMITE_MAX_DMU * (2.4 * rng.next() - 1.2);
+                let vb = if rng.next() < 0.3 {
+                    va
+                } else {
+                    v0 / (1.0 + mu_a + step)
+                };
+                lanes[j] = (v0, 1.0 / v0, va, vb);
+                u[j] = 1e-3 * rng.next();
+                let a = eos.cold_point(v0, va);
+                cache[j] = match rng.next() {
+                    x if x < 0.9 => [va, a.mu, a.pc, a.dpc],
+                    x if x < 0.95 => [f64::NAN; 4],
+                    _ => [va * (1.0 + 1e-12), a.mu, a.pc, a.dpc],
+                };
+            }
+            let col = |f: fn(&(f64, f64, f64, f64)) -> f64| lanes.map(|l| f(&l));
+            let (v0s, inv, va, vb) = (col(|l| l.0), col(|l| l.1), col(|l| l.2), col(|l| l.3));
+            let input = Block {
+                eos: &eos,
+                mu_max,
+                v0: &v0s,
+                inv_v0: &inv,
+                va: &va,
+                vb: &vb,
+            };
+            let (mut u_out, mut p_out, mut c_out) = (u, [f64::NAN; 4], cache);
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            if block(simd, &input, &mut u_out, &mut p_out, &mut c_out) {
+                accepted += 1;
+                at_rest += (0..4).filter(|&j| va[j] == vb[j]).count();
+                for j in 0..4 {
+                    let (uj, pj, cj) = one(&eos, mu_max, lanes[j], u[j], cache[j])
+                        .expect("an accepted lane has no fault");
+                    assert_eq!(bits(&[u_out[j], p_out[j]]), bits(&[uj, pj]), "lane {j}");
+                    assert_eq!(bits(&c_out[j]), bits(&cj), "cache of lane {j}");
+                }
+            } else {
+                declined += 1;
+                // Some lane is off the common path.
+                let common = |j: usize| {
+                    let b = eos.cold_point(v0s[j], vb[j]);
+                    let moved_ok = cache[j][0] == va[j]
+                        && (b.mu - cache[j][1]).abs() <= ISENTROPE_HERMITE_MAX_DMU;
+                    one(&eos, mu_max, lanes[j], u[j], cache[j]).is_some()
+                        && b.mu > 0.0
+                        && (va[j] == vb[j] || moved_ok)
+                };
+                assert!(!(0..4).all(common), "a common block declined: {lanes:?}");
+                assert_eq!(bits(&u_out), bits(&u));
+                assert!(p_out.iter().all(|p| p.is_nan()));
+                assert_eq!(bits(c_out.as_flattened()), bits(cache.as_flattened()));
+            }
+        }
+        // Both outcomes, and accepted blocks with lanes at rest, must have been seen.
+        assert!(
+            accepted > 1000 && declined > 1000,
+            "{accepted} accepted, {declined} declined"
+        );
+        assert!(at_rest > 1000, "{at_rest} accepted lanes at rest");
+        eprintln!("{accepted} blocks accepted ({at_rest} lanes at rest), {declined} declined");
     }
 }

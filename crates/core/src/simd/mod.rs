@@ -17,31 +17,45 @@
 pub(crate) mod isentrope;
 pub(crate) mod pair_rows;
 
-/// Which copy of the loops runs.
+/// Which copy of the loops runs. The level is private to this module, so an AVX2 value
+/// exists only where [`Simd::detect`] found AVX2 on the CPU: that is what makes the calls
+/// into the AVX2 copies sound.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Simd {
+pub(crate) struct Simd(Level);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Level {
     /// The copy for any CPU.
     Scalar,
-    /// The AVX2 copy: x86-64 CPUs with AVX2, detected at run time.
+    /// The AVX2 copy (x86-64).
     #[cfg(target_arch = "x86_64")]
     Avx2,
 }
 
 impl Simd {
-    /// The fastest copy this CPU runs. `THERMODEM_SIMD=scalar` forces [`Simd::Scalar`], for
+    /// The copy for any CPU.
+    pub(crate) const SCALAR: Simd = Simd(Level::Scalar);
+
+    /// The fastest copy this CPU runs. `THERMODEM_SIMD=scalar` forces [`Simd::SCALAR`], for
     /// comparisons (the results are the same bits).
     pub(crate) fn detect() -> Simd {
         static DETECTED: std::sync::OnceLock<Simd> = std::sync::OnceLock::new();
         *DETECTED.get_or_init(|| {
             if std::env::var("THERMODEM_SIMD").is_ok_and(|v| v == "scalar") {
-                return Simd::Scalar;
+                return Simd::SCALAR;
             }
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Simd::Avx2;
-            }
-            Simd::Scalar
+            Simd::cpu()
         })
+    }
+
+    /// The fastest copy this CPU runs, whatever the environment says (the tests compare it
+    /// with the scalar copy).
+    pub(crate) fn cpu() -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Simd(Level::Avx2);
+        }
+        Simd::SCALAR
     }
 }
 

@@ -18,7 +18,7 @@
 //! never contracts `a * b + c`), so they give the same bits: `tests` checks it on random
 //! polydisperse rows. [`Simd::detect`] picks the copy once per process.
 
-use super::Simd;
+use super::{Level, Simd};
 use nalgebra::Vector3;
 
 /// Partial sums per row (and entries per vector block).
@@ -55,12 +55,13 @@ pub(crate) fn volume_rows(
     counts: &mut [u32],
     geom: &mut [f64],
 ) {
-    match simd {
-        Simd::Scalar => scalar::volume_rows(rows, o, uniform, sums, counts, geom),
+    match simd.0 {
+        Level::Scalar => scalar::volume_rows(rows, o, uniform, sums, counts, geom),
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Simd::Avx2` is only made by `detect` after `is_x86_feature_detected!`
-        // found AVX2 on this CPU, so the instructions `avx2` is compiled with exist here.
-        Simd::Avx2 => unsafe { avx2::volume_rows(rows, o, uniform, sums, counts, geom) },
+        // SAFETY: a `Level::Avx2` value is only made by `Simd::cpu` after
+        // `is_x86_feature_detected!` found AVX2 on this CPU, so the instructions `avx2` is
+        // compiled with exist here.
+        Level::Avx2 => unsafe { avx2::volume_rows(rows, o, uniform, sums, counts, geom) },
     }
 }
 
@@ -76,11 +77,11 @@ pub(crate) fn force_rows(
     contacts: &[u32],
     force: &mut [Vector3<f64>],
 ) {
-    match simd {
-        Simd::Scalar => scalar::force_rows(rows, o, geom, contacts, force),
+    match simd.0 {
+        Level::Scalar => scalar::force_rows(rows, o, geom, contacts, force),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as in `volume_rows`: AVX2 was detected on this CPU.
-        Simd::Avx2 => unsafe { avx2::force_rows(rows, o, geom, contacts, force) },
+        Level::Avx2 => unsafe { avx2::force_rows(rows, o, geom, contacts, force) },
     }
 }
 
@@ -176,16 +177,16 @@ pub(crate) mod scalar {
             let range = rows.range(k);
             let [xi, yi, zi, qi] = xr[k];
             let mut acc = [[0.0; 3]; LANES];
-            // g = 0 adds ±0.0 in the vector copy: no change to a sum that starts at +0.0.
+            // Every entry, in contact or not: one out of contact (g = 0) adds ±0.0, which
+            // leaves a partial sum that starts at +0.0 as it is, in both copies. (Should
+            // q_i + q_j overflow, 0 · inf makes the force NaN in both, and the run stops.)
             let mut entry = |j: usize, l: u32, g: f64| {
-                if g != 0.0 {
-                    let [xj, yj, zj, qj] = xr[l as usize];
-                    let w = g * (qi + qj);
-                    let a = &mut acc[j];
-                    a[0] += (xi - xj) * w;
-                    a[1] += (yi - yj) * w;
-                    a[2] += (zi - zj) * w;
-                }
+                let [xj, yj, zj, qj] = xr[l as usize];
+                let w = g * (qi + qj);
+                let a = &mut acc[j];
+                a[0] += (xi - xj) * w;
+                a[1] += (yi - yj) * w;
+                a[2] += (zi - zj) * w;
             };
             let (partners, gs) = (&rows.list[range.clone()], &geom[range]);
             let mut blocks = partners.chunks_exact(LANES).zip(gs.chunks_exact(LANES));
@@ -409,10 +410,44 @@ mod tests {
         (start, list, xr, q)
     }
 
+    /// Entries out of contact add nothing in both copies; should q_i + q_j overflow for one,
+    /// both copies give a force that is not finite (and the run stops on it).
+    #[test]
+    fn entries_out_of_contact_add_nothing_and_overflow_is_not_finite_in_both() {
+        // Slot 0 touches slot 1; slot 2 is a candidate out of contact.
+        let rows_with = |q2: f64| {
+            let xr = vec![
+                [0.0, 0.0, 0.0, f64::MAX],
+                [1.9, 0.0, 0.0, 1e9],
+                [0.0, 2.5, 0.0, q2],
+            ];
+            let mut out = Vec::new();
+            for s in [Simd::SCALAR, Simd::cpu()] {
+                let (start, list) = (vec![0, 2, 3, 4], vec![1, 2, 0, 0]);
+                let rows = Rows {
+                    start: &start,
+                    list: &list,
+                    xr: &xr,
+                };
+                let mut force = vec![Vector3::zeros(); 1];
+                force_rows(s, rows, 0, &[0.5, 0.0, 0.5, 0.0], &[1, 1, 1], &mut force);
+                out.push(force[0]);
+            }
+            out
+        };
+        let expect = (0.0 - 1.9) * (0.5 * (f64::MAX + 1e9));
+        for f in rows_with(-f64::MAX) {
+            assert_eq!(f, Vector3::new(expect, 0.0, 0.0));
+        }
+        for f in rows_with(f64::MAX) {
+            assert!(!f.x.is_finite() || !f.y.is_finite(), "{f:?}");
+        }
+    }
+
     #[test]
     fn every_copy_gives_the_same_bits_as_the_scalar_rows() {
-        let simd = Simd::detect();
-        if simd == Simd::Scalar {
+        let simd = Simd::cpu();
+        if simd == Simd::SCALAR {
             eprintln!("no vector copy on this CPU: nothing to compare");
             return;
         }
@@ -448,7 +483,7 @@ mod tests {
                         force_rows(s, rows, o, &full_geom, &contacts, &mut force);
                         (sums, counts, geom, force)
                     };
-                    let (a, b) = (run(Simd::Scalar), run(simd));
+                    let (a, b) = (run(Simd::SCALAR), run(simd));
                     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                     assert_eq!(bits(&a.0), bits(&b.0), "sums, seed {seed}");
                     assert_eq!(a.1, b.1, "counts, seed {seed}");
