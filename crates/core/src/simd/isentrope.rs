@@ -163,6 +163,7 @@ mod avx2 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::Rng;
     use super::*;
     use crate::eos::{ColdPoint, ISENTROPE_HERMITE_MAX_DMU};
 
@@ -190,16 +191,6 @@ mod tests {
         }
         let p = b.pc + eos.gruneisen(b.mu) * (u * inv_v0);
         p.is_finite().then_some((u, p, [vb, b.mu, b.pc, b.dpc]))
-    }
-
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-        }
     }
 
     /// Random blocks — lanes at rest, moved within and just past the Hermite step, cached and

@@ -100,3 +100,17 @@ pub(crate) mod x86 {
         ]
     }
 }
+
+/// A small deterministic generator (xorshift64*) for the copies' tests: uniform in [0, 1).
+#[cfg(test)]
+struct Rng(u64);
+
+#[cfg(test)]
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

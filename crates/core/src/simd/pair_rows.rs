@@ -370,18 +370,8 @@ mod avx2 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::Rng;
     use super::*;
-
-    /// A small deterministic generator (xorshift64*), so the test needs no dependency.
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
 
     /// Random rows of 0–13 partners among 40 slots in a small box, radii in [0.5, 1.5]
     /// (or all 1 with `uniform`), so that some partners are in contact and some are not.
