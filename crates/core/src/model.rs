@@ -194,7 +194,7 @@ fn on_pool<R: Send>(
 /// `try_to_wake_up` and the scheduler). So each other thread runs a task that keeps taking
 /// work (`rayon::yield_now`) until the batch ends: it spins for at most a batch (~20 ms), on
 /// a pool that exists only for scenes large enough to use it (`Model::set_threads`), and
-/// only when the pool has no more threads than the process has cores.
+/// only when its threads and those of the process's other running batches fit on the cores.
 pub(crate) fn in_pool<R: Send>(
     pool: &Option<Arc<rayon::ThreadPool>>,
     f: impl FnOnce() -> R + Send,
@@ -202,14 +202,26 @@ pub(crate) fn in_pool<R: Send>(
     let Some(p) = pool else {
         return f();
     };
-    // Spinning threads would take cores from the stepping thread if there are more threads
-    // than cores (a CPU quota, or `threads` set above the CPU count).
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    // Spinning threads would take cores from stepping threads if there are more threads than
+    // cores: a CPU quota, `threads` set above the CPU count, or several runs at once (threads
+    // of a Python sweep). So a batch spins only if its pool's threads, with those of every
+    // other batch running in the process, fit on the cores.
+    static IN_BATCHES: AtomicUsize = AtomicUsize::new(0);
+    struct Leave(usize);
+    impl Drop for Leave {
+        fn drop(&mut self) {
+            IN_BATCHES.fetch_sub(self.0, Ordering::Relaxed);
+        }
+    }
+    let threads = p.current_num_threads();
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-    if p.current_num_threads() < 2 || p.current_num_threads() > cores {
+    let others = IN_BATCHES.fetch_add(threads, Ordering::Relaxed);
+    let _leave = Leave(threads);
+    if threads < 2 || others + threads > cores {
         return p.install(f);
     }
     p.install(|| {
-        use std::sync::atomic::{AtomicBool, Ordering};
         /// Ends the spinning however `f` ends (a panic included), so the scope can close.
         struct Done<'a>(&'a AtomicBool);
         impl Drop for Done<'_> {
