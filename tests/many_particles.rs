@@ -264,6 +264,54 @@ fn results_are_bitwise_identical_for_any_thread_count() {
     }
 }
 
+/// The vector copies of the pair rows and the isentrope pass (AVX2, where the CPU has it)
+/// and the copies for any CPU give the same trajectory, bit for bit: a 1000 m/s impact into
+/// a walled bed (unequal radii, contacts opening and closing, lists rebuilt every few steps),
+/// and a pre-compressed walled bed stirred with random velocities of up to 10 m/s (every row
+/// full, 12 contacts in the interior, no two alike: the order of each row's sum matters).
+#[test]
+fn vector_and_scalar_copies_give_the_same_trajectory() {
+    let (impact, dt_impact) = threaded_case();
+    let still = FccBed {
+        cells: [8, 8, 8],
+        ..Default::default()
+    }
+    .build()
+    .unwrap();
+    let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+    let mut uniform = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        20.0 * ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+    };
+    let mut bed = Scene::new();
+    bed.allow_initial_overlap = still.allow_initial_overlap;
+    for i in 0..still.len() {
+        let m = &still.materials()[still.material_indices()[i] as usize];
+        let v = [uniform(), uniform(), uniform()];
+        bed.add_particle(still.positions()[i].into(), v, still.radii()[i], m, 298.15)
+            .unwrap();
+    }
+    for w in still.walls() {
+        bed.add_wall(w.point.into(), w.normal.into_inner().into())
+            .unwrap();
+    }
+    let dt_bed = thermodem::auto_dt(&bed);
+    for (scene, dt) in [(&impact, dt_impact), (&bed, dt_bed)] {
+        let skin = 1e-3 * scene.radii()[0];
+        for stepper in [StepperKind::Verlet, StepperKind::Yoshida4] {
+            let set = settings(stepper, dt, 150, Some(1));
+            let fast = final_bits(&run_rec(scene, &set, Some(skin)).0);
+            let mut model = Model::with_search(scene, Box::new(CellList::new(skin)));
+            model.use_scalar_copies();
+            let mut rec = Recorder::default();
+            simulate_with(scene, &set, model, &mut rec).unwrap();
+            assert!(fast == final_bits(&rec), "{stepper}: the copies differ");
+        }
+    }
+}
+
 #[test]
 fn lists_are_rebuilt_during_the_threaded_run() {
     let (scene, dt) = threaded_case();

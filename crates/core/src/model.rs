@@ -326,6 +326,13 @@ impl Model {
         Ok(())
     }
 
+    /// Runs the pair rows and the isentrope pass with their copies for any CPU rather than
+    /// the AVX2 ones (`simd/`), as `THERMODEM_SIMD=scalar` does for a whole process. The
+    /// results are the same bits either way; this is for comparing them.
+    pub fn use_scalar_copies(&mut self) {
+        self.simd = Simd::SCALAR;
+    }
+
     /// The model's thread pool (`None`: the calling thread), for [`in_pool`].
     pub(crate) fn pool(&self) -> Option<Arc<rayon::ThreadPool>> {
         self.pool.clone()
