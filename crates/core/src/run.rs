@@ -482,6 +482,120 @@ pub(crate) struct Tracker {
     /// 1/(c_p m) per particle: a cheap bound that skips the exact temperature of particles
     /// that cannot be the hottest ([`Tracker::observe_step`]).
     inv_heat: Vec<f64>,
+    /// The sweep's constants when every particle has the same ones (one material, radius and
+    /// initial temperature): then it reads them once rather than five arrays per particle.
+    uniform: Option<UniformConstants>,
+}
+
+/// The per-particle constants [`sweep`] reads.
+trait SweepConstants {
+    fn mass(&self, i: usize) -> f64;
+    fn inv_mass(&self, i: usize) -> f64;
+    fn radius(&self, i: usize) -> f64;
+    fn t0(&self, i: usize) -> f64;
+    /// 1/(c_p m).
+    fn inv_heat(&self, i: usize) -> f64;
+    /// [`Properties::temperature`].
+    fn temperature(&self, i: usize, u: f64) -> f64;
+}
+
+/// Each particle's own constants.
+struct PerParticle<'a> {
+    props: &'a Properties,
+    inv_heat: &'a [f64],
+}
+
+impl SweepConstants for PerParticle<'_> {
+    #[inline]
+    fn mass(&self, i: usize) -> f64 {
+        self.props.mass[i]
+    }
+    #[inline]
+    fn inv_mass(&self, i: usize) -> f64 {
+        self.props.inv_mass[i]
+    }
+    #[inline]
+    fn radius(&self, i: usize) -> f64 {
+        self.props.radius[i]
+    }
+    #[inline]
+    fn t0(&self, i: usize) -> f64 {
+        self.props.t0[i]
+    }
+    #[inline]
+    fn inv_heat(&self, i: usize) -> f64 {
+        self.inv_heat[i]
+    }
+    #[inline]
+    fn temperature(&self, i: usize, u: f64) -> f64 {
+        self.props.temperature(i, u)
+    }
+}
+
+/// One set of constants for every particle, bit for bit those of each particle.
+#[derive(Debug, Clone, Copy)]
+struct UniformConstants {
+    mass: f64,
+    inv_mass: f64,
+    radius: f64,
+    t0: f64,
+    inv_heat: f64,
+    /// c_p m, the divisor of [`Properties::temperature`].
+    heat: f64,
+}
+
+impl UniformConstants {
+    /// The constants of particle 0 if every particle's are the same bits.
+    fn of(props: &Properties, inv_heat: &[f64]) -> Option<UniformConstants> {
+        let same = |v: &[f64]| v.iter().all(|x| x.to_bits() == v[0].to_bits());
+        let all = [
+            &props.mass[..],
+            &props.inv_mass,
+            &props.radius,
+            &props.t0,
+            &props.specific_heat,
+            inv_heat,
+        ];
+        if props.mass.is_empty() || !all.iter().all(|v| same(v)) {
+            return None;
+        }
+        Some(UniformConstants {
+            mass: props.mass[0],
+            inv_mass: props.inv_mass[0],
+            radius: props.radius[0],
+            t0: props.t0[0],
+            inv_heat: inv_heat[0],
+            heat: props.specific_heat[0] * props.mass[0],
+        })
+    }
+}
+
+impl SweepConstants for UniformConstants {
+    #[inline]
+    fn mass(&self, _: usize) -> f64 {
+        self.mass
+    }
+    #[inline]
+    fn inv_mass(&self, _: usize) -> f64 {
+        self.inv_mass
+    }
+    #[inline]
+    fn radius(&self, _: usize) -> f64 {
+        self.radius
+    }
+    #[inline]
+    fn t0(&self, _: usize) -> f64 {
+        self.t0
+    }
+    #[inline]
+    fn inv_heat(&self, _: usize) -> f64 {
+        self.inv_heat
+    }
+    #[inline]
+    fn temperature(&self, _: usize, u: f64) -> f64 {
+        // `Properties::temperature`'s expression with the same operands.
+        self.t0 + u / self.heat
+    }
 }
 
 impl Tracker {
@@ -509,10 +623,19 @@ impl Tracker {
                 relative_error: 0.0,
                 ..e
             },
-            inv_heat: (0..props.len())
-                .map(|i| 1.0 / (props.specific_heat[i] * props.mass[i]))
-                .collect(),
+            inv_heat: Vec::new(),
+            uniform: None,
         }
+        .with_constants(props)
+    }
+
+    /// Fills the sweep's constants for `props`.
+    fn with_constants(mut self, props: &Properties) -> Tracker {
+        self.inv_heat = (0..props.len())
+            .map(|i| 1.0 / (props.specific_heat[i] * props.mass[i]))
+            .collect();
+        self.uniform = UniformConstants::of(props, &self.inv_heat);
+        self
     }
 
     /// The fixed-step run loop's per-step pass, one sweep over the particles: the state is
@@ -562,8 +685,14 @@ impl Tracker {
             max_rise: self.max_temperature_rise,
             ..Sweep::default()
         };
-        let inv_heat = &self.inv_heat;
-        let run = |range| sweep(range, start, st, ev, props, inv_heat, check_len, dt);
+        let (inv_heat, uniform) = (&self.inv_heat, self.uniform);
+        let run = |range| match &uniform {
+            Some(c) => sweep(range, start, st, ev, c, check_len, dt),
+            None => {
+                let c = PerParticle { props, inv_heat };
+                sweep(range, start, st, ev, &c, check_len, dt)
+            }
+        };
         let (one, many);
         let parts: &[Sweep] = if n <= TRACK_CHUNK {
             one = [run(0..n)];
@@ -693,14 +822,12 @@ struct Sweep {
 }
 
 /// One chunk of [`Tracker::observe_step`], starting from the peaks in `start`.
-#[allow(clippy::too_many_arguments)]
 fn sweep(
     range: std::ops::Range<usize>,
     start: Sweep,
     st: &State,
     ev: &Eval,
-    props: &Properties,
-    inv_heat: &[f64],
+    c: &impl SweepConstants,
     check_len: bool,
     dt: f64,
 ) -> Sweep {
@@ -719,20 +846,20 @@ fn sweep(
         if ev.contacts[i] > 0 {
             peak_p = peak_p.max(ev.pressure[i]);
         }
-        let (m, v) = (props.mass[i], ev.volume[i]);
+        let (m, v) = (c.mass(i), ev.volume[i]);
         // m/V > peak ⟺ m > peak V; the exact quotient only near or above the peak.
         if m >= peak_d * v * (1.0 - MARGIN) {
             peak_d = peak_d.max(m / v);
         }
-        let q = u * inv_heat[i];
-        let t0 = props.t0[i];
+        let q = u * c.inv_heat(i);
+        let t0 = c.t0(i);
         let slack = MARGIN * (q.abs() + t0.abs());
         if t0 + q + slack >= max_t || q + slack >= max_rise || !q.is_finite() {
-            let temp = props.temperature(i, u);
+            let temp = c.temperature(i, u);
             max_t = max_t.max(temp);
             max_rise = max_rise.max(temp - t0);
         }
-        let im = props.inv_mass[i];
+        let im = c.inv_mass(i);
         let k = 0.5 * p2 * im;
         // Neumaier, as `compensated_sum`, for both sums in one sweep.
         neumaier_add(&mut ks, &mut kc, k);
@@ -741,7 +868,7 @@ fn sweep(
         if check_len {
             // The expression of `check_step_length`, so that both agree to the bit.
             let s = p2 * im * im * dt * dt;
-            let r = props.radius[i];
+            let r = c.radius(i);
             too_long |= s > r * r;
         }
     }
@@ -1062,6 +1189,79 @@ impl Tracker {
             final_energy: self.last_energy.total,
             wall_time,
             neighbour_search: search.to_string(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Eval, Model};
+    use crate::scenes::{FccBed, GranularGas};
+    use crate::stepper::{Stepper, Verlet};
+
+    /// The one-sweep tracker gives the separate passes' values bit for bit (one chunk), with
+    /// the scene's constants read once (a bed of one material) or per particle (the bed with
+    /// them forced per particle, and a polydisperse gas), after steps that give every
+    /// particle its own U and momentum.
+    #[test]
+    fn the_sweep_gives_the_separate_passes_values() {
+        let bed = FccBed {
+            cells: [3, 3, 3],
+            ..Default::default()
+        }
+        .build()
+        .unwrap();
+        let gas = GranularGas {
+            n: 200,
+            ..Default::default()
+        }
+        .build()
+        .unwrap();
+        for (scene, uniform) in [(&bed, true), (&gas, false)] {
+            let mut model = Model::new(scene);
+            let props = model.props.clone();
+            let mut st = State::from_scene(scene, &props);
+            // A stirred start, so that the bed's particles differ too.
+            for (i, p) in st.momentum.iter_mut().enumerate() {
+                *p += Vector3::new(1.0, -2.0, 0.5) * (props.mass[i] * ((i % 7) as f64 - 3.0));
+            }
+            let mut ev = Eval::new(&props);
+            let (x, p, u) = (&st.position, &st.momentum, &st.internal_energy);
+            model.evaluate(x, p, u, 0.0, false, &mut ev).unwrap();
+            let start = Tracker::new(&st, &props, &ev);
+            assert_eq!(start.uniform.is_some(), uniform);
+            let dt = crate::auto_dt(scene);
+            let mut v = Verlet::new(&model);
+            for k in 0..30 {
+                v.step(&mut model, &mut st, &mut ev, k as f64 * dt, dt)
+                    .unwrap();
+            }
+            let t = 30.0 * dt;
+            let st0 = State::from_scene(scene, &props);
+            let mut passes = Tracker::new(&st0, &props, &ev);
+            let mut swept = Tracker::new(&st0, &props, &ev);
+            let mut per_particle = Tracker::new(&st0, &props, &ev);
+            per_particle.uniform = None;
+            let e = passes.observe(t, &st, &ev, &props);
+            for tr in [&mut swept, &mut per_particle] {
+                let (f, _) = tr.observe_step(&model, t, &st, &ev, &props, None).unwrap();
+                let bits = |e: &Energy| [e.kinetic.to_bits(), e.internal.to_bits()];
+                assert_eq!(bits(&f), bits(&e));
+                let peaks = |t: &Tracker| {
+                    [
+                        t.peak_pressure,
+                        t.peak_density,
+                        t.max_temperature,
+                        t.max_temperature_rise,
+                    ]
+                    .map(f64::to_bits)
+                };
+                assert_eq!(peaks(tr), peaks(&passes));
+            }
+            // Something to compare: moving spheres, and in the bed U changed by contact.
+            assert!(e.kinetic > 0.0);
+            assert!(!uniform || (e.internal != 0.0 && passes.max_temperature_rise != 0.0));
         }
     }
 }
