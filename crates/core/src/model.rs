@@ -58,7 +58,8 @@ pub struct Eval {
     pub pressure: Vec<f64>,
     /// Force p' [N].
     pub force: Vec<Vector3<f64>>,
-    /// Volume rate V' [m³/s] (only filled when requested).
+    /// Volume rate V' [m³/s], from the last force pass that computed rates (`Model::forces`
+    /// with `with_rate`); a pass without rates leaves it as it was.
     pub volume_rate: Vec<f64>,
     /// Number of contacts (particles and walls) of each particle.
     pub contacts: Vec<u32>,
@@ -967,10 +968,10 @@ impl Model {
                 |_, _| (),
             );
             par::gather(par, &mut ev.force, &slots.force, &lists.slot);
+            // Without rates `ev.volume_rate` keeps what it held (it is "only filled when
+            // requested"): zeroing it was a pass over 8 B per particle that no reader needs.
             if with_rate {
                 par::gather(par, &mut ev.volume_rate, &slots.rate, &lists.slot);
-            } else {
-                ev.volume_rate.fill(0.0);
             }
         });
     }
