@@ -271,6 +271,13 @@ fn results_are_bitwise_identical_for_any_thread_count() {
 /// full, 12 contacts in the interior, no two alike: the order of each row's sum matters).
 #[test]
 fn vector_and_scalar_copies_give_the_same_trajectory() {
+    #[cfg(target_arch = "x86_64")]
+    let vector = std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let vector = false;
+    if !vector || std::env::var("THERMODEM_SIMD").is_ok() {
+        eprintln!("no vector copy in use here: this compares the scalar copies with themselves");
+    }
     let (impact, dt_impact) = threaded_case();
     let still = FccBed {
         cells: [8, 8, 8],

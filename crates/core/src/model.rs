@@ -59,7 +59,8 @@ pub struct Eval {
     /// Force p' [N].
     pub force: Vec<Vector3<f64>>,
     /// Volume rate V' [m³/s], from the last force pass that computed rates (`Model::forces`
-    /// with `with_rate`); a pass without rates leaves it as it was.
+    /// with `with_rate`: RK4, the event stepper); a pass without rates leaves it as it was,
+    /// so in a symplectic run, whose passes have none, it stays at its initial zeros.
     pub volume_rate: Vec<f64>,
     /// Number of contacts (particles and walls) of each particle.
     pub contacts: Vec<u32>,

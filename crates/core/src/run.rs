@@ -1238,14 +1238,42 @@ mod tests {
                     .unwrap();
             }
             let t = 30.0 * dt;
-            let st0 = State::from_scene(scene, &props);
-            let mut passes = Tracker::new(&st0, &props, &ev);
-            let mut swept = Tracker::new(&st0, &props, &ev);
-            let mut per_particle = Tracker::new(&st0, &props, &ev);
+            // Large, varied U (up to ~100 K of heating), so that T0 + U/(c_p m) rounds
+            // differently from T0 + U (1/(c_p m)) in many particles; 64 scalings of it, so
+            // that the peak temperature itself falls on many such values.
+            for scale in 0..64 {
+                for (i, u) in st.internal_energy.iter_mut().enumerate() {
+                    *u = (0.13 * (i % 11) as f64 + 1e-3 * i as f64) * (1.0 + 1e-3 * scale as f64);
+                }
+                compare(&st, &ev, &model, &props, scene, dt, t);
+            }
+        }
+    }
+
+    /// Separate passes, sweep and per-particle sweep on `st`, for a step length that passes
+    /// the check and one that fails it.
+    fn compare(
+        st: &State,
+        ev: &Eval,
+        model: &Model,
+        props: &Properties,
+        scene: &crate::Scene,
+        dt: f64,
+        t: f64,
+    ) {
+        let st0 = State::from_scene(scene, props);
+        let walls = !scene.walls().is_empty();
+        // The step-length check too: a step that passes and one long enough to fail.
+        for dt_next in [dt, 1e-3] {
+            let mut passes = Tracker::new(&st0, props, ev);
+            let mut swept = Tracker::new(&st0, props, ev);
+            let mut per_particle = Tracker::new(&st0, props, ev);
             per_particle.uniform = None;
-            let e = passes.observe(t, &st, &ev, &props);
+            let e = passes.observe(t, st, ev, props);
+            let long = check_step_length(st, props, walls, t, dt_next).is_err();
             for tr in [&mut swept, &mut per_particle] {
-                let (f, _) = tr.observe_step(&model, t, &st, &ev, &props, None).unwrap();
+                let next = Some((walls, dt_next));
+                let (f, too_long) = tr.observe_step(model, t, st, ev, props, next).unwrap();
                 let bits = |e: &Energy| [e.kinetic.to_bits(), e.internal.to_bits()];
                 assert_eq!(bits(&f), bits(&e));
                 let peaks = |t: &Tracker| {
@@ -1258,10 +1286,10 @@ mod tests {
                     .map(f64::to_bits)
                 };
                 assert_eq!(peaks(tr), peaks(&passes));
+                assert_eq!(too_long, long, "dt {dt_next}");
             }
-            // Something to compare: moving spheres, and in the bed U changed by contact.
-            assert!(e.kinetic > 0.0);
-            assert!(!uniform || (e.internal != 0.0 && passes.max_temperature_rise != 0.0));
+            assert_eq!(long, dt_next > dt, "dt {dt_next}");
+            assert!(e.kinetic > 0.0 && e.internal > 0.0 && passes.max_temperature_rise > 50.0);
         }
     }
 }

@@ -206,13 +206,15 @@ mod tests {
         }
         let eos = crate::Material::steel_4340().eos();
         let mu_max = 0.02;
-        let v0 = 4.0 / 3.0 * std::f64::consts::PI * 1e-9;
+        let v0_mean = 4.0 / 3.0 * std::f64::consts::PI * 1e-9;
         let mut rng = Rng(7);
         let (mut accepted, mut at_rest, mut declined) = (0, 0, 0);
         for _ in 0..20_000 {
             let mut lanes = [(0.0, 0.0, 0.0, 0.0); 4];
             let (mut u, mut cache) = ([0.0; 4], [[0.0; 4]; 4]);
             for j in 0..4 {
+                // Each lane its own sphere size, so that lanes cannot be mixed up unseen.
+                let v0 = v0_mean * (0.5 + rng.next());
                 let near_zero = rng.next() < 0.05;
                 let mu_a = if near_zero {
                     1e-5 * rng.next()

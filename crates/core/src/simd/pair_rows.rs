@@ -426,7 +426,8 @@ mod tests {
             out
         };
         let expect = (0.0 - 1.9) * (0.5 * (f64::MAX + 1e9));
-        for f in rows_with(-f64::MAX) {
+        // A finite q for the entry out of contact: its g = 0 must make it add nothing.
+        for f in rows_with(1e9) {
             assert_eq!(f, Vector3::new(expect, 0.0, 0.0));
         }
         for f in rows_with(f64::MAX) {
