@@ -216,8 +216,11 @@ pub(crate) fn in_pool<R: Send>(
             IN_BATCHES.fetch_sub(self.0, Ordering::Relaxed);
         }
     }
+    // Once per process: on Linux the answer reads the cgroup's CPU quota from files, which
+    // is no work for every batch.
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    let cores = *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |c| c.get()));
     let threads = p.current_num_threads();
-    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     let others = IN_BATCHES.fetch_add(threads, Ordering::Relaxed);
     let _leave = Leave(threads);
     if threads < 2 || others + threads > cores {
@@ -904,14 +907,11 @@ impl Model {
                         let mut f = Vector3::zeros();
                         let mut r = 0.0;
                         if cnt[k] > 0 {
-                            // The fourth lane is the radius only when this pass packed the
-                            // records: a symplectic pass on these positions leaves q there.
+                            // The records' fourth lane holds q in the symplectic steppers'
+                            // pass (and may still hold it from one in a later pass on the same
+                            // positions), so the radius comes from the constants.
                             let [xi, yi, zi, lane3] = xr[k];
-                            let ri = if cached {
-                                props.radius[order[k] as usize]
-                            } else {
-                                lane3
-                            };
+                            let ri = props.radius[order[k] as usize];
                             let qi = if symplectic { lane3 } else { q[k] };
                             let vi = if with_rate { vel[k] } else { Vector3::zeros() };
                             let partners = lists.of_slot(k);

@@ -605,6 +605,10 @@ impl Tracker {
         let e_ref = energy_reference(st, props, ev, e.total);
         let p0 = total_momentum(&st.momentum);
         let p_scale = st.momentum.iter().map(|p| p.norm()).sum::<f64>();
+        let inv_heat: Vec<f64> = (0..props.len())
+            .map(|i| 1.0 / (props.specific_heat[i] * props.mass[i]))
+            .collect();
+        let uniform = UniformConstants::of(props, &inv_heat);
         Tracker {
             e0: e.total,
             e_ref,
@@ -623,19 +627,9 @@ impl Tracker {
                 relative_error: 0.0,
                 ..e
             },
-            inv_heat: Vec::new(),
-            uniform: None,
+            inv_heat,
+            uniform,
         }
-        .with_constants(props)
-    }
-
-    /// Fills the sweep's constants for `props`.
-    fn with_constants(mut self, props: &Properties) -> Tracker {
-        self.inv_heat = (0..props.len())
-            .map(|i| 1.0 / (props.specific_heat[i] * props.mass[i]))
-            .collect();
-        self.uniform = UniformConstants::of(props, &self.inv_heat);
-        self
     }
 
     /// The fixed-step run loop's per-step pass, one sweep over the particles: the state is

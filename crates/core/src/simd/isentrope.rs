@@ -163,7 +163,7 @@ mod avx2 {
 
 #[cfg(test)]
 mod tests {
-    use super::super::Rng;
+    use super::super::{vector_copy, Rng};
     use super::*;
     use crate::eos::{ColdPoint, ISENTROPE_HERMITE_MAX_DMU};
 
@@ -199,11 +199,9 @@ mod tests {
     /// block cannot take.
     #[test]
     fn a_block_gives_the_bits_of_one_particle_at_a_time_or_writes_nothing() {
-        let simd = Simd::cpu();
-        if simd == Simd::SCALAR {
-            eprintln!("no vector copy on this CPU: nothing to compare");
+        let Some(simd) = vector_copy() else {
             return;
-        }
+        };
         let eos = crate::Material::steel_4340().eos();
         let mu_max = 0.02;
         let v0_mean = 4.0 / 3.0 * std::f64::consts::PI * 1e-9;

@@ -101,6 +101,18 @@ pub(crate) mod x86 {
     }
 }
 
+/// The vector copy the tests compare with the scalar one, or `None` (said on stderr) when
+/// this CPU has none.
+#[cfg(test)]
+fn vector_copy() -> Option<Simd> {
+    let simd = Simd::cpu();
+    if simd == Simd::SCALAR {
+        eprintln!("no vector copy on this CPU: nothing to compare");
+        return None;
+    }
+    Some(simd)
+}
+
 /// A small deterministic generator (xorshift64*) for the copies' tests: uniform in [0, 1).
 #[cfg(test)]
 struct Rng(u64);

@@ -370,7 +370,7 @@ mod avx2 {
 
 #[cfg(test)]
 mod tests {
-    use super::super::Rng;
+    use super::super::{vector_copy, Rng};
     use super::*;
 
     /// Random rows of 0–13 partners among 40 slots in a small box, radii in [0.5, 1.5]
@@ -437,11 +437,9 @@ mod tests {
 
     #[test]
     fn every_copy_gives_the_same_bits_as_the_scalar_rows() {
-        let simd = Simd::cpu();
-        if simd == Simd::SCALAR {
-            eprintln!("no vector copy on this CPU: nothing to compare");
+        let Some(simd) = vector_copy() else {
             return;
-        }
+        };
         let mut compared = 0;
         for seed in 1..200u64 {
             for uniform in [false, true] {
