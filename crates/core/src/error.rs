@@ -96,6 +96,25 @@ pub enum Error {
 }
 
 impl Error {
+    /// The same error with its particle index (if any) mapped by `f`: the run loop numbers
+    /// the particles its own way while stepping (`crate::run`) and reports the scene's.
+    pub(crate) fn renumber_particle(mut self, f: impl Fn(usize) -> usize) -> Error {
+        match &mut self {
+            Error::EosRange { particle, .. }
+            | Error::VolumeCollapse { particle, .. }
+            | Error::NonFinite { particle, .. }
+            | Error::EnergyDrift { particle, .. }
+            | Error::StepTooLong { particle, .. } => *particle = f(*particle),
+            Error::Invalid { .. }
+            | Error::UnknownMaterial { .. }
+            | Error::InitialOverlap { .. }
+            | Error::SceneFile(_)
+            | Error::Interrupted { .. }
+            | Error::Io { .. } => {}
+        }
+        self
+    }
+
     /// The exception class this error maps to.
     pub fn kind(&self) -> ErrorKind {
         match self {

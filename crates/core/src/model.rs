@@ -85,6 +85,17 @@ impl Eval {
         }
     }
 
+    /// Renumbers the particles: new particle k is old particle `order[k]`.
+    pub(crate) fn permute(&mut self, order: &[u32]) {
+        use crate::neighbours::permuted;
+        self.volume = permuted(&self.volume, order);
+        self.pressure = permuted(&self.pressure, order);
+        self.force = permuted(&self.force, order);
+        self.volume_rate = permuted(&self.volume_rate, order);
+        self.contacts = permuted(&self.contacts, order);
+        self.viscous = permuted(&self.viscous, order);
+    }
+
     /// Heap memory held by the buffers [bytes].
     pub fn heap_bytes(&self) -> usize {
         8 * (self.volume.capacity()
@@ -106,6 +117,15 @@ pub struct IsentropeCache {
 }
 
 impl IsentropeCache {
+    /// Renumbers the particles: new particle k is old particle `order[k]`.
+    pub(crate) fn permute(&mut self, order: &[u32]) {
+        use crate::neighbours::permuted;
+        if self.cold.len() == order.len() {
+            self.cold = permuted(&self.cold, order);
+            self.inv_v0 = permuted(&self.inv_v0, order);
+        }
+    }
+
     /// Heap memory [bytes].
     pub fn heap_bytes(&self) -> usize {
         32 * self.cold.capacity() + 8 * self.inv_v0.capacity()
@@ -402,6 +422,18 @@ impl Model {
             + self.search.heap_bytes()
     }
 
+    /// Renumbers the particles as the neighbour search's slots when they are not numbered so
+    /// already (after a list build): returns the old order, new particle k being old particle
+    /// `order[k]`. The caller renumbers its own per-particle arrays (state, evaluation,
+    /// stepper buffers) with it. Numbered as slots, the pair passes read and write the
+    /// particle arrays in place, without gathers; the pair sums and every per-particle
+    /// result keep their bits (the slot order is a function of the positions alone).
+    pub(crate) fn relabel(&mut self) -> Option<Vec<u32>> {
+        let order = self.search.relabel_as_slots()?;
+        self.props.permute(&order);
+        Some(order)
+    }
+
     /// Pass 1: contact volumes V_i = V0_i + Σ ΔV_i at positions `pos`.
     pub fn volumes(&mut self, pos: &[Vector3<f64>], time: f64, ev: &mut Eval) -> Result<()> {
         let n = self.props.len();
@@ -425,15 +457,22 @@ impl Model {
                 par::gather(par, &mut slots.v0, &props.rest_volume, &lists.order);
             }
             pack_positions(par, &mut slots.xr, pos, &props.radius, &lists.order);
-            slots.volume.resize(n, 0.0);
-            slots.contacts.resize(n, 0);
             slots.geom.resize(lists.list.len(), 0.0);
+            // Particles numbered as slots (`Model::relabel`): the outputs go straight to `ev`.
+            let identity = lists.identity && ev.volume.len() == n && ev.contacts.len() == n;
+            let (volume_out, contacts_out) = if identity {
+                (&mut ev.volume, &mut ev.contacts)
+            } else {
+                slots.volume.resize(n, 0.0);
+                slots.contacts.resize(n, 0);
+                (&mut slots.volume, &mut slots.contacts)
+            };
             let (xr, v0s, order, start) = (&slots.xr, &slots.v0, &lists.order, &lists.start);
             let result = par::chunks_csr(
                 par,
                 start,
-                &mut slots.volume,
-                &mut slots.contacts,
+                volume_out,
+                contacts_out,
                 &mut slots.geom,
                 &|o, vol, cnt, geom| {
                     // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] over each row (`contact.rs`), with
@@ -482,14 +521,16 @@ impl Model {
                 &|a, b| (a.0 + b.0, first_fault(a.1, b.1)),
             );
             slots.geom_for = Some((pos.as_ptr() as usize, pos.len()));
-            par::gather2(
-                par,
-                &mut ev.volume,
-                &slots.volume,
-                &mut ev.contacts,
-                &slots.contacts,
-                &lists.slot,
-            );
+            if !identity {
+                par::gather2(
+                    par,
+                    &mut ev.volume,
+                    &slots.volume,
+                    &mut ev.contacts,
+                    &slots.contacts,
+                    &lists.slot,
+                );
+            }
             result
         });
         ev.particles_in_contact = in_contact;
@@ -854,7 +895,10 @@ impl Model {
                     |_, _| (),
                 );
             }
-            if !cached {
+            // Particles numbered as slots (`Model::relabel`): the pass reads the counts from
+            // `ev` and writes the forces (and rates) there, without gathers.
+            let identity = lists.identity && ev.force.len() == n;
+            if !cached && !identity {
                 // With the geometry cached, `slots.contacts` holds this evaluation's counts
                 // already: the volume pass wrote them (and `ev.contacts` from them).
                 slots.contacts.resize(n, 0);
@@ -876,21 +920,31 @@ impl Model {
                     |_, _| (),
                 );
             }
-            slots.force.resize(n, Vector3::zeros());
-            slots.rate.resize(n, 0.0);
-            let (xr, q, v0s, cnt, vel, geom) = (
-                &slots.xr,
-                &slots.q,
-                &slots.v0,
-                &slots.contacts,
-                &slots.vel,
-                &slots.geom,
-            );
+            let Eval {
+                force: ev_force,
+                volume_rate: ev_rate,
+                contacts: ev_contacts,
+                ..
+            } = ev;
+            let (force_out, cnt) = if identity {
+                (&mut *ev_force, &*ev_contacts)
+            } else {
+                slots.force.resize(n, Vector3::zeros());
+                (&mut slots.force, &slots.contacts)
+            };
+            // Without `with_rate` the rates are not kept (`Eval::volume_rate`).
+            let rate_out = if identity && with_rate {
+                &mut *ev_rate
+            } else {
+                slots.rate.resize(n, 0.0);
+                &mut slots.rate
+            };
+            let (xr, q, v0s, vel, geom) = (&slots.xr, &slots.q, &slots.v0, &slots.vel, &slots.geom);
             let start = &lists.start;
             par::chunks2(
                 par,
-                &mut slots.force,
-                &mut slots.rate,
+                force_out,
+                rate_out,
                 |o, force, rate| {
                     if symplectic {
                         // The symplectic steppers' case: geometry from the volume pass.
@@ -968,11 +1022,14 @@ impl Model {
                 || (),
                 |_, _| (),
             );
-            par::gather(par, &mut ev.force, &slots.force, &lists.slot);
+            if identity {
+                return;
+            }
+            par::gather(par, ev_force, &slots.force, &lists.slot);
             // Without rates `ev.volume_rate` keeps what it held (it is "only filled when
             // requested"): zeroing it was a pass over 8 B per particle that no reader needs.
             if with_rate {
-                par::gather(par, &mut ev.volume_rate, &slots.rate, &lists.slot);
+                par::gather(par, ev_rate, &slots.rate, &lists.slot);
             }
         });
     }

@@ -45,6 +45,10 @@ pub struct NeighbourLists {
     pub start: Vec<u32>,
     /// Partner slots, in increasing slot order within each range.
     pub list: Vec<u32>,
+    /// Whether `order` is the identity: the particles are numbered in slot order (after
+    /// [`NeighbourSearch::relabel_as_slots`]), so the pair passes read and write the
+    /// particle arrays in place, without gathers.
+    pub identity: bool,
 }
 
 impl NeighbourLists {
@@ -82,14 +86,36 @@ impl NeighbourLists {
             + self.start.capacity()
             + self.list.capacity())
     }
-    /// Fills `slot` as the inverse of `order`.
+    /// Fills `slot` as the inverse of `order`, and `identity`.
     fn invert_order(&mut self) {
         self.slot.clear();
         self.slot.resize(self.order.len(), 0);
         for (k, &i) in self.order.iter().enumerate() {
             self.slot[i as usize] = k as u32;
         }
+        self.identity = self.order.iter().enumerate().all(|(k, &i)| i as usize == k);
     }
+
+    /// Renumbers the particles as their slots: returns the old `order` (new particle k is old
+    /// particle `order[k]`) and makes `order` and `slot` the identity. `start` and `list`
+    /// index slots, so they stay as they are. `None` when the order is the identity already.
+    fn relabel_as_slots(&mut self) -> Option<Vec<u32>> {
+        if self.identity {
+            return None;
+        }
+        let old = std::mem::take(&mut self.order);
+        self.order.extend(0..to_u32(old.len()));
+        self.slot.clear();
+        self.slot.extend_from_slice(&self.order);
+        self.identity = true;
+        Some(old)
+    }
+}
+
+/// `v` renumbered by `order`: entry k of the result is `v[order[k]]`.
+pub(crate) fn permuted<T: Copy>(v: &[T], order: &[u32]) -> Vec<T> {
+    debug_assert_eq!(v.len(), order.len());
+    order.iter().map(|&i| v[i as usize]).collect()
 }
 
 /// A strategy that keeps [`NeighbourLists`] valid as the particles move.
@@ -108,6 +134,12 @@ pub trait NeighbourSearch: Send + Sync {
     fn heap_bytes(&self) -> usize {
         self.lists().heap_bytes()
     }
+    /// Renumbers the particles as the current slots (the run loop's relabelling,
+    /// `crate::run`): returns the old order (new particle k is old particle `order[k]`), after
+    /// which `order` is the identity and the search's own per-particle data follow the new
+    /// numbers; `None` when the order is the identity already. The caller must renumber every
+    /// per-particle array it passes in later the same way.
+    fn relabel_as_slots(&mut self) -> Option<Vec<u32>>;
 }
 
 /// The total order of particles used within cells and by brute force: by position x, then y,
@@ -165,6 +197,9 @@ impl NeighbourSearch for BruteForce {
     }
     fn builds(&self) -> u64 {
         self.builds
+    }
+    fn relabel_as_slots(&mut self) -> Option<Vec<u32>> {
+        self.lists.relabel_as_slots()
     }
 }
 

@@ -632,6 +632,11 @@ impl Tracker {
         }
     }
 
+    /// Follows a renumbering of the particles: new particle k is old particle `order[k]`.
+    fn permute(&mut self, order: &[u32]) {
+        self.inv_heat = crate::neighbours::permuted(&self.inv_heat, order);
+    }
+
     /// The fixed-step run loop's per-step pass, one sweep over the particles: the state is
     /// finite ([`check_finite`]), the tracking of [`Tracker::observe`] (peaks, energy and
     /// momentum errors), and, with `step = Some((has_walls, dt))`, the step length check of
@@ -796,6 +801,80 @@ fn total_momentum(momentum: &[Vector3<f64>]) -> Vector3<f64> {
         .chunks(TRACK_CHUNK)
         .map(|c| c.iter().sum::<Vector3<f64>>())
         .sum()
+}
+
+/// The run loop's numbering of the particles. After a neighbour-list build whose slot order
+/// is not the current numbering, the loop renumbers every per-particle array as the slots
+/// ([`Model::relabel`]), so that the pair passes read and write them in place instead of
+/// gathering copies (`docs/PERFORMANCE.md` §Scaling). Only steppers with
+/// [`Stepper::RELABELS`] are renumbered. Frames, errors and the summary are given in the
+/// scene's numbering: `original[k]` is the scene index of particle k.
+struct Relabelling {
+    /// The scene's index of each particle, `None` while they are the same.
+    original: Option<Vec<u32>>,
+    /// The constants in the current numbering.
+    props: Properties,
+}
+
+impl Relabelling {
+    fn new(props: &Properties) -> Relabelling {
+        Relabelling {
+            original: None,
+            props: props.clone(),
+        }
+    }
+
+    /// Follows a renumbering: new particle k is old particle `order[k]`.
+    fn permute(&mut self, order: &[u32]) {
+        self.props.permute(order);
+        self.original = Some(match &self.original {
+            None => order.to_vec(),
+            Some(original) => crate::neighbours::permuted(original, order),
+        });
+    }
+
+    /// `err` with the scene's particle index.
+    fn error(&self, err: Error) -> Error {
+        match &self.original {
+            None => err,
+            Some(original) => err.renumber_particle(|k| original[k] as usize),
+        }
+    }
+
+    /// The state and evaluation in the scene's numbering (copies; borrowed when it is the
+    /// current one).
+    fn scene_order<'a>(
+        &self,
+        st: &'a State,
+        ev: &'a Eval,
+    ) -> (std::borrow::Cow<'a, State>, std::borrow::Cow<'a, Eval>) {
+        use std::borrow::Cow;
+        let Some(original) = &self.original else {
+            return (Cow::Borrowed(st), Cow::Borrowed(ev));
+        };
+        fn back<T: Copy + Default>(v: &[T], original: &[u32]) -> Vec<T> {
+            let mut out = vec![T::default(); v.len()];
+            for (x, &i) in v.iter().zip(original) {
+                out[i as usize] = *x;
+            }
+            out
+        }
+        let state = State {
+            position: back(&st.position, original),
+            momentum: back(&st.momentum, original),
+            internal_energy: back(&st.internal_energy, original),
+        };
+        let eval = Eval {
+            volume: back(&ev.volume, original),
+            pressure: back(&ev.pressure, original),
+            force: back(&ev.force, original),
+            volume_rate: back(&ev.volume_rate, original),
+            contacts: back(&ev.contacts, original),
+            particles_in_contact: ev.particles_in_contact,
+            viscous: back(&ev.viscous, original),
+        };
+        (Cow::Owned(state), Cow::Owned(eval))
+    }
 }
 
 /// What one chunk of [`Tracker::observe_step`]'s sweep found.
@@ -1053,19 +1132,32 @@ fn run_loop<S: Stepper + Send>(
         scene.check_overlaps(model.search().lists().pairs())?;
     }
     first?;
+    // The numbering the steps run in (`Relabelling`), from the start, so that the tracked
+    // sums run in one order from the first step on; frames, errors and the summary are given
+    // in the scene's.
+    let mut numbering = Relabelling::new(&props_snapshot);
+    if S::RELABELS {
+        if let Some(order) = model.relabel() {
+            st.permute(&order);
+            ev.permute(&order);
+            numbering.permute(&order);
+        }
+    }
     let mut stepper = S::new(&model);
-    let mut tracker = Tracker::new(&st, &props_snapshot, &ev);
-    let e = tracker.observe(0.0, &st, &ev, &props_snapshot);
+    let mut tracker = Tracker::new(&st, &numbering.props, &ev);
+    let e = tracker.observe(0.0, &st, &ev, &numbering.props);
     let has_walls = !scene.walls().is_empty();
-    check_step_length(&st, &props_snapshot, has_walls, 0.0, dt)?;
+    check_step_length(&st, &numbering.props, has_walls, 0.0, dt).map_err(|e| numbering.error(e))?;
+    let (state, eval) = numbering.scene_order(&st, &ev);
     observer.frame(&Frame {
         step: 0,
         time: 0.0,
-        state: &st,
-        eval: &ev,
+        state: &state,
+        eval: &eval,
         props: &props_snapshot,
         energy: e,
     })?;
+    drop((state, eval));
     let clock = std::time::Instant::now();
     let pool = model.pool();
     let record_every = settings.record_every;
@@ -1087,45 +1179,58 @@ fn run_loop<S: Stepper + Send>(
             .saturating_mul(record_every)
             .min(n_steps);
         let (st_ref, ev_ref, model_ref) = (&mut st, &mut ev, &mut model);
-        let (stepper_ref, tracker_ref, props) = (&mut stepper, &mut tracker, &props_snapshot);
-        let (k_done, t_done, e) =
-            crate::model::in_pool(&pool, || -> Result<(u64, f64, Energy)> {
-                let started = std::time::Instant::now();
-                let (mut k, mut t) = (k, t);
-                loop {
-                    k += 1;
-                    let t_next = if k == n_steps { t_end } else { k as f64 * dt };
-                    stepper_ref.step(model_ref, st_ref, ev_ref, t, t_next - t)?;
-                    t = t_next;
-                    // One sweep: finiteness, tracking and the next step's length.
-                    let next = (k < n_steps).then_some((has_walls, dt));
-                    let (e, too_long) =
-                        tracker_ref.observe_step(model_ref, t, st_ref, ev_ref, props, next)?;
-                    if let Some(tol) = settings.energy_tolerance {
-                        if e.relative_error > tol {
-                            return Err(energy_drift(ev_ref, t, e.relative_error, tol, dt));
-                        }
-                    }
-                    if too_long {
-                        check_step_length(st_ref, props, has_walls, t, dt)?;
-                    }
-                    if k == until || (k % clock_stride == 0 && started.elapsed() >= BATCH_TIME) {
-                        return Ok((k, t, e));
+        let (stepper_ref, tracker_ref, numbering_ref) =
+            (&mut stepper, &mut tracker, &mut numbering);
+        let batch = crate::model::in_pool(&pool, || -> Result<(u64, f64, Energy)> {
+            let started = std::time::Instant::now();
+            let (mut k, mut t) = (k, t);
+            loop {
+                k += 1;
+                let t_next = if k == n_steps { t_end } else { k as f64 * dt };
+                stepper_ref.step(model_ref, st_ref, ev_ref, t, t_next - t)?;
+                t = t_next;
+                if S::RELABELS {
+                    if let Some(order) = model_ref.relabel() {
+                        st_ref.permute(&order);
+                        ev_ref.permute(&order);
+                        stepper_ref.relabel(&order);
+                        tracker_ref.permute(&order);
+                        numbering_ref.permute(&order);
                     }
                 }
-            })?;
+                let props = &numbering_ref.props;
+                // One sweep: finiteness, tracking and the next step's length.
+                let next = (k < n_steps).then_some((has_walls, dt));
+                let (e, too_long) =
+                    tracker_ref.observe_step(model_ref, t, st_ref, ev_ref, props, next)?;
+                if let Some(tol) = settings.energy_tolerance {
+                    if e.relative_error > tol {
+                        return Err(energy_drift(ev_ref, t, e.relative_error, tol, dt));
+                    }
+                }
+                if too_long {
+                    check_step_length(st_ref, props, has_walls, t, dt)?;
+                }
+                if k == until || (k % clock_stride == 0 && started.elapsed() >= BATCH_TIME) {
+                    return Ok((k, t, e));
+                }
+            }
+        });
+        let (k_done, t_done, e) = batch.map_err(|err| numbering.error(err))?;
         (k, t) = (k_done, t_done);
         if k % record_every == 0 || k == n_steps {
+            let (state, eval) = numbering.scene_order(&st, &ev);
             observer.frame(&Frame {
                 step: k,
                 time: t,
-                state: &st,
-                eval: &ev,
+                state: &state,
+                eval: &eval,
                 props: &props_snapshot,
                 energy: e,
             })?;
         }
     }
+    let (st, _) = numbering.scene_order(&st, &ev);
     let wall_time = clock.elapsed().as_secs_f64();
     let evaluations = n_steps * settings.stepper.evaluations_per_step() as u64;
     Ok(tracker.into_summary(

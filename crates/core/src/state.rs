@@ -62,6 +62,18 @@ impl Properties {
         }
     }
 
+    /// Renumbers the particles: new particle k is old particle `order[k]`.
+    pub(crate) fn permute(&mut self, order: &[u32]) {
+        use crate::neighbours::permuted;
+        self.radius = permuted(&self.radius, order);
+        self.mass = permuted(&self.mass, order);
+        self.inv_mass = permuted(&self.inv_mass, order);
+        self.rest_volume = permuted(&self.rest_volume, order);
+        self.material = permuted(&self.material, order);
+        self.t0 = permuted(&self.t0, order);
+        self.specific_heat = permuted(&self.specific_heat, order);
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.radius.len()
@@ -111,6 +123,14 @@ impl State {
             momentum: vec![Vector3::zeros(); n],
             internal_energy: vec![0.0; n],
         }
+    }
+
+    /// Renumbers the particles: new particle k is old particle `order[k]`.
+    pub(crate) fn permute(&mut self, order: &[u32]) {
+        use crate::neighbours::permuted;
+        self.position = permuted(&self.position, order);
+        self.momentum = permuted(&self.momentum, order);
+        self.internal_energy = permuted(&self.internal_energy, order);
     }
 
     /// Number of particles.

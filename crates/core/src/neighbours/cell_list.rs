@@ -304,4 +304,9 @@ impl NeighbourSearch for CellList {
     fn heap_bytes(&self) -> usize {
         self.lists.heap_bytes() + 24 * self.x_build.capacity() + 4 * self.cell_start.capacity()
     }
+    fn relabel_as_slots(&mut self) -> Option<Vec<u32>> {
+        let order = self.lists.relabel_as_slots()?;
+        self.x_build = super::permuted(&self.x_build, &order);
+        Some(order)
+    }
 }

@@ -35,6 +35,12 @@ pub trait Stepper {
     fn new(model: &Model) -> Self;
     /// Whether evaluations must fill volume rates (dU/dt = -P V').
     fn needs_volume_rate() -> bool;
+    /// Whether the run loop may renumber the particles between steps ([`Stepper::relabel`];
+    /// `crate::run`'s relabelling): steppers whose buffers do not follow stay at `false`.
+    const RELABELS: bool = false;
+    /// Renumbers the stepper's per-particle buffers: new particle k is old particle
+    /// `order[k]`. Called between steps, only when [`Stepper::RELABELS`].
+    fn relabel(&mut self, _order: &[u32]) {}
     /// Advances `st` from `t` to `t + dt`.
     fn step(
         &mut self,

@@ -40,6 +40,12 @@ impl Kdk {
         }
     }
 
+    /// Renumbers the buffers that carry over between steps: new particle k is old `order[k]`.
+    fn relabel(&mut self, order: &[u32]) {
+        self.v_old = crate::neighbours::permuted(&self.v_old, order);
+        self.cold.permute(order);
+    }
+
     /// The dissipative half-flow D(h) of the splitting D(h/2) ∘ Φ_h ∘ D(h/2), then forces
     /// refreshed for the changed U (a no-op for conservative scenes).
     fn dissipate(
@@ -109,6 +115,10 @@ impl Stepper for Verlet {
     fn needs_volume_rate() -> bool {
         false
     }
+    const RELABELS: bool = true;
+    fn relabel(&mut self, order: &[u32]) {
+        self.kdk.relabel(order);
+    }
     fn step(
         &mut self,
         model: &mut Model,
@@ -146,6 +156,10 @@ impl Stepper for Yoshida4 {
     }
     fn needs_volume_rate() -> bool {
         false
+    }
+    const RELABELS: bool = true;
+    fn relabel(&mut self, order: &[u32]) {
+        self.kdk.relabel(order);
     }
     fn step(
         &mut self,
