@@ -23,11 +23,12 @@ use thermodem::state::State;
 use thermodem::stepper::{Stepper, Verlet};
 use thermodem::Scene;
 
-/// A model of `scene` with `search`, one thread, evaluated at t = 0, and its Verlet stepper.
+/// A model of `scene` with `search`, one thread, evaluated at t = 0 and numbered as its slots
+/// (as `simulate` numbers them, `Model::relabel`), and its Verlet stepper.
 fn prepared(scene: &Scene, search: Box<dyn NeighbourSearch>) -> (Model, State, Eval, Verlet) {
     let mut model = Model::with_search(scene, search);
     model.set_threads(Some(1)).unwrap();
-    let st = State::from_scene(scene, &model.props);
+    let mut st = State::from_scene(scene, &model.props);
     let mut ev = Eval::new(&model.props);
     model
         .evaluate(
@@ -39,6 +40,10 @@ fn prepared(scene: &Scene, search: Box<dyn NeighbourSearch>) -> (Model, State, E
             &mut ev,
         )
         .unwrap();
+    if let Some(order) = model.relabel() {
+        st.permute(&order);
+        ev.permute(&order);
+    }
     let v = Verlet::new(&model);
     (model, st, ev, v)
 }
@@ -56,6 +61,12 @@ fn step_bench(
     c.bench_function(id, |b| {
         b.iter(|| {
             v.step(&mut model, &mut st, &mut ev, t, dt).unwrap();
+            // What the run loop does after each step (a no-op unless the lists were rebuilt).
+            if let Some(order) = model.relabel() {
+                st.permute(&order);
+                ev.permute(&order);
+                v.relabel(&order);
+            }
             t += dt;
         })
     });

@@ -86,7 +86,7 @@ impl Eval {
     }
 
     /// Renumbers the particles: new particle k is old particle `order[k]`.
-    pub(crate) fn permute(&mut self, order: &[u32]) {
+    pub fn permute(&mut self, order: &[u32]) {
         use crate::neighbours::permuted;
         self.volume = permuted(&self.volume, order);
         self.pressure = permuted(&self.pressure, order);
@@ -428,7 +428,11 @@ impl Model {
     /// stepper buffers) with it. Numbered as slots, the pair passes read and write the
     /// particle arrays in place, without gathers; the pair sums and every per-particle
     /// result keep their bits (the slot order is a function of the positions alone).
-    pub(crate) fn relabel(&mut self) -> Option<Vec<u32>> {
+    ///
+    /// The run loop does this for the symplectic steppers; a caller that drives a model and a
+    /// stepper itself does it between steps, renumbering its [`State`](crate::state::State),
+    /// [`Eval`] and stepper ([`crate::stepper::Stepper::relabel`]) with the order returned.
+    pub fn relabel(&mut self) -> Option<Vec<u32>> {
         let order = self.search.relabel_as_slots()?;
         self.props.permute(&order);
         Some(order)
@@ -436,6 +440,83 @@ impl Model {
 
     /// Pass 1: contact volumes V_i = V0_i + Σ ΔV_i at positions `pos`.
     pub fn volumes(&mut self, pos: &[Vector3<f64>], time: f64, ev: &mut Eval) -> Result<()> {
+        self.volume_pass(pos, None, time, ev)
+    }
+
+    /// The symplectic steppers' kick, drift and volume pass: [`Model::kick_drift`] then
+    /// [`Model::volumes`] at the new positions, with the same results. When the particles
+    /// are numbered as slots ([`Model::relabel`]) and the search measures displacements
+    /// ([`NeighbourSearch::built_at`]), the drift's sweep also packs the positions for the
+    /// pair loop and measures how far they moved since the list build: two passes over the
+    /// positions fewer (`docs/PERFORMANCE.md` §Scaling).
+    #[allow(clippy::too_many_arguments)]
+    pub fn drift_volumes(
+        &mut self,
+        pos: &mut [Vector3<f64>],
+        mom: &mut [Vector3<f64>],
+        force: &[Vector3<f64>],
+        h_kick: f64,
+        h_drift: f64,
+        time: f64,
+        ev: &mut Eval,
+    ) -> Result<()> {
+        let n = self.props.len();
+        let fused = self.search.lists().identity
+            && self.search.lists().len() == n
+            && self.search.built_at().is_some_and(|x| x.len() == n)
+            && pos.len() == n
+            && mom.len() == n
+            && force.len() == n;
+        if !fused {
+            self.kick_drift(pos, mom, force, h_kick, h_drift);
+            return self.volume_pass(pos, None, time, ev);
+        }
+        let par = self.parallel(n);
+        let Model {
+            props,
+            search,
+            slots,
+            pool,
+            ..
+        } = self;
+        let (inv_m, radius) = (&props.inv_mass, &props.radius);
+        slots.xr.resize(n, [0.0; 4]);
+        let built_at = search.built_at().expect("checked above");
+        let max_d2 = on_pool(pool, par, || {
+            par::chunks3(
+                par,
+                pos,
+                mom,
+                &mut slots.xr,
+                |o, xs, ps, xr| {
+                    // Four running maxima, as the search's own check keeps them.
+                    let mut m = [0.0f64; 4];
+                    for (j, ((x, p), r)) in xs.iter_mut().zip(ps.iter_mut()).zip(xr).enumerate() {
+                        let i = o + j;
+                        *p += force[i] * h_kick;
+                        *x += *p * (inv_m[i] * h_drift);
+                        *r = [x.x, x.y, x.z, radius[i]];
+                        m[j % 4] = m[j % 4].max((*x - built_at[i]).norm_squared());
+                    }
+                    m[0].max(m[1]).max(m[2].max(m[3]))
+                },
+                || 0.0,
+                f64::max,
+            )
+        });
+        self.volume_pass(pos, Some(max_d2), time, ev)
+    }
+
+    /// The volume pass at `pos`; `drifted = Some(max_d2)` when [`Model::drift_volumes`] has
+    /// packed `pos` into the slot records (numbered as slots) and measured the largest squared
+    /// displacement since the list build.
+    fn volume_pass(
+        &mut self,
+        pos: &[Vector3<f64>],
+        drifted: Option<f64>,
+        time: f64,
+        ev: &mut Eval,
+    ) -> Result<()> {
         let n = self.props.len();
         let par = self.parallel(n);
         let Model {
@@ -450,13 +531,19 @@ impl Model {
         } = self;
         let (uniform, simd) = (*uniform, *simd);
         let (in_contact, fault) = on_pool(pool, par, || {
-            let rebuilt = search.update(pos, &props.radius, par);
+            let rebuilt = match drifted {
+                Some(max_d2) => search.update_measured(pos, &props.radius, par, max_d2),
+                None => search.update(pos, &props.radius, par),
+            };
             let lists = search.lists();
             if rebuilt || slots.v0.len() != n {
                 slots.v0.resize(n, 0.0);
                 par::gather(par, &mut slots.v0, &props.rest_volume, &lists.order);
             }
-            pack_positions(par, &mut slots.xr, pos, &props.radius, &lists.order);
+            // The drift packed them in slot order, unless a rebuild has changed the order.
+            if drifted.is_none() || rebuilt {
+                pack_positions(par, &mut slots.xr, pos, &props.radius, &lists.order);
+            }
             slots.geom.resize(lists.list.len(), 0.0);
             // Particles numbered as slots (`Model::relabel`): the outputs go straight to `ev`.
             let identity = lists.identity && ev.volume.len() == n && ev.contacts.len() == n;

@@ -134,6 +134,26 @@ pub trait NeighbourSearch: Send + Sync {
     fn heap_bytes(&self) -> usize {
         self.lists().heap_bytes()
     }
+    /// The positions the lists were built for (in the current numbering), for a search that
+    /// rebuilds when a particle has moved too far from them; `None` for one that does not
+    /// look at displacements. A caller that moves the particles can measure the largest
+    /// displacement as it moves them and pass it to [`NeighbourSearch::update_measured`].
+    fn built_at(&self) -> Option<&[Vector3<f64>]> {
+        None
+    }
+    /// [`NeighbourSearch::update`] given the largest squared displacement `max_d2` from
+    /// [`NeighbourSearch::built_at`] (exactly the maximum of |x_i − x_build,i|²), measured by
+    /// the caller: the same lists, without the search's own pass over the positions.
+    fn update_measured(
+        &mut self,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+        parallel: bool,
+        max_d2: f64,
+    ) -> bool {
+        let _ = max_d2;
+        self.update(position, radius, parallel)
+    }
     /// Renumbers the particles as the current slots (the run loop's relabelling,
     /// `crate::run`): returns the old order (new particle k is old particle `order[k]`), after
     /// which `order` is the identity and the search's own per-particle data follow the new

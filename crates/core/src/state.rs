@@ -125,8 +125,9 @@ impl State {
         }
     }
 
-    /// Renumbers the particles: new particle k is old particle `order[k]`.
-    pub(crate) fn permute(&mut self, order: &[u32]) {
+    /// Renumbers the particles: new particle k is old particle `order[k]`
+    /// ([`crate::model::Model::relabel`]).
+    pub fn permute(&mut self, order: &[u32]) {
         use crate::neighbours::permuted;
         self.position = permuted(&self.position, order);
         self.momentum = permuted(&self.momentum, order);

@@ -284,8 +284,20 @@ impl NeighbourSearch for CellList {
             || 0.0,
             f64::max,
         );
+        self.update_measured(position, radius, parallel, max_d2)
+    }
+    fn built_at(&self) -> Option<&[Vector3<f64>]> {
+        (self.builds > 0).then_some(&self.x_build[..])
+    }
+    fn update_measured(
+        &mut self,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+        parallel: bool,
+        max_d2: f64,
+    ) -> bool {
         let half = 0.5 * self.skin;
-        if max_d2 > half * half {
+        if self.builds == 0 || self.x_build.len() != position.len() || max_d2 > half * half {
             self.build(position, radius, parallel);
             true
         } else {

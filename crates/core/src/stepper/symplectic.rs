@@ -81,10 +81,14 @@ impl Kdk {
         h: f64,
     ) -> Result<()> {
         let half = 0.5 * h;
-        model.kick_drift(&mut st.position, &mut st.momentum, &ev.force, half, h);
-        // The volumes before the drift; `volumes` overwrites every entry of `ev.volume`.
+        // The volumes before the drift; the volume pass overwrites every entry of `ev.volume`.
         std::mem::swap(&mut self.v_old, &mut ev.volume);
-        model.volumes(&st.position, t_report, ev)?;
+        // The forces are the drift's input; the volume pass does not touch them.
+        let force = std::mem::take(&mut ev.force);
+        let (x, p) = (&mut st.position, &mut st.momentum);
+        let drifted = model.drift_volumes(x, p, &force, half, h, t_report, ev);
+        ev.force = force;
+        drifted?;
         model.advance_isentropic_pressures(
             &self.v_old,
             &mut self.cold,
