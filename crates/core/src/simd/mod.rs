@@ -80,6 +80,16 @@ pub(crate) mod x86 {
         unsafe { _mm256_storeu_pd(p.as_mut_ptr(), v) }
     }
 
+    /// Asks for the cache line holding `p` to be fetched into all cache levels; a hint, with
+    /// no effect on any value.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(crate) fn prefetch<T>(p: *const T) {
+        // A prefetch reads nothing into the program and never faults, whatever the address
+        // (it is dropped for an invalid one), so it is a safe call.
+        _mm_prefetch::<_MM_HINT_T0>(p.cast::<i8>())
+    }
+
     /// The 4×4 transpose: lane j of output c is lane c of input j.
     #[target_feature(enable = "avx2")]
     #[inline]

@@ -212,7 +212,12 @@ pub(crate) mod scalar {
 /// Four entries per block in 256-bit registers.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::super::x86::{load, store, transpose};
+    use super::super::x86::{load, prefetch, store, transpose};
+
+    /// List entries ahead of the current row whose lines the rows prefetch: a few rows ahead,
+    /// so that the streams' next lines arrive before they are needed at every 4 KiB page
+    /// boundary, where the hardware prefetchers stop.
+    const AHEAD: usize = 128;
     use super::{Rows, LANES};
     use nalgebra::Vector3;
     use std::arch::x86_64::*;
@@ -286,6 +291,8 @@ mod avx2 {
             let k = o + m;
             let range = rows.range(k);
             let partners = &rows.list[range.clone()];
+            prefetch(rows.list.as_ptr().wrapping_add(range.start + AHEAD));
+            prefetch(geom.as_ptr().wrapping_add(range.start - e0 + AHEAD));
             let g = &mut geom[range.start - e0..range.end - e0];
             let xi = load(&xr[k]);
             let ri = _mm256_set1_pd(xr[k][3]);
@@ -338,6 +345,9 @@ mod avx2 {
                 continue;
             }
             let range = rows.range(k);
+            prefetch(rows.list.as_ptr().wrapping_add(range.start + AHEAD));
+            prefetch(geom.as_ptr().wrapping_add(range.start + AHEAD));
+            prefetch(geom.as_ptr().wrapping_add(range.start + AHEAD + 8));
             let (partners, gs) = (&rows.list[range.clone()], &geom[range]);
             let xi = _mm256_xor_pd(load(&xr[k]), neg_q);
             // acc[j]: lanes (x, y, z, -) of the partial sum of entries e ≡ j (mod 4).
