@@ -405,6 +405,86 @@ fn run_in_order(
     (xo, vo, uo)
 }
 
+/// The symplectic run loop steps with the particles numbered as the neighbour search's slots
+/// (`Model::relabel`), but reports in the scene's numbering: the frames, the summary's final
+/// velocities and the particle an error names.
+#[test]
+fn relabelled_runs_report_in_the_scenes_numbering() {
+    // A dilute gas in free flight, generated in random order (not cell order).
+    let gas = GranularGas {
+        n: 3000,
+        volume_fraction: 0.02,
+        ..Default::default()
+    }
+    .build()
+    .unwrap();
+    let n = gas.len();
+    let mut model = Model::new(&gas);
+    let mut st = thermodem::state::State::from_scene(&gas, &model.props);
+    let mut ev = thermodem::model::Eval::new(&model.props);
+    let (x, p, u) = (&st.position, &st.momentum, &st.internal_energy);
+    model.evaluate(x, p, u, 0.0, false, &mut ev).unwrap();
+    let order = model.relabel().expect("the gas is not in cell order");
+    st.permute(&order);
+    assert!(
+        order
+            .iter()
+            .enumerate()
+            .filter(|&(k, &i)| k != i as usize)
+            .count()
+            > n / 2
+    );
+    let dt = thermodem::auto_dt(&gas);
+    let mut set = settings(StepperKind::Verlet, dt, 10, None);
+    set.record_every = 5;
+    let mut rec = Recorder::default();
+    let sum = simulate(&gas, &set, &mut rec).unwrap();
+    assert!(
+        sum.contact_start.is_none(),
+        "the gas must stay in free flight"
+    );
+    let props = thermodem::state::Properties::from_scene(&gas);
+    let t = rec.frames() - 1;
+    for i in 0..n {
+        // Free flight: p = m v stays as it is, and v = p (1/m) is reported.
+        let v = gas.velocities()[i] * props.mass[i] * props.inv_mass[i];
+        assert_eq!(sum.final_velocities[i], <[f64; 3]>::from(v), "particle {i}");
+        assert_eq!(
+            rec.velocity[3 * (t * n + i)..3 * (t * n + i) + 3],
+            sum.final_velocities[i]
+        );
+        let x0 = gas.positions()[i];
+        assert_eq!(
+            rec.position[3 * i..3 * i + 3],
+            [x0.x, x0.y, x0.z],
+            "frame 0, particle {i}"
+        );
+    }
+    // One sphere far too fast for the step: the error names it by its scene index.
+    let fast = order[n / 2] as usize;
+    let mut s = Scene::new();
+    for i in 0..n {
+        let m = &gas.materials()[gas.material_indices()[i] as usize];
+        let v = if i == fast {
+            [1e4, 0.0, 0.0]
+        } else {
+            gas.velocities()[i].into()
+        };
+        s.add_particle(gas.positions()[i].into(), v, gas.radii()[i], m, 300.0)
+            .unwrap();
+    }
+    let e = simulate(
+        &s,
+        &settings(StepperKind::Verlet, 1e-6, 10, None),
+        &mut NoObserver,
+    )
+    .unwrap_err();
+    match e {
+        Error::StepTooLong { particle, .. } => assert_eq!(particle, fast, "{e}"),
+        e => panic!("expected StepTooLong, got {e}"),
+    }
+}
+
 #[test]
 fn results_are_bitwise_independent_of_particle_order() {
     // A dense polydisperse, two-material gas in a box (cell list), a small one (brute

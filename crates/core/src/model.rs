@@ -1333,6 +1333,75 @@ mod tests {
     use super::*;
     use crate::scenes::FccBed;
 
+    /// The symplectic steppers' fused kick, drift, packing and displacement check
+    /// (`Model::drift_volumes`, which runs once the particles are numbered as slots) gives
+    /// the separate `kick_drift` and `volumes` bit for bit: positions, momenta, volumes,
+    /// contacts and the rebuild decision, on a stirred bed in a box, at a drift short enough
+    /// to keep the lists and at one long enough to rebuild them (and renumber again).
+    #[test]
+    fn the_fused_drift_gives_the_separate_passes_values() {
+        let scene = FccBed {
+            cells: [6, 5, 4],
+            walls: true,
+            ..Default::default()
+        }
+        .build()
+        .unwrap();
+        let n = scene.len();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let vec_bits = |v: &[Vector3<f64>]| {
+            v.iter()
+                .flat_map(|x| x.iter().map(|c| c.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        // The bed moves almost rigidly at ~34 m/s, each sphere with its own small deviation:
+        // 5 μs moves it 170 μm, past half the skin (100 μm), without crushing any contact
+        // (the kick is kept short for that, 0.1 ns).
+        for (h, rebuilds) in [(2e-9, false), (5e-6, true)] {
+            let mut out = Vec::new();
+            for fused in [false, true] {
+                let mut model = Model::new(&scene);
+                let mut pos = scene.positions().to_vec();
+                let mut mom: Vec<_> = (0..n)
+                    .map(|i| {
+                        let f = i as f64;
+                        let own = Vector3::new((f * 0.37).sin(), (f * 0.71).cos(), (f * 1.3).sin());
+                        Vector3::new(1e-3, 5e-4, 0.0) + own * 1e-6
+                    })
+                    .collect();
+                let u = vec![0.0; n];
+                let mut ev = Eval::new(&model.props);
+                model.evaluate(&pos, &mom, &u, 0.0, false, &mut ev).unwrap();
+                let order = model
+                    .relabel()
+                    .expect("an fcc bed is not generated in cell order");
+                assert!(model.search().lists().identity);
+                let perm = |v: &mut Vec<Vector3<f64>>| *v = neighbours::permuted(v, &order);
+                perm(&mut pos);
+                perm(&mut mom);
+                ev.permute(&order);
+                let force = ev.force.clone();
+                let builds = model.search().builds();
+                if fused {
+                    model
+                        .drift_volumes(&mut pos, &mut mom, &force, 1e-10, h, 0.0, &mut ev)
+                        .unwrap();
+                } else {
+                    model.kick_drift(&mut pos, &mut mom, &force, 1e-10, h);
+                    model.volumes(&pos, 0.0, &mut ev).unwrap();
+                }
+                assert_eq!(model.search().builds() > builds, rebuilds, "h = {h:e}");
+                out.push((
+                    vec_bits(&pos),
+                    vec_bits(&mom),
+                    bits(&ev.volume),
+                    ev.contacts.clone(),
+                ));
+            }
+            assert!(out[0] == out[1], "h = {h:e}: the fused drift differs");
+        }
+    }
+
     /// A force pass with volume rates after a symplectic one on the same positions (the
     /// dissipative half-step of Verlet) sees the radii, not the q = P V0 the symplectic pass
     /// left in the packed records: a sphere pressed into a wall gets the wall's volume rate
