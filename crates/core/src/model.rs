@@ -19,6 +19,9 @@
 //! search's cell order ([`crate::neighbours`]): their inputs are first gathered into
 //! slot-ordered copies (position packed with radius; pressure times rest volume), the pair
 //! loop streams over those, and its per-slot outputs are gathered back into particle order.
+//! When the particles are numbered as their slots ([`Model::relabel`], which the symplectic
+//! run loop does), the outputs go straight into the particle arrays, and
+//! [`Model::drift_volumes`] packs the positions in the drift's own pass.
 //! Each particle's sum runs over its own candidate list, in a fixed order, on one thread, so
 //! the result is bitwise the same for any number of threads and, since the slot order
 //! depends on the positions only, for any ordering of the scene's particles. The
@@ -724,12 +727,56 @@ impl Model {
     /// fresh one is filled on first use; one that does not match is only slower). Errors as
     /// [`Model::pressures`].
     pub fn advance_isentropic_pressures(
-        &self,
+        &mut self,
         v_old: &[f64],
         cache: &mut IsentropeCache,
         u: &mut [f64],
         time: f64,
         ev: &mut Eval,
+    ) -> Result<()> {
+        self.isentrope_pass(v_old, cache, u, time, ev, false)
+    }
+
+    /// The symplectic steppers' isentrope step, pressures and forces after a drift:
+    /// [`Model::advance_isentropic_pressures`] then [`Model::forces`] without rates, with the
+    /// same results. When the particles are numbered as slots and the pair geometry of `pos`
+    /// is cached (a volume pass at `pos` came last), the isentrope pass also writes q = P V0
+    /// into the packed records, so the force pass makes no pass of its own for them.
+    #[allow(clippy::too_many_arguments)]
+    pub fn isentrope_forces(
+        &mut self,
+        pos: &[Vector3<f64>],
+        mom: &[Vector3<f64>],
+        v_old: &[f64],
+        cache: &mut IsentropeCache,
+        u: &mut [f64],
+        time: f64,
+        ev: &mut Eval,
+    ) -> Result<()> {
+        let n = self.props.len();
+        let lists = self.search.lists();
+        let q_in_records = lists.identity
+            && lists.len() == n
+            && self.slots.geom_for == Some((pos.as_ptr() as usize, pos.len()))
+            && self.slots.geom.len() == lists.list.len()
+            && self.slots.xr.len() == n
+            && self.slots.v0.len() == n
+            && ev.force.len() == n;
+        self.isentrope_pass(v_old, cache, u, time, ev, q_in_records)?;
+        self.force_pass(pos, mom, false, q_in_records, ev);
+        Ok(())
+    }
+
+    /// [`Model::advance_isentropic_pressures`]; with `q_in_records` (particles numbered as
+    /// slots) also q = P V0 into the fourth lane of each packed record.
+    fn isentrope_pass(
+        &mut self,
+        v_old: &[f64],
+        cache: &mut IsentropeCache,
+        u: &mut [f64],
+        time: f64,
+        ev: &mut Eval,
+        q_in_records: bool,
     ) -> Result<()> {
         let n = self.props.len();
         let par = self.parallel(n);
@@ -745,6 +792,7 @@ impl Model {
             mu_max,
             pool,
             simd,
+            slots,
             ..
         } = self;
         let simd = *simd;
@@ -755,6 +803,13 @@ impl Model {
             ..
         } = ev;
         let (volume, contacts) = (&*volume, &*contacts);
+        // The records' slice (empty when q is not written there).
+        let v0s = &slots.v0;
+        let records = if q_in_records {
+            &mut slots.xr[..]
+        } else {
+            &mut []
+        };
         // One particle: the isentrope step from the cached cold curve (when it is at the old
         // volume) and the pressure at the new volume, or the fault.
         let particle = |i: usize, ui: &mut f64, out: &mut f64, cached: &mut CachedCold| {
@@ -796,49 +851,74 @@ impl Model {
         fn four(x: &[f64], i: usize) -> &[f64; 4] {
             x[i..i + 4].try_into().expect("four")
         }
-        let fault = on_pool(pool, par, || {
-            par::chunks3(
-                par,
-                u,
-                pressure,
-                cold,
-                |o, us, prs, cache| {
-                    let mut m = 0;
-                    while m < us.len() {
-                        let i = o + m;
-                        // Four particles of one material, all in contact: try them as one
-                        // block (`simd::isentrope`), which declines anything uncommon.
-                        if m + 4 <= us.len()
-                            && p.material[i..i + 4].iter().all(|&k| k == p.material[i])
-                            && contacts[i..i + 4].iter().all(|&c| c > 0)
-                        {
-                            let mat = p.material[i] as usize;
-                            let block = isentrope::Block {
-                                eos: &eos[mat],
-                                mu_max: mu_max[mat],
-                                v0: four(&p.rest_volume, i),
-                                inv_v0: four(inv_v0, i),
-                                va: four(v_old, i),
-                                vb: four(volume, i),
-                            };
-                            let u4 = (&mut us[m..m + 4]).try_into().expect("four");
-                            let p4 = (&mut prs[m..m + 4]).try_into().expect("four");
-                            let c4 = (&mut cache[m..m + 4]).try_into().expect("four");
-                            if isentrope::block(simd, &block, u4, p4, c4) {
-                                m += 4;
-                                continue;
-                            }
-                        }
-                        if let Some(f) = particle(i, &mut us[m], &mut prs[m], &mut cache[m]) {
-                            return Some(f);
-                        }
-                        m += 1;
+        let chunk_particles = |o: usize,
+                               us: &mut [f64],
+                               prs: &mut [f64],
+                               cache: &mut [CachedCold]|
+         -> Option<(usize, Fault)> {
+            let mut m = 0;
+            while m < us.len() {
+                let i = o + m;
+                // Four particles of one material, all in contact: try them as one
+                // block (`simd::isentrope`), which declines anything uncommon.
+                if m + 4 <= us.len()
+                    && p.material[i..i + 4].iter().all(|&k| k == p.material[i])
+                    && contacts[i..i + 4].iter().all(|&c| c > 0)
+                {
+                    let mat = p.material[i] as usize;
+                    let block = isentrope::Block {
+                        eos: &eos[mat],
+                        mu_max: mu_max[mat],
+                        v0: four(&p.rest_volume, i),
+                        inv_v0: four(inv_v0, i),
+                        va: four(v_old, i),
+                        vb: four(volume, i),
+                    };
+                    let u4 = (&mut us[m..m + 4]).try_into().expect("four");
+                    let p4 = (&mut prs[m..m + 4]).try_into().expect("four");
+                    let c4 = (&mut cache[m..m + 4]).try_into().expect("four");
+                    if isentrope::block(simd, &block, u4, p4, c4) {
+                        m += 4;
+                        continue;
                     }
-                    None
-                },
-                || None,
-                first_fault,
-            )
+                }
+                if let Some(f) = particle(i, &mut us[m], &mut prs[m], &mut cache[m]) {
+                    return Some(f);
+                }
+                m += 1;
+            }
+            None
+        };
+        // One chunk: the particles, then q = P V0 into their records while the pressures are
+        // in cache (the force pass's q, the same bits).
+        let chunk = |o: usize,
+                     us: &mut [f64],
+                     prs: &mut [f64],
+                     cache: &mut [CachedCold],
+                     records: &mut [[f64; 4]]|
+         -> Option<(usize, Fault)> {
+            let fault = chunk_particles(o, us, prs, cache);
+            if fault.is_none() {
+                for (m, x) in records.iter_mut().enumerate() {
+                    x[3] = prs[m] * v0s[o + m];
+                }
+            }
+            fault
+        };
+        let fault = on_pool(pool, par, || {
+            if q_in_records {
+                par::chunks4(par, u, pressure, cold, records, chunk, || None, first_fault)
+            } else {
+                par::chunks3(
+                    par,
+                    u,
+                    pressure,
+                    cold,
+                    |o, us, prs, cache| chunk(o, us, prs, cache, &mut []),
+                    || None,
+                    first_fault,
+                )
+            }
         });
         self.pressure_fault(fault, time, ev)
     }
@@ -927,6 +1007,19 @@ impl Model {
         with_rate: bool,
         ev: &mut Eval,
     ) {
+        self.force_pass(pos, mom, with_rate, false, ev)
+    }
+
+    /// [`Model::forces`]; `q_in_records` when the isentrope pass has written q = P V0 into
+    /// the packed records already ([`Model::isentrope_forces`]).
+    fn force_pass(
+        &mut self,
+        pos: &[Vector3<f64>],
+        mom: &[Vector3<f64>],
+        with_rate: bool,
+        q_in_records: bool,
+        ev: &mut Eval,
+    ) {
         let n = self.props.len();
         let par = self.parallel(n);
         let Model {
@@ -957,17 +1050,20 @@ impl Model {
             let symplectic = cached && !with_rate;
             let (pr, v0s) = (&ev.pressure, &slots.v0);
             if symplectic {
-                par::chunks1(
-                    par,
-                    &mut slots.xr,
-                    |o, chunk| {
-                        for (m, x) in chunk.iter_mut().enumerate() {
-                            x[3] = pr[order[o + m] as usize] * v0s[o + m];
-                        }
-                    },
-                    || (),
-                    |_, _| (),
-                );
+                // With `q_in_records` the isentrope pass wrote them, from these pressures.
+                if !q_in_records {
+                    par::chunks1(
+                        par,
+                        &mut slots.xr,
+                        |o, chunk| {
+                            for (m, x) in chunk.iter_mut().enumerate() {
+                                x[3] = pr[order[o + m] as usize] * v0s[o + m];
+                            }
+                        },
+                        || (),
+                        |_, _| (),
+                    );
+                }
             } else {
                 slots.q.resize(n, 0.0);
                 par::chunks1(
@@ -1336,10 +1432,11 @@ mod tests {
     /// The symplectic steppers' fused kick, drift, packing and displacement check
     /// (`Model::drift_volumes`, which runs once the particles are numbered as slots) gives
     /// the separate `kick_drift` and `volumes` bit for bit: positions, momenta, volumes,
-    /// contacts and the rebuild decision, on a stirred bed in a box, at a drift short enough
+    /// contacts and the rebuild decision; and `Model::isentrope_forces` (q written by the
+    /// isentrope pass) gives `advance_isentropic_pressures` and `forces`' U, P and forces, on a stirred bed in a box, at a drift short enough
     /// to keep the lists and at one long enough to rebuild them (and renumber again).
     #[test]
-    fn the_fused_drift_gives_the_separate_passes_values() {
+    fn the_fused_passes_give_the_separate_passes_values() {
         let scene = FccBed {
             cells: [6, 5, 4],
             walls: true,
@@ -1381,6 +1478,7 @@ mod tests {
                 perm(&mut mom);
                 ev.permute(&order);
                 let force = ev.force.clone();
+                let v_old = ev.volume.clone();
                 let builds = model.search().builds();
                 if fused {
                     model
@@ -1391,6 +1489,26 @@ mod tests {
                     model.volumes(&pos, 0.0, &mut ev).unwrap();
                 }
                 assert_eq!(model.search().builds() > builds, rebuilds, "h = {h:e}");
+                // Then the isentrope step, pressures and forces: q written by the isentrope
+                // pass into the packed records (`isentrope_forces`), or by the force pass.
+                let (mut u, mut cache) = (vec![0.0; n], IsentropeCache::default());
+                if fused {
+                    model
+                        .isentrope_forces(&pos, &mom, &v_old, &mut cache, &mut u, 0.0, &mut ev)
+                        .unwrap();
+                } else {
+                    model
+                        .advance_isentropic_pressures(&v_old, &mut cache, &mut u, 0.0, &mut ev)
+                        .unwrap();
+                    model.forces(&pos, &mom, false, &mut ev);
+                }
+                assert!(u.iter().any(|&x| x != 0.0) && ev.force.iter().any(|f| f.x != 0.0));
+                out.push((
+                    bits(&u),
+                    bits(&ev.pressure),
+                    vec_bits(&ev.force),
+                    Vec::new(),
+                ));
                 out.push((
                     vec_bits(&pos),
                     vec_bits(&mom),
@@ -1398,7 +1516,7 @@ mod tests {
                     ev.contacts.clone(),
                 ));
             }
-            assert!(out[0] == out[1], "h = {h:e}: the fused drift differs");
+            assert!(out[..2] == out[2..], "h = {h:e}: the fused passes differ");
         }
     }
 

@@ -105,6 +105,40 @@ where
         .reduce(id, red)
 }
 
+/// Runs `f(offset, chunk_a, chunk_b, chunk_c, chunk_d)` over matching chunks of four slices
+/// (equal lengths) and reduces the results with `red`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn chunks4<A, B, C, D, R>(
+    par: bool,
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    d: &mut [D],
+    f: impl Fn(usize, &mut [A], &mut [B], &mut [C], &mut [D]) -> R + Sync + Send,
+    id: impl Fn() -> R + Sync + Send,
+    red: impl Fn(R, R) -> R + Sync + Send,
+) -> R
+where
+    A: Send,
+    B: Send,
+    C: Send,
+    D: Send,
+    R: Send,
+{
+    debug_assert!(a.len() == b.len() && b.len() == c.len() && c.len() == d.len());
+    if !par || a.len() <= MIN_CHUNK {
+        return f(0, a, b, c, d);
+    }
+    let n = chunk_len(a.len());
+    a.par_chunks_mut(n)
+        .zip(b.par_chunks_mut(n))
+        .zip(c.par_chunks_mut(n))
+        .zip(d.par_chunks_mut(n))
+        .enumerate()
+        .map(|(k, (((x, y), z), w))| f(k * n, x, y, z, w))
+        .reduce(id, red)
+}
+
 /// Runs `f(range)` over chunks of `0..n` (read-only work) and reduces with `red`.
 pub(crate) fn ranges<R>(
     par: bool,

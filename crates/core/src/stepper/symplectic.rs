@@ -89,14 +89,15 @@ impl Kdk {
         let drifted = model.drift_volumes(x, p, &force, half, h, t_report, ev);
         ev.force = force;
         drifted?;
-        model.advance_isentropic_pressures(
+        model.isentrope_forces(
+            &st.position,
+            &st.momentum,
             &self.v_old,
             &mut self.cold,
             &mut st.internal_energy,
             t_report,
             ev,
         )?;
-        model.forces(&st.position, &st.momentum, false, ev);
         model.kick(&mut st.momentum, &ev.force, half);
         Ok(())
     }
