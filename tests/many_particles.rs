@@ -460,6 +460,26 @@ fn relabelled_runs_report_in_the_scenes_numbering() {
             "frame 0, particle {i}"
         );
     }
+    // The renumbered model no longer matches the scene's numbering: simulate_with says so
+    // rather than pairing the scene's state with permuted constants.
+    match simulate_with(&gas, &set, model, &mut NoObserver) {
+        Err(Error::Invalid { field, .. }) => assert_eq!(field, "model"),
+        other => panic!(
+            "expected an invalid model, got {:?}",
+            other.map(|s| s.steps)
+        ),
+    }
+    let other = Model::new(&Scene::paper());
+    match simulate_with(&gas, &set, other, &mut NoObserver) {
+        Err(Error::Invalid { field, reason, .. }) => {
+            assert_eq!(field, "model");
+            assert!(reason.contains("another scene"), "{reason}");
+        }
+        other => panic!(
+            "expected an invalid model, got {:?}",
+            other.map(|s| s.steps)
+        ),
+    }
     // One sphere far too fast for the step: the error names it by its scene index.
     let fast = order[n / 2] as usize;
     let mut s = Scene::new();
@@ -482,6 +502,133 @@ fn relabelled_runs_report_in_the_scenes_numbering() {
     match e {
         Error::StepTooLong { particle, .. } => assert_eq!(particle, fast, "{e}"),
         e => panic!("expected StepTooLong, got {e}"),
+    }
+}
+
+/// Renumbering in the middle of a run (after list builds that reorder the slots) changes no
+/// result: `simulate_with`, which renumbers after every such build, ends in the same state,
+/// bit for bit, as a loop of steps that never renumbers, for both symplectic steppers, on the
+/// 1000 m/s impact (polydisperse) with a skin thin enough for many builds. It fails if any per-particle
+/// array the steps carry over (the state, the stepper's isentrope cache with its 1/V0, the
+/// constants) missed a
+/// renumbering, or if the result were not put back in the scene's numbering.
+#[test]
+fn renumbering_mid_run_changes_no_result() {
+    use thermodem::stepper::{Stepper, Verlet, Yoshida4};
+    let (bed, dt) = threaded_case();
+    // Polydisperse (five radii in the bed), so that a constant left in the old numbering
+    // (1/V0, the mass) would change the result.
+    let mut scene = Scene::new();
+    scene.allow_initial_overlap = bed.allow_initial_overlap;
+    for i in 0..bed.len() {
+        let m = &bed.materials()[bed.material_indices()[i] as usize];
+        let r = bed.radii()[i] * (1.0 - 1e-5 * (i % 5) as f64);
+        let (x, v) = (bed.positions()[i].into(), bed.velocities()[i].into());
+        scene
+            .add_particle(x, v, r, m, bed.temperatures()[i])
+            .unwrap();
+    }
+    let skin = 1e-3 * scene.radii()[0];
+    let steps = 150;
+    fn manual<S: Stepper>(
+        scene: &Scene,
+        skin: f64,
+        dt: f64,
+        steps: u64,
+        relabel: bool,
+    ) -> (Vec<u64>, Vec<u64>, Vec<u64>, usize) {
+        let mut model = Model::with_search(scene, Box::new(CellList::new(skin)));
+        let mut st = thermodem::state::State::from_scene(scene, &model.props);
+        let mut ev = thermodem::model::Eval::new(&model.props);
+        let (x, p, u) = (&st.position, &st.momentum, &st.internal_energy);
+        model.evaluate(x, p, u, 0.0, false, &mut ev).unwrap();
+        // The scene index of each particle, to put the result back in the scene's order.
+        let mut original: Vec<usize> = (0..scene.len()).collect();
+        let mut renumberings = 0;
+        let mut renumber = |model: &mut Model,
+                            st: &mut thermodem::state::State,
+                            ev: &mut thermodem::model::Eval,
+                            s: Option<&mut S>,
+                            original: &mut Vec<usize>| {
+            if let Some(order) = model.relabel() {
+                st.permute(&order);
+                ev.permute(&order);
+                if let Some(s) = s {
+                    s.relabel(&order);
+                }
+                *original = order.iter().map(|&k| original[k as usize]).collect();
+                renumberings += 1;
+            }
+        };
+        if relabel {
+            renumber(&mut model, &mut st, &mut ev, None, &mut original);
+        }
+        let mut stepper = S::new(&model);
+        let mut t = 0.0;
+        for k in 1..=steps {
+            // The run loop's times: the last step ends at t_end = steps dt exactly.
+            let t_next = if k == steps {
+                dt * steps as f64
+            } else {
+                k as f64 * dt
+            };
+            stepper
+                .step(&mut model, &mut st, &mut ev, t, t_next - t)
+                .unwrap();
+            t = t_next;
+            if relabel {
+                renumber(
+                    &mut model,
+                    &mut st,
+                    &mut ev,
+                    Some(&mut stepper),
+                    &mut original,
+                );
+            }
+        }
+        let n = scene.len();
+        let (mut x, mut v, mut u) = (vec![0u64; 3 * n], vec![0u64; 3 * n], vec![0u64; n]);
+        for (k, &i) in original.iter().enumerate() {
+            let vel = st.momentum[k] * model.props.inv_mass[k];
+            for c in 0..3 {
+                x[3 * i + c] = st.position[k][c].to_bits();
+                v[3 * i + c] = vel[c].to_bits();
+            }
+            u[i] = st.internal_energy[k].to_bits();
+        }
+        (x, v, u, renumberings)
+    }
+    for stepper in [StepperKind::Verlet, StepperKind::Yoshida4] {
+        let (plain, relabelled) = match stepper {
+            StepperKind::Verlet => (
+                manual::<Verlet>(&scene, skin, dt, steps, false),
+                manual::<Verlet>(&scene, skin, dt, steps, true),
+            ),
+            _ => (
+                manual::<Yoshida4>(&scene, skin, dt, steps, false),
+                manual::<Yoshida4>(&scene, skin, dt, steps, true),
+            ),
+        };
+        // The first renumbering is at the start; the test is about the later ones.
+        assert!(
+            relabelled.3 > 3,
+            "{stepper}: only {} renumberings",
+            relabelled.3
+        );
+        assert!(
+            plain.0 == relabelled.0 && plain.1 == relabelled.1 && plain.2 == relabelled.2,
+            "{stepper}: the renumbered loop differs"
+        );
+        let mut set = settings(stepper, dt, steps, Some(1));
+        set.record_every = steps;
+        let (rec, _) = run_rec(&scene, &set, Some(skin));
+        let run = final_bits(&rec);
+        assert!(run.0 == plain.0, "{stepper}: simulate's positions differ");
+        assert!(run.1 == plain.1, "{stepper}: simulate's velocities differ");
+        assert!(
+            run.2 == plain.2,
+            "{stepper}: simulate's internal energies differ"
+        );
     }
 }
 

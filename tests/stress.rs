@@ -589,25 +589,22 @@ fn long_bounce_bounded_for_symplectic() {
     assert!(b > 1.5 * a && b < 2.5 * a, "rk4: {a:e} -> {b:e}");
 }
 
-/// Regression: in free flight nothing changes the momenta, so the tracked momentum and energy
-/// errors are exactly 0 — also past one tracking chunk (8192 particles), where the initial
-/// momentum was summed sequentially and the tracked one in chunks (7e-18 on 64 000 spheres).
-#[test]
-fn free_flight_errors_are_exactly_zero_past_one_chunk() {
+/// A 22³ lattice (10 648 spheres, past one tracking chunk) of 1 mm steel spheres `spacing` apart,
+/// with deterministic pseudo-random velocities in (-`speed`, `speed`) m/s: free flight.
+fn free_flight_lattice(speed: f64, spacing: f64) -> Scene {
     let steel = Material::steel_4340();
     let mut s = Scene::new();
-    let side = 22; // 10 648 spheres
+    let side = 22;
     let mut k = 0u64;
     for i in 0..side {
         for j in 0..side {
             for l in 0..side {
-                // Deterministic pseudo-random velocities in (-1, 1) m/s.
                 k = k
                     .wrapping_mul(6364136223846793005)
                     .wrapping_add(1442695040888963407);
-                let v = |shift: u32| ((k >> shift) & 0xffff) as f64 / 32768.0 - 1.0;
+                let v = |shift: u32| speed * (((k >> shift) & 0xffff) as f64 / 32768.0 - 1.0);
                 s.add_particle(
-                    [i as f64 * 3e-3, j as f64 * 3e-3, l as f64 * 3e-3],
+                    [i as f64 * spacing, j as f64 * spacing, l as f64 * spacing],
                     [v(0), v(16), v(32)],
                     1e-3,
                     &steel,
@@ -617,10 +614,64 @@ fn free_flight_errors_are_exactly_zero_past_one_chunk() {
             }
         }
     }
+    s
+}
+
+/// Regression: in free flight nothing changes the momenta, so the tracked momentum and energy
+/// errors are exactly 0 — also past one tracking chunk (8192 particles), where the initial
+/// momentum was summed sequentially and the tracked one in chunks (7e-18 on 64 000 spheres).
+#[test]
+fn free_flight_errors_are_exactly_zero_past_one_chunk() {
+    let s = free_flight_lattice(1.0, 3e-3);
     let dt = auto_dt(&s);
     for st in [StepperKind::Verlet, StepperKind::Rk4] {
         let mut set = settings(&s, st, Some(dt), false);
         set.t_end = 4.0 * dt;
+        let sum = simulate(&s, &set, &mut NoObserver).unwrap();
+        assert!(sum.contact_start.is_none());
+        assert_eq!(sum.max_momentum_error, 0.0, "{st}");
+        assert_eq!(sum.max_energy_error, 0.0, "{st}");
+    }
+}
+
+/// Regression: the symplectic run loop renumbers the particles after list builds that
+/// reorder them, and a sum's rounding depends on the order of its terms; the tracker moves
+/// its origin at each renumbering (`run.rs`, `ErrorBase`), so free flight still reports
+/// errors of exactly 0 across many renumberings (1.8e-17 momentum error without it).
+#[test]
+fn free_flight_errors_stay_exactly_zero_across_renumberings() {
+    // 4 mm gaps: no contact for the first 1.1 ms.
+    let s = free_flight_lattice(1.0, 6e-3);
+    // 20 μs steps: up to 35 μm per step, so the lists (skin 0.2 mm) are rebuilt every few
+    // steps and spheres change cells.
+    let (dt, steps) = (2e-5, 40);
+    // The premise: the run loop's model is renumbered again and again.
+    let mut model = thermodem::model::Model::new(&s);
+    let mut st = thermodem::state::State::from_scene(&s, &model.props);
+    let mut ev = thermodem::model::Eval::new(&model.props);
+    let mut renumberings = 0;
+    for k in 0..steps {
+        st.position
+            .iter_mut()
+            .zip(&st.momentum)
+            .enumerate()
+            .for_each(|(i, (x, p))| {
+                *x += *p * (model.props.inv_mass[i] * dt);
+            });
+        let (x, p, u) = (&st.position, &st.momentum, &st.internal_energy);
+        model
+            .evaluate(x, p, u, k as f64 * dt, false, &mut ev)
+            .unwrap();
+        if let Some(order) = model.relabel() {
+            st.permute(&order);
+            ev.permute(&order);
+            renumberings += 1;
+        }
+    }
+    assert!(renumberings > 5, "only {renumberings} renumberings");
+    for st in [StepperKind::Verlet, StepperKind::Yoshida4] {
+        let mut set = settings(&s, st, Some(dt), false);
+        set.t_end = steps as f64 * dt;
         let sum = simulate(&s, &set, &mut NoObserver).unwrap();
         assert!(sum.contact_start.is_none());
         assert_eq!(sum.max_momentum_error, 0.0, "{st}");

@@ -181,7 +181,10 @@ enum Fault {
     EosRange { mu: f64 },
 }
 
-/// The fault of the lowest particle index.
+/// The fault of the lowest particle index, in the model's numbering: the scene's, or, once
+/// [`Model::relabel`] has renumbered the particles (the symplectic run loop), the slot order,
+/// which depends on the positions alone. Either way the same particle for any thread count;
+/// when several fail in one pass, a relabelled run may name another of them than RK4 does.
 fn first_fault(a: Option<(usize, Fault)>, b: Option<(usize, Fault)>) -> Option<(usize, Fault)> {
     match (a, b) {
         (Some(x), Some(y)) => Some(if y.0 < x.0 { y } else { x }),
@@ -301,6 +304,8 @@ pub struct Model {
     simd: Simd,
     pool: Option<Arc<rayon::ThreadPool>>,
     threads: usize,
+    /// Set by [`Model::relabel`].
+    renumbered: bool,
 }
 
 impl Model {
@@ -328,6 +333,7 @@ impl Model {
             simd: Simd::detect(),
             pool: None,
             threads: 1,
+            renumbered: false,
         }
     }
 
@@ -438,7 +444,14 @@ impl Model {
     pub fn relabel(&mut self) -> Option<Vec<u32>> {
         let order = self.search.relabel_as_slots()?;
         self.props.permute(&order);
+        self.renumbered = true;
         Some(order)
+    }
+
+    /// Whether [`Model::relabel`] has renumbered the particles: then they are no longer in
+    /// the scene's order, and [`crate::simulate_with`] refuses the model.
+    pub fn is_renumbered(&self) -> bool {
+        self.renumbered
     }
 
     /// Pass 1: contact volumes V_i = V0_i + Σ ΔV_i at positions `pos`.

@@ -467,8 +467,9 @@ pub(crate) struct Tracker {
     e0: f64,
     /// The energy relative errors are measured against ([`energy_reference`]).
     e_ref: f64,
-    p0: Vector3<f64>,
     p_scale: f64,
+    /// What the errors are measured from in the current numbering ([`Tracker::permute`]).
+    base: ErrorBase,
     contact_start: Option<f64>,
     contact_end: Option<f64>,
     was_in_contact: bool,
@@ -485,6 +486,22 @@ pub(crate) struct Tracker {
     /// The sweep's constants when every particle has the same ones (one material, radius and
     /// initial temperature): then it reads them once rather than five arrays per particle.
     uniform: Option<UniformConstants>,
+}
+
+/// The errors' origin: E − E0 is (E − `energy`) + `energy_offset`, and Σp − Σp0 likewise.
+///
+/// At the start `energy` = E0, `momentum` = Σp0 and the offsets are 0. A sum's rounding
+/// depends on the order of its terms, so when the run loop renumbers the particles
+/// ([`Relabelling`]) the sums of the same state change in their last bits; the tracker then
+/// moves its origin to the current state, summed in the new order, and keeps the error up to
+/// there, measured in the old order, as the offset. A state that does not change (free
+/// flight) keeps errors of exactly 0 across any number of renumberings.
+#[derive(Debug, Clone, Copy)]
+struct ErrorBase {
+    energy: f64,
+    energy_offset: f64,
+    momentum: Vector3<f64>,
+    momentum_offset: Vector3<f64>,
 }
 
 /// The per-particle constants [`sweep`] reads.
@@ -612,8 +629,13 @@ impl Tracker {
         Tracker {
             e0: e.total,
             e_ref,
-            p0,
             p_scale: if p_scale > 0.0 { p_scale } else { 1.0 },
+            base: ErrorBase {
+                energy: e.total,
+                energy_offset: 0.0,
+                momentum: p0,
+                momentum_offset: Vector3::zeros(),
+            },
             contact_start: None,
             contact_end: None,
             was_in_contact: false,
@@ -633,8 +655,35 @@ impl Tracker {
     }
 
     /// Follows a renumbering of the particles: new particle k is old particle `order[k]`.
-    fn permute(&mut self, order: &[u32]) {
+    /// `before` are the energy and Σp of the current state in the old numbering, as
+    /// [`Tracker::sums`] gives them; `st` and `props` are in the new one ([`ErrorBase`]).
+    fn permute(
+        &mut self,
+        order: &[u32],
+        before: (f64, Vector3<f64>),
+        st: &State,
+        props: &Properties,
+    ) {
         self.inv_heat = crate::neighbours::permuted(&self.inv_heat, order);
+        let (energy, momentum) = Tracker::sums(st, props);
+        let b = &mut self.base;
+        *b = ErrorBase {
+            energy,
+            energy_offset: (before.0 - b.energy) + b.energy_offset,
+            momentum,
+            momentum_offset: (before.1 - b.momentum) + b.momentum_offset,
+        };
+    }
+
+    /// The total energy and Σp of `st`, summed as [`Tracker::observe_step`] sums them.
+    fn sums(st: &State, props: &Properties) -> (f64, Vector3<f64>) {
+        (energy(st, props, None).total, total_momentum(&st.momentum))
+    }
+
+    /// |E − E0| relative to the energy reference, for a total energy E of this numbering.
+    fn energy_error(&self, total: f64) -> f64 {
+        let b = &self.base;
+        relative_error((total - b.energy) + b.energy_offset, 0.0, self.e_ref)
     }
 
     /// The fixed-step run loop's per-step pass, one sweep over the particles: the state is
@@ -737,7 +786,7 @@ impl Tracker {
             kinetic,
             internal,
             total,
-            relative_error: relative_error(total, self.e0, self.e_ref),
+            relative_error: self.energy_error(total),
         };
         self.note_errors(e, p_sum);
         Ok((e, too_long))
@@ -760,9 +809,9 @@ impl Tracker {
     /// The largest energy and momentum errors so far, from this state's energy and Σ p.
     fn note_errors(&mut self, e: Energy, p: Vector3<f64>) {
         self.max_energy_error = self.max_energy_error.max(e.relative_error);
-        self.max_momentum_error = self
-            .max_momentum_error
-            .max((p - self.p0).norm() / self.p_scale);
+        let b = &self.base;
+        let dp = (p - b.momentum) + b.momentum_offset;
+        self.max_momentum_error = self.max_momentum_error.max(dp.norm() / self.p_scale);
         self.last_energy = e;
     }
 
@@ -778,7 +827,8 @@ impl Tracker {
             self.max_temperature = self.max_temperature.max(temp);
             self.max_temperature_rise = self.max_temperature_rise.max(temp - props.t0[i]);
         }
-        let e = energy(st, props, Some((self.e0, self.e_ref)));
+        let mut e = energy(st, props, None);
+        e.relative_error = self.energy_error(e.total);
         self.note_errors(e, total_momentum(&st.momentum));
         e
     }
@@ -989,7 +1039,8 @@ pub(crate) fn check_finite(st: &State, time: f64) -> Result<()> {
 }
 
 /// The energy-error stop: names the particle in the stiffest contact (highest pressure),
-/// whose contact sets the step's stability limit (particle 0 when nothing is in contact).
+/// whose contact sets the step's stability limit (the first particle of the run's numbering,
+/// [`Relabelling`], when nothing is in contact).
 pub(crate) fn energy_drift(ev: &Eval, time: f64, error: f64, tolerance: f64, dt: f64) -> Error {
     let mut particle = 0;
     let mut pressure = f64::NEG_INFINITY;
@@ -1057,7 +1108,9 @@ pub fn simulate(
     simulate_with(scene, settings, Model::new(scene), observer)
 }
 
-/// Like [`simulate`] with a prepared model (e.g. one with a cell-list search).
+/// Like [`simulate`] with a prepared model (e.g. one with a cell-list search), built for
+/// `scene` and still in its numbering (not [`Model::relabel`]led): anything else is an
+/// [`Error::Invalid`] naming the field `model`.
 pub fn simulate_with(
     scene: &Scene,
     settings: &RunSettings,
@@ -1071,6 +1124,21 @@ pub fn simulate_with(
                 "particles",
                 "[]",
                 "the scene has no particles",
+            ));
+        }
+        if model.props.len() != scene.len() {
+            return Err(Error::invalid(
+                "model",
+                format!("{} particles", model.props.len()),
+                format!("was built for another scene: this one has {}", scene.len()),
+            ));
+        }
+        if model.is_renumbered() {
+            return Err(Error::invalid(
+                "model",
+                "renumbered",
+                "Model::relabel has renumbered its particles: simulate_with needs one in the \
+                 scene's numbering (build a new Model)",
             ));
         }
         if settings.event_driven() {
@@ -1191,11 +1259,13 @@ fn run_loop<S: Stepper + Send>(
                 t = t_next;
                 if S::RELABELS {
                     if let Some(order) = model_ref.relabel() {
+                        let before = Tracker::sums(st_ref, &numbering_ref.props);
                         st_ref.permute(&order);
                         ev_ref.permute(&order);
                         stepper_ref.relabel(&order);
-                        tracker_ref.permute(&order);
                         numbering_ref.permute(&order);
+                        let props = &numbering_ref.props;
+                        tracker_ref.permute(&order, before, st_ref, props);
                     }
                 }
                 let props = &numbering_ref.props;
