@@ -52,6 +52,14 @@ use std::sync::Arc;
 /// a few tens of microseconds and handing it to a pool costs more than it saves.
 pub const PARALLEL_MIN_PARTICLES: usize = 2048;
 
+/// Slots per block of a pair pass's chunk: the vector rows run over a block, then the
+/// per-particle work that follows them (volume totals and faults, wall contacts) runs over
+/// the same block while its rows' data (≈ 230 B per slot: records, entries, geometry,
+/// outputs) are still in the core's cache. Run over a whole chunk instead (one chunk is the
+/// whole scene on one thread), that second loop read every array again from DRAM at 10⁶
+/// spheres. Blocking changes no value: each slot's sums are its own.
+const ROW_BLOCK: usize = 512;
+
 /// Results of one evaluation of the right-hand side, reused across steps (no allocation).
 #[derive(Debug, Clone, Default)]
 pub struct Eval {
@@ -577,7 +585,7 @@ impl Model {
                 volume_out,
                 contacts_out,
                 &mut slots.geom,
-                &|o, vol, cnt, geom| {
+                &|o_chunk, vol_chunk, cnt_chunk, geom_chunk| {
                     // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] over each row (`contact.rs`), with
                     // one square root per contact and one division (none for equal spheres).
                     let rows = pair_rows::Rows {
@@ -585,39 +593,56 @@ impl Model {
                         list: &lists.list,
                         xr,
                     };
-                    pair_rows::volume_rows(simd, rows, o, uniform, vol, cnt, geom);
                     let mut in_contact = 0usize;
                     let mut fault = None;
-                    for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
-                        let k = o + m;
-                        let [xi, yi, zi, ri] = xr[k];
-                        let (v0, sum, mut c) = (v0s[k], *vk, *ck);
-                        let mut v = v0 + v0 * sum;
-                        if !walls.is_empty() {
-                            let x = Vector3::new(xi, yi, zi);
-                            for w in walls.iter() {
-                                let h = w.distance(&x);
-                                if h < ri {
-                                    v += wall_volume_change(v0, ri, h).0;
-                                    c += 1;
+                    let e_chunk = start[o_chunk] as usize;
+                    let blocks = vol_chunk
+                        .chunks_mut(ROW_BLOCK)
+                        .zip(cnt_chunk.chunks_mut(ROW_BLOCK));
+                    for (b, (vol, cnt)) in blocks.enumerate() {
+                        let o = o_chunk + b * ROW_BLOCK;
+                        let entries =
+                            start[o] as usize - e_chunk..start[o + vol.len()] as usize - e_chunk;
+                        pair_rows::volume_rows(
+                            simd,
+                            rows,
+                            o,
+                            uniform,
+                            vol,
+                            cnt,
+                            &mut geom_chunk[entries],
+                        );
+                        for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
+                            let k = o + m;
+                            let [xi, yi, zi, ri] = xr[k];
+                            let (v0, sum, mut c) = (v0s[k], *vk, *ck);
+                            let mut v = v0 + v0 * sum;
+                            if !walls.is_empty() {
+                                let x = Vector3::new(xi, yi, zi);
+                                for w in walls.iter() {
+                                    let h = w.distance(&x);
+                                    if h < ri {
+                                        v += wall_volume_change(v0, ri, h).0;
+                                        c += 1;
+                                    }
                                 }
                             }
-                        }
-                        if c > 0 {
-                            in_contact += 1;
-                            let f = if !v.is_finite() {
-                                Some(Fault::NonFiniteVolume(v))
-                            } else if v <= 0.0 {
-                                Some(Fault::Collapse(v))
-                            } else {
-                                None
-                            };
-                            if let Some(f) = f {
-                                fault = first_fault(fault, Some((order[k] as usize, f)));
+                            if c > 0 {
+                                in_contact += 1;
+                                let f = if !v.is_finite() {
+                                    Some(Fault::NonFiniteVolume(v))
+                                } else if v <= 0.0 {
+                                    Some(Fault::Collapse(v))
+                                } else {
+                                    None
+                                };
+                                if let Some(f) = f {
+                                    fault = first_fault(fault, Some((order[k] as usize, f)));
+                                }
                             }
+                            *vk = v;
+                            *ck = c;
                         }
-                        *vk = v;
-                        *ck = c;
                     }
                     (in_contact, fault)
                 },
@@ -1141,78 +1166,87 @@ impl Model {
                 par,
                 force_out,
                 rate_out,
-                |o, force, rate| {
-                    if symplectic {
-                        // The symplectic steppers' case: geometry from the volume pass.
-                        let list = &lists.list;
-                        let rows = pair_rows::Rows { start, list, xr };
-                        pair_rows::force_rows(simd, rows, o, geom, cnt, force);
-                        // `rate` is not read without `with_rate`.
-                        if walls.is_empty() {
-                            return;
+                |o_chunk, force_chunk, rate_chunk| {
+                    let blocks = force_chunk
+                        .chunks_mut(ROW_BLOCK)
+                        .zip(rate_chunk.chunks_mut(ROW_BLOCK));
+                    for (b, (force, rate)) in blocks.enumerate() {
+                        let o = o_chunk + b * ROW_BLOCK;
+                        if symplectic {
+                            // The symplectic steppers' case: geometry from the volume pass.
+                            let list = &lists.list;
+                            let rows = pair_rows::Rows { start, list, xr };
+                            pair_rows::force_rows(simd, rows, o, geom, cnt, force);
+                            // `rate` is not read without `with_rate`.
+                            if walls.is_empty() {
+                                continue;
+                            }
                         }
-                    }
-                    for (m, (fk, rk)) in force.iter_mut().zip(rate.iter_mut()).enumerate() {
-                        let k = o + m;
-                        let mut f = Vector3::zeros();
-                        let mut r = 0.0;
-                        if cnt[k] > 0 {
-                            // The records' fourth lane holds q in the symplectic steppers'
-                            // pass (and may still hold it from one in a later pass on the same
-                            // positions), so the radius comes from the constants.
-                            let [xi, yi, zi, lane3] = xr[k];
-                            let ri = props.radius[order[k] as usize];
-                            let qi = if symplectic { lane3 } else { q[k] };
-                            let vi = if with_rate { vel[k] } else { Vector3::zeros() };
-                            let partners = lists.of_slot(k);
-                            let es = start[k] as usize;
-                            let gs = &geom[es..es + partners.len()];
-                            if symplectic {
-                                f = *fk;
-                            } else {
-                                for (&l, &g) in partners.iter().zip(gs) {
-                                    let l = l as usize;
-                                    let [xj, yj, zj, rj] = xr[l];
-                                    let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
-                                    if cached {
-                                        if g != 0.0 {
-                                            f += dx * (g * (qi + q[l]));
+                        for (m, (fk, rk)) in force.iter_mut().zip(rate.iter_mut()).enumerate() {
+                            let k = o + m;
+                            let mut f = Vector3::zeros();
+                            let mut r = 0.0;
+                            if cnt[k] > 0 {
+                                // The records' fourth lane holds q in the symplectic steppers'
+                                // pass (and may still hold it from one in a later pass on the same
+                                // positions), so the radius comes from the constants.
+                                let [xi, yi, zi, lane3] = xr[k];
+                                let ri = props.radius[order[k] as usize];
+                                let qi = if symplectic { lane3 } else { q[k] };
+                                let vi = if with_rate { vel[k] } else { Vector3::zeros() };
+                                let partners = lists.of_slot(k);
+                                let es = start[k] as usize;
+                                let gs = &geom[es..es + partners.len()];
+                                if symplectic {
+                                    f = *fk;
+                                } else {
+                                    for (&l, &g) in partners.iter().zip(gs) {
+                                        let l = l as usize;
+                                        let [xj, yj, zj, rj] = xr[l];
+                                        let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
+                                        if cached {
+                                            if g != 0.0 {
+                                                f += dx * (g * (qi + q[l]));
+                                                if with_rate {
+                                                    r += v0s[k] * g * dx.dot(&(vi - vel[l]));
+                                                }
+                                            }
+                                            continue;
+                                        }
+                                        let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
+                                        let r_sum = ri + rj;
+                                        if d2 < r_sum * r_sum {
+                                            // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one
+                                            // root, and the same bits for i and for j.
+                                            let inv = 1.0 / r_sum;
+                                            let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
+                                            f += dx * (c3 * (qi + q[l]));
                                             if with_rate {
-                                                r += v0s[k] * g * dx.dot(&(vi - vel[l]));
+                                                r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
                                             }
                                         }
-                                        continue;
                                     }
-                                    let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
-                                    let r_sum = ri + rj;
-                                    if d2 < r_sum * r_sum {
-                                        // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one
-                                        // root, and the same bits for i and for j.
-                                        let inv = 1.0 / r_sum;
-                                        let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
-                                        f += dx * (c3 * (qi + q[l]));
-                                        if with_rate {
-                                            r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
+                                }
+                                if !walls.is_empty() {
+                                    let x = Vector3::new(xi, yi, zi);
+                                    for w in walls.iter() {
+                                        let h = w.distance(&x);
+                                        if h < ri {
+                                            let a = wall_volume_change(1.0, ri, h).1;
+                                            f += w.normal.into_inner() * (qi * a);
+                                            if with_rate {
+                                                r += v0s[k] * a * w.normal.dot(&vi);
+                                            }
                                         }
                                     }
                                 }
                             }
-                            if !walls.is_empty() {
-                                let x = Vector3::new(xi, yi, zi);
-                                for w in walls.iter() {
-                                    let h = w.distance(&x);
-                                    if h < ri {
-                                        let a = wall_volume_change(1.0, ri, h).1;
-                                        f += w.normal.into_inner() * (qi * a);
-                                        if with_rate {
-                                            r += v0s[k] * a * w.normal.dot(&vi);
-                                        }
-                                    }
-                                }
+                            *fk = f;
+                            // Without rates `rate` is scratch that nothing reads.
+                            if with_rate {
+                                *rk = r;
                             }
                         }
-                        *fk = f;
-                        *rk = r;
                     }
                 },
                 || (),
