@@ -12,7 +12,7 @@ prints each size's median and best and the max/min ratio of the medians, so that
 compares sizes measured under the same conditions.
 
 Sizes are fcc cells per side c (4 c^3 spheres): 6 (864), 14 (10 976), 29 (97 556), 63
-(1 000 188); steps are chosen so that each run's loop takes about a second.
+(1 000 188); steps are chosen so that each run's loop takes one to four seconds.
 """
 import argparse
 import json
@@ -23,7 +23,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 # (cells per side, steps)
-SIZES = [(6, 20000), (14, 1500), (29, 160), (63, 12)]
+SIZES = [(6, 20000), (14, 1500), (29, 160), (63, 40)]
 
 
 def run(exe, cells, steps, walls):
