@@ -216,13 +216,13 @@ pub(crate) fn energy_reference(st: &State, props: &Properties, ev: &Eval, e0: f6
     e0.abs().max(kinetic + elastic)
 }
 
-/// Energy totals of `st`; with `e0 = Some((E0, E_ref))`, `relative_error` = |E - E0|/E_ref.
+/// Energy totals of `st` (`relative_error` 0: the [`Tracker`] measures it).
 ///
 /// Summed as [`Tracker::observe_step`]'s sweep sums: compensated within chunks of
 /// [`TRACK_CHUNK`] particles, the chunks' sums compensated in chunk order. E0 and every tracked
 /// energy are then the same function of the state, so an unchanged state has an error of
 /// exactly 0 at any size (a sequential E0 against chunked sums showed 1.6e-16 past one chunk).
-pub(crate) fn energy(st: &State, props: &Properties, e0: Option<(f64, f64)>) -> Energy {
+pub(crate) fn energy(st: &State, props: &Properties) -> Energy {
     let kinetic_of = |range: std::ops::Range<usize>| {
         compensated_sum(range.map(|i| 0.5 * st.momentum[i].norm_squared() * props.inv_mass[i]))
     };
@@ -247,16 +247,7 @@ pub(crate) fn energy(st: &State, props: &Properties, e0: Option<(f64, f64)>) -> 
         kinetic,
         internal,
         total,
-        relative_error: e0.map_or(0.0, |(e0, e_ref)| relative_error(total, e0, e_ref)),
-    }
-}
-
-/// |E - E0| / E_ref, or |E - E0| when E_ref = 0 (a scene with no energy at all).
-fn relative_error(total: f64, e0: f64, e_ref: f64) -> f64 {
-    if e_ref != 0.0 {
-        ((total - e0) / e_ref).abs()
-    } else {
-        (total - e0).abs()
+        relative_error: 0.0,
     }
 }
 
@@ -618,7 +609,7 @@ impl SweepConstants for UniformConstants {
 impl Tracker {
     /// Starts tracking at the initial state `st`, whose evaluation (volumes, contacts) is `ev`.
     pub(crate) fn new(st: &State, props: &Properties, ev: &Eval) -> Tracker {
-        let e = energy(st, props, None);
+        let e = energy(st, props);
         let e_ref = energy_reference(st, props, ev, e.total);
         let p0 = total_momentum(&st.momentum);
         let p_scale = st.momentum.iter().map(|p| p.norm()).sum::<f64>();
@@ -677,13 +668,19 @@ impl Tracker {
 
     /// The total energy and Σp of `st`, summed as [`Tracker::observe_step`] sums them.
     fn sums(st: &State, props: &Properties) -> (f64, Vector3<f64>) {
-        (energy(st, props, None).total, total_momentum(&st.momentum))
+        (energy(st, props).total, total_momentum(&st.momentum))
     }
 
-    /// |E − E0| relative to the energy reference, for a total energy E of this numbering.
+    /// |E − E0| / E_ref for a total energy E of this numbering, or |E − E0| when E_ref = 0
+    /// (a scene with no energy at all).
     fn energy_error(&self, total: f64) -> f64 {
         let b = &self.base;
-        relative_error((total - b.energy) + b.energy_offset, 0.0, self.e_ref)
+        let de = (total - b.energy) + b.energy_offset;
+        if self.e_ref != 0.0 {
+            (de / self.e_ref).abs()
+        } else {
+            de.abs()
+        }
     }
 
     /// The fixed-step run loop's per-step pass, one sweep over the particles: the state is
@@ -827,7 +824,7 @@ impl Tracker {
             self.max_temperature = self.max_temperature.max(temp);
             self.max_temperature_rise = self.max_temperature_rise.max(temp - props.t0[i]);
         }
-        let mut e = energy(st, props, None);
+        let mut e = energy(st, props);
         e.relative_error = self.energy_error(e.total);
         self.note_errors(e, total_momentum(&st.momentum));
         e
