@@ -6,7 +6,7 @@
 
 use nalgebra::Vector3;
 use thermodem::model::Model;
-use thermodem::neighbours::{BruteForce, CellList};
+use thermodem::neighbours::{BruteForce, CellList, NeighbourLists, NeighbourSearch};
 use thermodem::run::{Frame, Observer};
 use thermodem::scenes::{Chain, FccBed, GranularGas, ProjectileIntoBed};
 use thermodem::{
@@ -858,6 +858,128 @@ fn touching_newtons_cradle_spreads_as_the_linear_contact_predicts() {
             );
         }
         assert!(v[n - 1] < 0.99, "a touching chain is not an exact cradle");
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Walls tested for the spheres near them only
+// ---------------------------------------------------------------------------------------
+
+/// The cell list, counting its builds, with its displacement bound or (`bounded: false`)
+/// without one: then the model tests every wall for every sphere at every pass.
+struct Walled {
+    cells: CellList,
+    bounded: bool,
+    builds: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl NeighbourSearch for Walled {
+    fn update(&mut self, position: &[Vector3<f64>], radius: &[f64], parallel: bool) -> bool {
+        let built = self.cells.update(position, radius, parallel);
+        self.builds
+            .store(self.cells.builds(), std::sync::atomic::Ordering::Relaxed);
+        built
+    }
+    fn lists(&self) -> &NeighbourLists {
+        self.cells.lists()
+    }
+    fn name(&self) -> &'static str {
+        "cell-list"
+    }
+    fn builds(&self) -> u64 {
+        self.cells.builds()
+    }
+    fn built_at(&self) -> Option<&[Vector3<f64>]> {
+        self.cells.built_at()
+    }
+    fn displacement_bound(&self) -> Option<f64> {
+        self.cells.displacement_bound().filter(|_| self.bounded)
+    }
+    fn update_measured(
+        &mut self,
+        position: &[Vector3<f64>],
+        radius: &[f64],
+        parallel: bool,
+        max_d2: f64,
+    ) -> bool {
+        let built = self
+            .cells
+            .update_measured(position, radius, parallel, max_d2);
+        self.builds
+            .store(self.cells.builds(), std::sync::atomic::Ordering::Relaxed);
+        built
+    }
+    fn relabel_as_slots(&mut self) -> Option<Vec<u32>> {
+        self.cells.relabel_as_slots()
+    }
+}
+
+/// The passes test a wall only for the spheres that were within their radius plus the
+/// search's displacement bound (half the skin) of it at the last list build. That must change
+/// no result: a fast polydisperse gas in a box (spheres reaching the walls between list
+/// builds, bouncing off them, lists rebuilt every few steps) ends in the same state, bit for
+/// bit, as with every wall tested for every sphere, for the symplectic steppers' passes and
+/// for RK4's. Fails if the candidates ignore the displacement bound.
+#[test]
+fn testing_walls_only_near_them_changes_no_result() {
+    let gas = GranularGas {
+        n: 600,
+        volume_fraction: 0.2,
+        rms_speed: 300.0,
+        seed: 7,
+        ..Default::default()
+    }
+    .build()
+    .unwrap();
+    // 35 auto steps per step: the spheres (0.5-1 mm, in a 17 mm box) travel ~2 mm in 3000
+    // steps, and a contact still takes tens of steps.
+    let dt = 35.0 * thermodem::auto_dt(&gas);
+    let skin = 0.05 * gas.radii()[0];
+    let momentum = |rec: &Recorder, t: usize| {
+        let n = rec.n;
+        (0..n).fold(Vector3::zeros(), |p, i| {
+            let v = &rec.velocity[(t * n + i) * 3..(t * n + i) * 3 + 3];
+            p + Vector3::new(v[0], v[1], v[2]) * gas.mass(i)
+        })
+    };
+    for (stepper, steps) in [(StepperKind::Verlet, 3000), (StepperKind::Rk4, 1500)] {
+        let set = RunSettings {
+            record_every: steps,
+            ..settings(stepper, dt, steps, Some(1))
+        };
+        let run = |bounded: bool| {
+            let builds = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+            let search = Walled {
+                cells: CellList::new(skin),
+                bounded,
+                builds: builds.clone(),
+            };
+            let mut rec = Recorder::default();
+            let model = Model::with_search(&gas, Box::new(search));
+            simulate_with(&gas, &set, model, &mut rec).unwrap();
+            (rec, builds.load(std::sync::atomic::Ordering::Relaxed))
+        };
+        let (near, builds) = run(true);
+        let (every, _) = run(false);
+        // The walls did act: without them the gas's momentum would be conserved to round-off
+        // (~1e-16 of the sum of |p|).
+        let (p0, p1) = (momentum(&near, 0), momentum(&near, near.frames() - 1));
+        let scale: f64 = (0..gas.len())
+            .map(|i| gas.mass(i) * gas.velocities()[i].norm())
+            .sum();
+        println!(
+            "{stepper}: {builds} list builds, |P1 - P0| = {:.3e} of sum |p| {scale:.3e}",
+            (p1 - p0).norm()
+        );
+        assert!(
+            (p1 - p0).norm() > 1e-3 * scale,
+            "{stepper}: the walls did nothing"
+        );
+        assert!(builds > 20, "{stepper}: only {builds} list builds");
+        assert!(
+            final_bits(&near) == final_bits(&every),
+            "{stepper}: the results differ"
+        );
     }
 }
 

@@ -179,6 +179,132 @@ impl Slots {
     }
 }
 
+/// The slots that may touch a wall before the next list build, and which walls
+/// (`docs/PERFORMANCE.md` §Walls). While the lists are current every particle is within the
+/// search's displacement bound δ of where it was at the build (half the cell list's skin),
+/// and a wall's distance h changes by no more than the particle moves, so slot k can touch
+/// wall w (h < r_k) only if h_w < r_k + δ at the build. The passes run the wall test for
+/// those alone: for any other it finds no contact and adds nothing, so skipping it changes
+/// no value. In a bed in a box only the outer layers are candidates (≈ 5 % at 10⁶ spheres).
+#[derive(Debug, Default)]
+struct WallCandidates {
+    /// Candidate slots, increasing.
+    slots: Vec<u32>,
+    /// Per candidate slot, bit w set when wall w is a candidate.
+    walls: Vec<u64>,
+    /// The search's build these were found for; `None` when every slot tests every wall (a
+    /// search without a displacement bound, more walls than bits, or not yet found).
+    build: Option<u64>,
+}
+
+/// Every wall, as a mask (for up to 64 walls).
+const ALL_WALLS: u64 = u64::MAX;
+
+impl WallCandidates {
+    /// Finds the candidates for the search's current lists, from the positions it built them
+    /// at, or marks every slot as one. `radius` is in the model's numbering.
+    fn find(&mut self, walls: &[Wall], search: &dyn NeighbourSearch, radius: &[f64]) {
+        self.slots.clear();
+        self.walls.clear();
+        self.build = None;
+        let (Some(bound), Some(x_build)) = (search.displacement_bound(), search.built_at()) else {
+            return;
+        };
+        let order = &search.lists().order;
+        if walls.len() > 64 || !bound.is_finite() || x_build.len() != order.len() {
+            return;
+        }
+        for (k, &i) in order.iter().enumerate() {
+            let (x, r) = (&x_build[i as usize], radius[i as usize]);
+            // The margin covers the rounding of h and of the displacement test (~1e-16
+            // relative) many times over.
+            let reach = (r + bound) * (1.0 + 1e-9);
+            let mask = walls.iter().enumerate().fold(0u64, |m, (w, wall)| {
+                // Not `h < reach`: a NaN position makes every wall a candidate.
+                if wall.distance(x) >= reach {
+                    m
+                } else {
+                    m | 1 << w
+                }
+            });
+            if mask != 0 {
+                self.slots.push(k as u32);
+                self.walls.push(mask);
+            }
+        }
+        self.build = Some(search.builds());
+    }
+
+    /// Whether the candidates were found for the search's current lists.
+    fn current(&self, search: &dyn NeighbourSearch) -> bool {
+        self.build == Some(search.builds())
+    }
+
+    /// A cursor over the candidates from slot `o` on.
+    fn cursor_at(&self, o: usize) -> WallCursor<'_> {
+        WallCursor {
+            all: self.build.is_none(),
+            next: self.slots.partition_point(|&k| (k as usize) < o),
+            c: self,
+        }
+    }
+
+    fn heap_bytes(&self) -> usize {
+        4 * self.slots.capacity() + 8 * self.walls.capacity()
+    }
+}
+
+/// Walks the candidates of [`WallCandidates`] in increasing slot order.
+struct WallCursor<'a> {
+    all: bool,
+    next: usize,
+    c: &'a WallCandidates,
+}
+
+impl WallCursor<'_> {
+    /// The walls slot `k` must test; slots must be asked for in increasing order.
+    #[inline]
+    fn walls_of(&mut self, k: usize) -> u64 {
+        if self.all {
+            return ALL_WALLS;
+        }
+        match self.c.slots.get(self.next) {
+            Some(&s) if s as usize == k => {
+                self.next += 1;
+                self.c.walls[self.next - 1]
+            }
+            _ => 0,
+        }
+    }
+
+    /// The next candidate slot below `end` and its walls (every slot when all are
+    /// candidates, from `start`).
+    #[inline]
+    fn next_below(&mut self, start: &mut usize, end: usize) -> Option<(usize, u64)> {
+        if self.all {
+            let k = *start;
+            *start += 1;
+            return (k < end).then_some((k, ALL_WALLS));
+        }
+        let &s = self.c.slots.get(self.next)?;
+        if s as usize >= end {
+            return None;
+        }
+        self.next += 1;
+        Some((s as usize, self.c.walls[self.next - 1]))
+    }
+}
+
+/// The walls of `mask`, in increasing index ([`ALL_WALLS`]: every wall, however many).
+#[inline]
+fn masked(walls: &[Wall], mask: u64) -> impl Iterator<Item = &Wall> {
+    walls
+        .iter()
+        .enumerate()
+        .filter(move |&(w, _)| mask == ALL_WALLS || (w < 64 && (mask >> w) & 1 != 0))
+        .map(|(_, wall)| wall)
+}
+
 /// The first failure of a pass, kept by particle index so that parallel runs report the
 /// same particle as a sequential one.
 #[derive(Debug, Clone, Copy)]
@@ -305,6 +431,7 @@ pub struct Model {
     /// P + q, the pressure the dissipative force pass uses.
     total_pressure: Vec<f64>,
     slots: Slots,
+    wall_candidates: WallCandidates,
     /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
     /// division (the same bits as computing them per pair).
     uniform: Option<(f64, f64)>,
@@ -337,6 +464,7 @@ impl Model {
             dissipation: scene.materials().iter().map(|m| m.dissipation).collect(),
             total_pressure: Vec::new(),
             slots: Slots::default(),
+            wall_candidates: WallCandidates::default(),
             uniform: uniform_pair(scene.radii()),
             simd: Simd::detect(),
             pool: None,
@@ -436,6 +564,7 @@ impl Model {
             + p.specific_heat.capacity())
             + 4 * p.material.capacity()
             + self.slots.heap_bytes()
+            + self.wall_candidates.heap_bytes()
             + self.search.heap_bytes()
     }
 
@@ -548,6 +677,7 @@ impl Model {
             walls,
             search,
             slots,
+            wall_candidates,
             pool,
             uniform,
             simd,
@@ -568,6 +698,10 @@ impl Model {
             if drifted.is_none() || rebuilt {
                 pack_positions(par, &mut slots.xr, pos, &props.radius, &lists.order);
             }
+            if !walls.is_empty() && !wall_candidates.current(&**search) {
+                wall_candidates.find(walls, &**search, &props.radius);
+            }
+            let wall_candidates = &*wall_candidates;
             slots.geom.resize(lists.list.len(), 0.0);
             // Particles numbered as slots (`Model::relabel`): the outputs go straight to `ev`.
             let identity = lists.identity && ev.volume.len() == n && ev.contacts.len() == n;
@@ -612,14 +746,20 @@ impl Model {
                             cnt,
                             &mut geom_chunk[entries],
                         );
+                        let mut near = wall_candidates.cursor_at(o);
                         for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
                             let k = o + m;
-                            let [xi, yi, zi, ri] = xr[k];
                             let (v0, sum, mut c) = (v0s[k], *vk, *ck);
                             let mut v = v0 + v0 * sum;
-                            if !walls.is_empty() {
+                            let mask = if walls.is_empty() {
+                                0
+                            } else {
+                                near.walls_of(k)
+                            };
+                            if mask != 0 {
+                                let [xi, yi, zi, ri] = xr[k];
                                 let x = Vector3::new(xi, yi, zi);
-                                for w in walls.iter() {
+                                for w in masked(walls, mask) {
                                     let h = w.distance(&x);
                                     if h < ri {
                                         v += wall_volume_change(v0, ri, h).0;
@@ -1065,11 +1205,20 @@ impl Model {
             walls,
             search,
             slots,
+            wall_candidates,
             pool,
             simd,
             ..
         } = self;
         let simd = *simd;
+        // Candidates found for other lists than the current ones would be wrong: then every
+        // slot tests every wall.
+        let every_slot = WallCandidates::default();
+        let wall_candidates = if wall_candidates.current(&**search) {
+            &*wall_candidates
+        } else {
+            &every_slot
+        };
         on_pool(pool, par, || {
             let lists = search.lists();
             let order = &lists.order;
@@ -1177,15 +1326,41 @@ impl Model {
                             let list = &lists.list;
                             let rows = pair_rows::Rows { start, list, xr };
                             pair_rows::force_rows(simd, rows, o, geom, cnt, force);
-                            // `rate` is not read without `with_rate`.
+                            // The walls' terms, for the candidates in contact (`rate` is not
+                            // read without `with_rate`).
                             if walls.is_empty() {
                                 continue;
                             }
+                            let (mut near, mut from) = (wall_candidates.cursor_at(o), o);
+                            while let Some((k, mask)) = near.next_below(&mut from, o + force.len())
+                            {
+                                if cnt[k] == 0 {
+                                    continue;
+                                }
+                                let [xi, yi, zi, qi] = xr[k];
+                                let ri = props.radius[order[k] as usize];
+                                let x = Vector3::new(xi, yi, zi);
+                                let f = &mut force[k - o];
+                                for w in masked(walls, mask) {
+                                    let h = w.distance(&x);
+                                    if h < ri {
+                                        let a = wall_volume_change(1.0, ri, h).1;
+                                        *f += w.normal.into_inner() * (qi * a);
+                                    }
+                                }
+                            }
+                            continue;
                         }
+                        let mut near = wall_candidates.cursor_at(o);
                         for (m, (fk, rk)) in force.iter_mut().zip(rate.iter_mut()).enumerate() {
                             let k = o + m;
                             let mut f = Vector3::zeros();
                             let mut r = 0.0;
+                            let mask = if walls.is_empty() {
+                                0
+                            } else {
+                                near.walls_of(k)
+                            };
                             if cnt[k] > 0 {
                                 // The records' fourth lane holds q in the symplectic steppers'
                                 // pass (and may still hold it from one in a later pass on the same
@@ -1227,9 +1402,9 @@ impl Model {
                                         }
                                     }
                                 }
-                                if !walls.is_empty() {
+                                if mask != 0 {
                                     let x = Vector3::new(xi, yi, zi);
-                                    for w in walls.iter() {
+                                    for w in masked(walls, mask) {
                                         let h = w.distance(&x);
                                         if h < ri {
                                             let a = wall_volume_change(1.0, ri, h).1;

@@ -141,6 +141,14 @@ pub trait NeighbourSearch: Send + Sync {
     fn built_at(&self) -> Option<&[Vector3<f64>]> {
         None
     }
+    /// How far, at most, any particle is from where it was at the last list build while the
+    /// lists are current (after an [`NeighbourSearch::update`] that kept them): the cell
+    /// list rebuilds once a particle has moved half its skin, so that is its bound. `None`
+    /// for a search that bounds nothing (brute force never rebuilds). The model uses it to
+    /// skip the wall test for spheres that were far from every wall at the build.
+    fn displacement_bound(&self) -> Option<f64> {
+        None
+    }
     /// [`NeighbourSearch::update`] given the largest squared displacement `max_d2` from
     /// [`NeighbourSearch::built_at`] (exactly the maximum of |x_i − x_build,i|²), measured by
     /// the caller: the same lists, without the search's own pass over the positions.

@@ -289,6 +289,9 @@ impl NeighbourSearch for CellList {
     fn built_at(&self) -> Option<&[Vector3<f64>]> {
         (self.builds > 0).then_some(&self.x_build[..])
     }
+    fn displacement_bound(&self) -> Option<f64> {
+        (self.builds > 0).then_some(0.5 * self.skin)
+    }
     fn update_measured(
         &mut self,
         position: &[Vector3<f64>],
