@@ -180,12 +180,13 @@ impl Slots {
 }
 
 /// The slots that may touch a wall before the next list build, and which walls
-/// (`docs/PERFORMANCE.md` §Walls). While the lists are current every particle is within the
-/// search's displacement bound δ of where it was at the build (half the cell list's skin),
-/// and a wall's distance h changes by no more than the particle moves, so slot k can touch
-/// wall w (h < r_k) only if h_w < r_k + δ at the build. The passes run the wall test for
-/// those alone: for any other it finds no contact and adds nothing, so skipping it changes
-/// no value. In a bed in a box only the outer layers are candidates (≈ 5 % at 10⁶ spheres).
+/// (`docs/PERFORMANCE.md` §Design, "Walls near the spheres"). While the lists are current,
+/// every particle is within the search's displacement bound δ of where it was at the build
+/// (half the cell list's skin), and a wall's distance h changes by no more than the particle
+/// moves, so slot k can touch wall w (h < r_k) only if h_w < r_k + δ at the build. The
+/// passes run the wall test for those alone: for any other it finds no contact and adds
+/// nothing, so skipping it changes no value. In a bed in a box only the outer layer is a
+/// candidate (4.9 % of the spheres at 10⁶).
 #[derive(Debug, Default)]
 struct WallCandidates {
     /// Candidate slots, increasing.
