@@ -30,6 +30,10 @@
 //! it has more than one thread and the scene has at least [`PARALLEL_MIN_PARTICLES`]
 //! particles, and on the calling thread otherwise.
 //!
+//! Both pair passes test the walls only for the spheres that were within reach of one at the
+//! last list build (`WallCandidates`): the others cannot touch a wall before the next
+//! build, so the result is the same.
+//!
 //! With g = (dΔV/dd)/V0 = 3 d²/(r_i + r_j)³ (the same for both partners) and q = P V0, the
 //! pair force on i is `dx * (g * (q_i + q_j) / d)` with dx = c_i - c_j. For j the same
 //! expression is evaluated with dx negated, which IEEE arithmetic does exactly, so the two
@@ -198,6 +202,19 @@ struct WallCandidates {
     build: Option<u64>,
 }
 
+/// Whether a sphere of radius `r` whose centre was at `x_build` may touch `wall` once it
+/// has moved up to `bound` from there: h < r + bound at the build, with margins for rounding.
+/// The computed h = (x − p)·n is off by a few ulps of Σ |x_i − p_i| |n_i| (which grows with
+/// the distance from the wall's point along a tilted wall), at the build and again when the
+/// passes test the contact; the displacement test by a few ulps of `bound`. 64 ε of the first
+/// and 1e-9 of r + bound cover both many times over. A NaN position may touch every wall.
+fn may_touch(wall: &Wall, x_build: &Vector3<f64>, r: f64, bound: f64) -> bool {
+    let scale = (x_build - wall.point).abs().dot(&wall.normal.abs());
+    let reach = (r + bound) * (1.0 + 1e-9) + 64.0 * f64::EPSILON * (scale + r + bound);
+    let h = wall.distance(x_build);
+    h < reach || h.is_nan()
+}
+
 /// Every wall, as a mask (for up to 64 walls).
 const ALL_WALLS: u64 = u64::MAX;
 
@@ -217,15 +234,11 @@ impl WallCandidates {
         }
         for (k, &i) in order.iter().enumerate() {
             let (x, r) = (&x_build[i as usize], radius[i as usize]);
-            // The margin covers the rounding of h and of the displacement test (~1e-16
-            // relative) many times over.
-            let reach = (r + bound) * (1.0 + 1e-9);
             let mask = walls.iter().enumerate().fold(0u64, |m, (w, wall)| {
-                // Not `h < reach`: a NaN position makes every wall a candidate.
-                if wall.distance(x) >= reach {
-                    m
-                } else {
+                if may_touch(wall, x, r, bound) {
                     m | 1 << w
+                } else {
+                    m
                 }
             });
             if mask != 0 {
@@ -1651,6 +1664,7 @@ pub(crate) fn apply_dissipation(
 mod tests {
     use super::*;
     use crate::scenes::FccBed;
+    use nalgebra::Unit;
 
     /// The symplectic steppers' fused kick, drift, packing and displacement check
     /// (`Model::drift_volumes`, which runs once the particles are numbered as slots) gives
@@ -1785,6 +1799,109 @@ mod tests {
         );
         assert_eq!(f, f_fresh);
         assert_eq!(r, r_fresh);
+    }
+
+    /// A sphere that was just within reach of a wall at the list build (h = r + 0.95 δ, δ the
+    /// cell list's half skin) and then moves 0.999 δ towards it, with no rebuild, touches
+    /// it: both passes must find the contact. Fails for a displacement bound under-estimated
+    /// by 10 % or more (the candidates would leave the sphere out).
+    #[test]
+    fn a_sphere_that_reaches_a_wall_before_the_next_build_is_found() {
+        let (r, skin) = (1e-3, 2e-4);
+        let delta = 0.5 * skin;
+        let steel = crate::Material::steel_4340();
+        let mut scene = Scene::new();
+        scene
+            .add_particle([0.0, 0.0, r + 0.95 * delta], [0.0; 3], r, &steel, 298.15)
+            .unwrap();
+        scene
+            .add_particle([0.0, 0.0, 20.0 * r], [0.0; 3], r, &steel, 298.15)
+            .unwrap();
+        scene.add_wall([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]).unwrap();
+        let mut model = Model::with_search(&scene, Box::new(neighbours::CellList::new(skin)));
+        let mut pos = scene.positions().to_vec();
+        let mom = vec![Vector3::zeros(); 2];
+        let mut ev = Eval::new(&model.props);
+        model.volumes(&pos, 0.0, &mut ev).unwrap();
+        assert_eq!(ev.contacts[0], 0);
+        let builds = model.search().builds();
+        pos[0].z -= 0.999 * delta;
+        model.volumes(&pos, 0.0, &mut ev).unwrap();
+        assert_eq!(
+            model.search().builds(),
+            builds,
+            "the move must not rebuild the lists"
+        );
+        assert_eq!(ev.contacts[0], 1, "the wall contact was missed");
+        assert!(ev.volume[0] < model.props.rest_volume[0]);
+        model.pressures(&[0.0; 2], 0.0, &mut ev).unwrap();
+        model.forces(&pos, &mom, false, &mut ev);
+        assert!(ev.force[0].z > 0.0, "{:?}", ev.force[0]);
+    }
+
+    /// The candidate test's margins hold where the rounding of h is largest: tilted walls,
+    /// spheres up to 10⁴ m from the wall's point along it, 10 µm to 1 mm in radius. For each,
+    /// the build position is put where the computed h is the smallest value at or above
+    /// r + δ (+ 1e-9 relative, the margin alone), and the sphere is moved as far towards the
+    /// wall as the displacement test allows; wherever that computed h falls below r (a
+    /// contact), `may_touch` must have said so at the build. Such contacts exist (the test
+    /// counts them), so a margin relative to r + δ alone fails here.
+    #[test]
+    fn the_wall_candidate_margin_covers_the_rounding_far_along_tilted_walls() {
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut contacts = 0;
+        for (r, skin, lateral) in [(1e-4, 2e-5, 1e3), (1e-5, 2e-6, 1e2), (1e-3, 2e-4, 1e4)] {
+            let bound = 0.5 * skin;
+            let reach = (r + bound) * (1.0 + 1e-9);
+            for _ in 0..4000 {
+                let n = Unit::new_normalize(Vector3::new(1.0 + rnd(), 1.0 + rnd(), rnd()));
+                let wall = Wall {
+                    point: Vector3::zeros(),
+                    normal: n,
+                };
+                let a = Vector3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5);
+                let t = (a - n.into_inner() * a.dot(&n)).normalize() * lateral;
+                let mut xb = t + n.into_inner() * reach;
+                for _ in 0..200 {
+                    if wall.distance(&xb) < reach {
+                        break;
+                    }
+                    xb -= n.into_inner() * (1e-16 * lateral);
+                }
+                for _ in 0..400 {
+                    if wall.distance(&xb) >= reach {
+                        break;
+                    }
+                    xb += n.into_inner() * (2e-17 * lateral);
+                }
+                let mut x = xb - n.into_inner() * bound;
+                for _ in 0..400 {
+                    if (x - xb).norm_squared() <= bound * bound {
+                        break;
+                    }
+                    x += n.into_inner() * (2e-17 * lateral);
+                }
+                if (x - xb).norm_squared() > bound * bound || wall.distance(&x) >= r {
+                    continue;
+                }
+                contacts += 1;
+                assert!(
+                    may_touch(&wall, &xb, r, bound),
+                    "missed: r {r:e}, x_build {xb:?}, x {x:?}, h {:e}",
+                    wall.distance(&x)
+                );
+            }
+        }
+        assert!(
+            contacts > 10,
+            "only {contacts} contacts at the margin's edge"
+        );
     }
 
     /// The symplectic steppers' fused pass gives the same U and pressures, bit for bit, as

@@ -145,7 +145,11 @@ pub trait NeighbourSearch: Send + Sync {
     /// lists are current (after an [`NeighbourSearch::update`] that kept them): the cell
     /// list rebuilds once a particle has moved half its skin, so that is its bound. `None`
     /// for a search that bounds nothing (brute force never rebuilds). The model uses it to
-    /// skip the wall test for spheres that were far from every wall at the build.
+    /// skip the wall test for spheres that were far from every wall at the build, so a
+    /// search that gives a bound must also count every build in
+    /// [`NeighbourSearch::builds`] (the model finds its wall candidates again when the count
+    /// changes) and give the positions of the last build in
+    /// [`NeighbourSearch::built_at`]; the radii must not change between builds.
     fn displacement_bound(&self) -> Option<f64> {
         None
     }
