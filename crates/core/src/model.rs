@@ -256,9 +256,14 @@ impl WallCandidates {
 
     /// A cursor over the candidates from slot `o` on.
     fn cursor_at(&self, o: usize) -> WallCursor<'_> {
+        let all = self.build.is_none();
         WallCursor {
-            all: self.build.is_none(),
-            next: self.slots.partition_point(|&k| (k as usize) < o),
+            all,
+            next: if all {
+                o
+            } else {
+                self.slots.partition_point(|&k| (k as usize) < o)
+            },
             c: self,
         }
     }
@@ -270,7 +275,9 @@ impl WallCandidates {
 
 /// Walks the candidates of [`WallCandidates`] in increasing slot order.
 struct WallCursor<'a> {
+    /// Every slot is a candidate for every wall.
     all: bool,
+    /// The next candidate's index in `c` (with `all`: the next slot).
     next: usize,
     c: &'a WallCandidates,
 }
@@ -291,32 +298,38 @@ impl WallCursor<'_> {
         }
     }
 
-    /// The next candidate slot below `end` and its walls (every slot when all are
-    /// candidates, from `start`).
+    /// The next candidate slot below `end` and its walls.
     #[inline]
-    fn next_below(&mut self, start: &mut usize, end: usize) -> Option<(usize, u64)> {
-        if self.all {
-            let k = *start;
-            *start += 1;
-            return (k < end).then_some((k, ALL_WALLS));
-        }
-        let &s = self.c.slots.get(self.next)?;
-        if s as usize >= end {
+    fn next_below(&mut self, end: usize) -> Option<(usize, u64)> {
+        let (k, mask) = if self.all {
+            (self.next, ALL_WALLS)
+        } else {
+            let &k = self.c.slots.get(self.next)?;
+            (k as usize, self.c.walls[self.next])
+        };
+        if k >= end {
             return None;
         }
         self.next += 1;
-        Some((s as usize, self.c.walls[self.next - 1]))
+        Some((k, mask))
     }
 }
 
-/// The walls of `mask`, in increasing index ([`ALL_WALLS`]: every wall, however many).
+/// The walls of `mask` ([`ALL_WALLS`]: every wall, however many) that a sphere of radius `r`
+/// at `x` touches, with its centre's distance h < r from each, in increasing wall index.
 #[inline]
-fn masked(walls: &[Wall], mask: u64) -> impl Iterator<Item = &Wall> {
+fn walls_touched<'a>(
+    walls: &'a [Wall],
+    mask: u64,
+    x: &'a Vector3<f64>,
+    r: f64,
+) -> impl Iterator<Item = (&'a Wall, f64)> + 'a {
     walls
         .iter()
         .enumerate()
         .filter(move |&(w, _)| mask == ALL_WALLS || (w < 64 && (mask >> w) & 1 != 0))
-        .map(|(_, wall)| wall)
+        .map(move |(_, wall)| (wall, wall.distance(x)))
+        .filter(move |&(_, h)| h < r)
 }
 
 /// The first failure of a pass, kept by particle index so that parallel runs report the
@@ -773,12 +786,9 @@ impl Model {
                             if mask != 0 {
                                 let [xi, yi, zi, ri] = xr[k];
                                 let x = Vector3::new(xi, yi, zi);
-                                for w in masked(walls, mask) {
-                                    let h = w.distance(&x);
-                                    if h < ri {
-                                        v += wall_volume_change(v0, ri, h).0;
-                                        c += 1;
-                                    }
+                                for (_, h) in walls_touched(walls, mask, &x, ri) {
+                                    v += wall_volume_change(v0, ri, h).0;
+                                    c += 1;
                                 }
                             }
                             if c > 0 {
@@ -1345,22 +1355,17 @@ impl Model {
                             if walls.is_empty() {
                                 continue;
                             }
-                            let (mut near, mut from) = (wall_candidates.cursor_at(o), o);
-                            while let Some((k, mask)) = near.next_below(&mut from, o + force.len())
-                            {
+                            let mut near = wall_candidates.cursor_at(o);
+                            while let Some((k, mask)) = near.next_below(o + force.len()) {
                                 if cnt[k] == 0 {
                                     continue;
                                 }
                                 let [xi, yi, zi, qi] = xr[k];
                                 let ri = props.radius[order[k] as usize];
                                 let x = Vector3::new(xi, yi, zi);
-                                let f = &mut force[k - o];
-                                for w in masked(walls, mask) {
-                                    let h = w.distance(&x);
-                                    if h < ri {
-                                        let a = wall_volume_change(1.0, ri, h).1;
-                                        *f += w.normal.into_inner() * (qi * a);
-                                    }
+                                for (w, h) in walls_touched(walls, mask, &x, ri) {
+                                    let a = wall_volume_change(1.0, ri, h).1;
+                                    force[k - o] += w.normal.into_inner() * (qi * a);
                                 }
                             }
                             continue;
@@ -1418,14 +1423,11 @@ impl Model {
                                 }
                                 if mask != 0 {
                                     let x = Vector3::new(xi, yi, zi);
-                                    for w in masked(walls, mask) {
-                                        let h = w.distance(&x);
-                                        if h < ri {
-                                            let a = wall_volume_change(1.0, ri, h).1;
-                                            f += w.normal.into_inner() * (qi * a);
-                                            if with_rate {
-                                                r += v0s[k] * a * w.normal.dot(&vi);
-                                            }
+                                    for (w, h) in walls_touched(walls, mask, &x, ri) {
+                                        let a = wall_volume_change(1.0, ri, h).1;
+                                        f += w.normal.into_inner() * (qi * a);
+                                        if with_rate {
+                                            r += v0s[k] * a * w.normal.dot(&vi);
                                         }
                                     }
                                 }
