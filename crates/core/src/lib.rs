@@ -16,30 +16,34 @@
 // iterator rewrites clippy suggests would zip four or five slices and read worse.
 #![allow(clippy::needless_range_loop)]
 
+// The modules bottom up: each uses only those above it in this list (docs/ARCHITECTURE.md;
+// `tools/check_layers.py` checks it).
 pub mod contact;
 pub mod eos;
 pub mod error;
-pub mod events;
 #[cfg(feature = "mcap")]
 pub mod log;
 pub mod material;
 pub mod model;
 pub mod neighbours;
+pub mod observe;
 pub mod run;
 pub mod scene;
-pub mod scenes;
+pub mod settings;
 mod simd;
 pub mod state;
 pub mod stepper;
 
+// Paths of earlier layouts, kept importable.
+pub use run::events;
+pub use scene::builders as scenes;
+
 pub use error::{Error, ErrorKind, Result};
 pub use material::Material;
-pub use run::{
-    auto_dt, auto_dt_for, precompressed_divisor, simulate, simulate_with, Frame, NoObserver,
-    Observer, Recorder, RunSettings, Summary, Tee,
-};
+pub use observe::{Frame, NoObserver, Observer, Recorder, Summary, Tee};
+pub use run::{auto_dt, auto_dt_for, precompressed_divisor, simulate, simulate_with};
 pub use scene::Scene;
-pub use stepper::StepperKind;
+pub use settings::{RunSettings, StepperKind};
 
 /// The crate version, recorded in logs.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

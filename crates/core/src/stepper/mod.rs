@@ -16,21 +16,19 @@ pub mod tableau;
 pub use rk4::Rk4;
 pub use symplectic::{yoshida4_weights, Verlet, Yoshida4};
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::model::{Eval, Model};
 use crate::state::State;
-use serde::{Deserialize, Serialize};
+
+pub use crate::settings::StepperKind;
 
 /// A one-step method. On entry to [`Stepper::step`], `ev` holds the evaluation at the current
 /// state; on exit it must hold the evaluation at the new state (volumes and pressures at least;
 /// forces as the stepper needs them).
 pub trait Stepper {
-    /// Name used in settings, the CLI and Python.
-    const NAME: &'static str;
-    /// Order of accuracy on smooth problems.
-    const ORDER: u32;
-    /// Whether the method is symplectic (bounded energy error over long runs).
-    const SYMPLECTIC: bool;
+    /// The stepper's kind: its name, order and cost are read from the kind's table
+    /// ([`StepperKind::traits`]).
+    const KIND: StepperKind;
     /// Allocates the stepper's buffers for `model`.
     fn new(model: &Model) -> Self;
     /// Whether evaluations must fill volume rates (dU/dt = -P V').
@@ -52,104 +50,28 @@ pub trait Stepper {
     ) -> Result<()>;
 }
 
-/// The steppers by name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum StepperKind {
-    /// Classical Runge–Kutta 4.
-    #[default]
-    Rk4,
-    /// Velocity Verlet.
-    Verlet,
-    /// Yoshida 4th-order symplectic composition.
-    Yoshida4,
-    /// Dormand–Prince 5(4), adaptive; always event-driven.
-    Dopri5,
-    /// Dormand–Prince 8(5,3) (DOP853), adaptive; always event-driven.
-    Dop853,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-impl StepperKind {
-    /// Every stepper, in documentation order.
-    pub const ALL: [StepperKind; 5] = [
-        StepperKind::Rk4,
-        StepperKind::Verlet,
-        StepperKind::Yoshida4,
-        StepperKind::Dopri5,
-        StepperKind::Dop853,
-    ];
-
-    /// The stepper's name.
-    pub fn name(self) -> &'static str {
-        match self {
-            StepperKind::Rk4 => Rk4::NAME,
-            StepperKind::Verlet => Verlet::NAME,
-            StepperKind::Yoshida4 => Yoshida4::NAME,
-            StepperKind::Dopri5 => tableau::DOPRI5.name,
-            StepperKind::Dop853 => tableau::DOP853.name,
+    /// Each implementation declares the kind whose table row describes it.
+    #[test]
+    fn every_stepper_declares_its_kind() {
+        assert_eq!(Rk4::KIND, StepperKind::Rk4);
+        assert_eq!(Verlet::KIND, StepperKind::Verlet);
+        assert_eq!(Yoshida4::KIND, StepperKind::Yoshida4);
+        assert_eq!(tableau::RK4.kind, StepperKind::Rk4);
+        assert_eq!(tableau::DOPRI5.kind, StepperKind::Dopri5);
+        assert_eq!(tableau::DOP853.kind, StepperKind::Dop853);
+        for kind in StepperKind::ALL {
+            assert_eq!(kind.name().parse::<StepperKind>().unwrap(), kind);
+            assert_eq!(
+                kind.adaptive(),
+                matches!(kind, StepperKind::Dopri5 | StepperKind::Dop853)
+            );
         }
-    }
-
-    /// Order of accuracy.
-    pub fn order(self) -> u32 {
-        match self {
-            StepperKind::Rk4 => Rk4::ORDER,
-            StepperKind::Verlet => Verlet::ORDER,
-            StepperKind::Yoshida4 => Yoshida4::ORDER,
-            StepperKind::Dopri5 => tableau::DOPRI5.order,
-            StepperKind::Dop853 => tableau::DOP853.order,
-        }
-    }
-
-    /// Whether the stepper is symplectic.
-    pub fn symplectic(self) -> bool {
-        match self {
-            StepperKind::Rk4 => Rk4::SYMPLECTIC,
-            StepperKind::Verlet => Verlet::SYMPLECTIC,
-            StepperKind::Yoshida4 => Yoshida4::SYMPLECTIC,
-            StepperKind::Dopri5 | StepperKind::Dop853 => false,
-        }
-    }
-
-    /// Force evaluations per step, used to compare costs.
-    pub fn evaluations_per_step(self) -> u32 {
-        match self {
-            StepperKind::Rk4 => 4,
-            StepperKind::Verlet => 1,
-            StepperKind::Yoshida4 => 3,
-            StepperKind::Dopri5 => 6,
-            StepperKind::Dop853 => 12,
-        }
-    }
-
-    /// Whether the stepper controls its step size from an embedded error estimate (these
-    /// always run event-driven).
-    pub fn adaptive(self) -> bool {
-        matches!(self, StepperKind::Dopri5 | StepperKind::Dop853)
-    }
-}
-
-impl std::str::FromStr for StepperKind {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        StepperKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                Error::invalid(
-                    "stepper",
-                    format!("{s:?}"),
-                    format!(
-                        "must be one of {}",
-                        StepperKind::ALL.map(|k| k.name()).join(", ")
-                    ),
-                )
-            })
-    }
-}
-
-impl std::fmt::Display for StepperKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+        // The embedded pairs' orders in the table are their tableaus' propagation orders.
+        assert_eq!(tableau::DOPRI5.b.len(), 7);
+        assert_eq!(tableau::DOP853.b.len(), 12);
     }
 }

@@ -1,6 +1,6 @@
 //! Classical RK4 on the full state (c, p, U): the paper's integrator.
 
-use super::Stepper;
+use super::{Stepper, StepperKind};
 use crate::error::Result;
 use crate::model::{Eval, Model};
 use crate::state::State;
@@ -48,9 +48,7 @@ impl Rk4 {
 }
 
 impl Stepper for Rk4 {
-    const NAME: &'static str = "rk4";
-    const ORDER: u32 = 4;
-    const SYMPLECTIC: bool = false;
+    const KIND: StepperKind = StepperKind::Rk4;
 
     fn new(model: &Model) -> Self {
         let n = model.props.len();

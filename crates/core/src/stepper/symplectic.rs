@@ -18,7 +18,7 @@
 //! kinetic plus internal energy to round-off. The scheme is then no longer symplectic (the
 //! flow is not Hamiltonian); it stays time-symmetric in its conservative part.
 
-use super::Stepper;
+use super::{Stepper, StepperKind};
 use crate::error::Result;
 use crate::model::{Eval, IsentropeCache, Model};
 use crate::state::State;
@@ -109,9 +109,7 @@ pub struct Verlet {
 }
 
 impl Stepper for Verlet {
-    const NAME: &'static str = "verlet";
-    const ORDER: u32 = 2;
-    const SYMPLECTIC: bool = true;
+    const KIND: StepperKind = StepperKind::Verlet;
     fn new(model: &Model) -> Self {
         Verlet {
             kdk: Kdk::new(model),
@@ -151,9 +149,7 @@ pub fn yoshida4_weights() -> [f64; 3] {
 }
 
 impl Stepper for Yoshida4 {
-    const NAME: &'static str = "yoshida4";
-    const ORDER: u32 = 4;
-    const SYMPLECTIC: bool = true;
+    const KIND: StepperKind = StepperKind::Yoshida4;
     fn new(model: &Model) -> Self {
         Yoshida4 {
             kdk: Kdk::new(model),

@@ -1,11 +1,12 @@
 //! Butcher tableaus of the explicit Runge–Kutta methods used by the event-driven integrator.
 
+use crate::settings::StepperKind;
+
 /// An explicit Runge–Kutta method with an optional embedded error estimate.
 pub struct Tableau {
-    /// Name in settings.
-    pub name: &'static str,
-    /// Order of the propagated solution.
-    pub order: u32,
+    /// The stepper this tableau is: its name and the order of the propagated solution are
+    /// the kind's ([`StepperKind::traits`]).
+    pub kind: StepperKind,
     /// Order of the error estimator (the controller exponent is 1/(this + 1)).
     pub estimator_order: u32,
     /// Nodes c_s.
@@ -33,8 +34,7 @@ pub enum ErrorEstimate {
 
 /// Classical RK4.
 pub static RK4: Tableau = Tableau {
-    name: "rk4",
-    order: 4,
+    kind: StepperKind::Rk4,
     estimator_order: 0,
     c: &[0.0, 0.5, 0.5, 1.0],
     a: &[&[], &[0.5], &[0.0, 0.5], &[0.0, 0.0, 1.0]],
@@ -44,8 +44,7 @@ pub static RK4: Tableau = Tableau {
 
 /// Dormand–Prince 5(4) (Dormand & Prince, J. Comp. Appl. Math. 6, 1980; "DOPRI5"), FSAL.
 pub static DOPRI5: Tableau = Tableau {
-    name: "dopri5",
-    order: 5,
+    kind: StepperKind::Dopri5,
     estimator_order: 4,
     c: &[0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0],
     a: &[
@@ -90,8 +89,7 @@ pub static DOPRI5: Tableau = Tableau {
 /// Dormand–Prince 8(5,3) as in Hairer's DOP853 (Hairer, Nørsett & Wanner, *Solving Ordinary
 /// Differential Equations I*, 2nd ed., §II.10). 12 stages, FSAL error stage.
 pub static DOP853: Tableau = Tableau {
-    name: "dop853",
-    order: 8,
+    kind: StepperKind::Dop853,
     estimator_order: 7,
     c: &dop853::C,
     a: &[
@@ -149,18 +147,18 @@ mod tests {
     fn tableaus_are_consistent() {
         for t in [&RK4, &DOPRI5, &DOP853] {
             let sb: f64 = t.b.iter().sum();
-            assert!((sb - 1.0).abs() < 1e-14, "{}: Σb = {sb}", t.name);
+            assert!((sb - 1.0).abs() < 1e-14, "{}: Σb = {sb}", t.kind);
             for (s, row) in t.a.iter().enumerate() {
                 let sa: f64 = row.iter().sum();
                 assert!(
                     (sa - t.c[s]).abs() < 1e-14,
                     "{} row {s}: Σa = {sa} vs c = {}",
-                    t.name,
+                    t.kind,
                     t.c[s]
                 );
             }
             if let ErrorEstimate::Embedded(e) = t.error {
-                assert!(e.iter().sum::<f64>().abs() < 1e-14, "{}: Σe", t.name);
+                assert!(e.iter().sum::<f64>().abs() < 1e-14, "{}: Σe", t.kind);
             }
         }
     }

@@ -2,14 +2,18 @@
 //!
 //! Scenes are built in code (`Scene::new` + `add_*`) or read from TOML
 //! (`Scene::from_toml_str`), and written back with `Scene::to_toml_string`. The file form is
-//! documented in `docs/SCENE_FORMAT.md`; unknown keys are errors that name the key.
+//! in `file` (README §Scene files); unknown keys are errors that name the key. `builders`
+//! makes the many-particle scenes (beds, chains, gases) from a few SI arguments.
 
 use crate::contact::Wall;
 use crate::error::{require_finite, require_positive, Error, Result};
 use crate::material::Material;
-use crate::run::RunSettings;
+use crate::settings::RunSettings;
+use file::{ParticleEntry, SceneFile, WallEntry};
 use nalgebra::{Unit, Vector3};
-use serde::{Deserialize, Serialize};
+
+pub mod builders;
+mod file;
 
 /// A fully validated scene. Particle data are held as structure-of-arrays.
 #[derive(Debug, Clone, PartialEq)]
@@ -326,94 +330,6 @@ impl Scene {
 #[inline]
 pub fn rest_volume(r: f64) -> f64 {
     4.0 / 3.0 * std::f64::consts::PI * r * r * r
-}
-
-/// The on-disk form of a scene.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SceneFile {
-    #[serde(default)]
-    allow_initial_overlap: bool,
-    #[serde(default)]
-    run: RunSettings,
-    /// Inline material definitions; particles may also name library materials.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    materials: Vec<Material>,
-    #[serde(default)]
-    particles: Vec<ParticleEntry>,
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    walls: Vec<WallEntry>,
-}
-
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ParticleEntry {
-    position: [f64; 3],
-    #[serde(default)]
-    velocity: [f64; 3],
-    radius: f64,
-    material: String,
-    #[serde(default = "default_temperature")]
-    temperature: f64,
-}
-
-fn default_temperature() -> f64 {
-    DEFAULT_TEMPERATURE
-}
-
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct WallEntry {
-    point: [f64; 3],
-    normal: [f64; 3],
-}
-
-impl SceneFile {
-    fn into_scene(self) -> Result<Scene> {
-        let mut s = Scene::new();
-        s.allow_initial_overlap = self.allow_initial_overlap;
-        self.run.validate()?;
-        s.run = self.run;
-        let mut inline: Vec<Material> = Vec::new();
-        for (k, m) in self.materials.into_iter().enumerate() {
-            m.validate().map_err(|e| match e {
-                Error::Invalid {
-                    field,
-                    value,
-                    reason,
-                } => Error::Invalid {
-                    field: format!("materials[{k}].{field}"),
-                    value,
-                    reason,
-                },
-                other => other,
-            })?;
-            inline.push(m);
-        }
-        for (i, p) in self.particles.into_iter().enumerate() {
-            let m = match inline.iter().find(|m| m.name == p.material) {
-                Some(m) => m.clone(),
-                None => Material::named(&p.material).map_err(|e| match e {
-                    Error::UnknownMaterial { name, known } => Error::UnknownMaterial {
-                        name: format!("particles[{i}].material = {name}"),
-                        known: format!(
-                            "{known}{}",
-                            inline
-                                .iter()
-                                .map(|m| format!(", {}", m.name))
-                                .collect::<String>()
-                        ),
-                    },
-                    other => other,
-                })?,
-            };
-            s.add_particle(p.position, p.velocity, p.radius, &m, p.temperature)?;
-        }
-        for w in self.walls {
-            s.add_wall(w.point, w.normal)?;
-        }
-        Ok(s)
-    }
 }
 
 #[cfg(test)]

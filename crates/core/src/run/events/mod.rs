@@ -25,11 +25,15 @@ use crate::contact::pair_volume_change;
 use crate::error::{Error, Result};
 use crate::model::{Eval, Model};
 use crate::neighbours::{CellList, NeighbourSearch};
-use crate::run::{check_finite, Frame, Observer, RunSettings, Summary, Tracker};
+use crate::observe::{Observer, Summary};
+use crate::run::book::Book;
+use crate::run::numbering::Relabelling;
 use crate::scene::Scene;
+use crate::settings::StepperKind;
+use crate::settings::{RunSettings, DEFAULT_RTOL};
 use crate::state::State;
 use crate::stepper::tableau::{ErrorEstimate, Tableau, DOP853, DOPRI5, RK4};
-use crate::stepper::{yoshida4_weights, StepperKind};
+use crate::stepper::yoshida4_weights;
 use nalgebra::Vector3;
 
 /// Active contacts: pairs (i < j) and (particle, wall) couples.
@@ -717,9 +721,6 @@ fn contact_time(model: &Model, ev: &Eval) -> f64 {
     tc
 }
 
-/// Default relative tolerance of event-driven runs when none is given.
-pub const DEFAULT_RTOL: f64 = 1e-9;
-
 /// The step per contact episode of a fixed-step method from a tolerance:
 /// h = t_c · rtol^(1/p) · C_p, with C_p calibrated on the paper's example so that the final
 /// velocities' relative error is about rtol (`docs/MODEL.md` §Events).
@@ -797,25 +798,25 @@ pub fn run_events(
         rtol,
     };
 
-    let mut st = State::from_scene(scene, &props);
+    let (mut st, mut ev) = Book::initial_state(scene, &model);
     let mut cand = Candidates::new(&props.radius);
     cand.refresh(&st.position, &props.radius);
     let mut set = geometric_set(&model, &cand, &st);
-    if !scene.allow_initial_overlap && !set.is_empty() {
-        scene.check_overlaps((0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))))?;
+    let first = it.rhs.eval(&set, &st, 0.0, &mut ev);
+    let mut pairs = Vec::new();
+    if !set.is_empty() {
+        cand.for_each_pair(|i, j| pairs.push((i, j)));
     }
-    let mut ev = Eval::new(&props);
-    it.rhs.eval(&set, &st, 0.0, &mut ev)?;
-    let mut tracker = Tracker::new(&st, &props, &ev);
-    let e = tracker.observe(0.0, &st, &ev, &props);
-    observer.frame(&Frame {
-        step: 0,
-        time: 0.0,
-        state: &st,
-        eval: &ev,
-        props: &props,
-        energy: e,
-    })?;
+    Book::check_initial_overlaps(scene, first, !set.is_empty(), pairs.into_iter())?;
+    let numbering = Relabelling::new(&props);
+    let mut book = Book::open(
+        settings,
+        scene,
+        props.clone(),
+        numbering,
+        (&st, &ev),
+        observer,
+    )?;
 
     let t_end = settings.t_end;
     let mut t = 0.0;
@@ -839,13 +840,9 @@ pub fn run_events(
     let mut zeno_streak = 0u32;
     let mut zeno_events: Vec<EventKind> = Vec::new();
     let mut held: Vec<EventKind> = Vec::new();
-    let clock = std::time::Instant::now();
     let max_steps: u64 = 1 << 40;
     while t < t_end {
-        observer.progress(steps);
-        if observer.interrupted() {
-            return Err(Error::Interrupted { time: t, steps });
-        }
+        book.poll(observer, steps, t)?;
         if steps > max_steps {
             return Err(Error::invalid(
                 "rtol",
@@ -1032,47 +1029,21 @@ pub fn run_events(
             std::mem::swap(&mut ev, &mut ev1);
         }
         steps += 1;
-        check_finite(&st, t)?;
-        let e = tracker.observe(t, &st, &ev, &props);
-        if let Some(tol) = settings.energy_tolerance {
-            if e.relative_error > tol {
-                return Err(crate::run::energy_drift(
-                    &ev,
-                    t,
-                    e.relative_error,
-                    tol,
-                    h_step,
-                ));
-            }
-        }
-        if steps.is_multiple_of(settings.record_every) || t >= t_end {
-            observer.frame(&Frame {
-                step: steps,
-                time: t,
-                state: &st,
-                eval: &ev,
-                props: &props,
-                energy: e,
-            })?;
-        }
+        let e = book.track(&model, t, (&st, &ev), h_step, None)?;
+        book.record(observer, steps, t, (&st, &ev), e, t >= t_end)?;
     }
-    let wall = clock.elapsed().as_secs_f64();
     let evaluations = it.evaluations;
     let dt = match settings.dt {
         Some(dt) => dt,
         None if h_contact_max > 0.0 => h_contact_max,
         None => h_step,
     };
-    Ok(tracker.into_summary(
-        settings,
-        dt,
-        steps,
-        evaluations,
-        &st,
-        &props,
-        wall,
-        "all-pairs (event-driven)",
-    ))
+    let search = if cand.cells.is_some() {
+        "cell-list (event-driven)"
+    } else {
+        "all-pairs (event-driven)"
+    };
+    Ok(book.close((&st, &ev), dt, steps, evaluations, search))
 }
 
 /// Finds the step size that lands on the earliest event of `events` (Illinois on the event

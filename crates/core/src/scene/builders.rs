@@ -15,9 +15,9 @@
 
 use crate::error::{require_finite, require_positive, Error, Result};
 use crate::material::Material;
-use crate::run::RunSettings;
 use crate::scene::{rest_volume, Scene, DEFAULT_TEMPERATURE};
-use crate::stepper::StepperKind;
+use crate::settings::RunSettings;
+use crate::settings::StepperKind;
 use nalgebra::Vector3;
 
 /// Linearised contact half-period t_c = π r / (3 c) of a sphere (see [`crate::run::auto_dt`]).

@@ -1,0 +1,51 @@
+//! [`Summary`]: what a run measured.
+
+use crate::settings::StepperKind;
+use serde::{Deserialize, Serialize};
+
+/// What a run measured, tracked at every step. SI units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Stepper used.
+    pub stepper: StepperKind,
+    /// Step size [s].
+    pub dt: f64,
+    /// End time [s].
+    pub t_end: f64,
+    /// Steps taken (accepted steps, in event-driven runs).
+    pub steps: u64,
+    /// Right-hand-side evaluations (the cost measure of the work-precision benchmark).
+    pub evaluations: u64,
+    /// Whether the run was event-driven.
+    pub events: bool,
+    /// First time any contact exists [s].
+    pub contact_start: Option<f64>,
+    /// First contact-free time after the last contact [s]; `None` if still in contact.
+    pub contact_end: Option<f64>,
+    /// contact_end - contact_start [s].
+    pub contact_duration: Option<f64>,
+    /// Largest pressure of any particle in contact [Pa].
+    pub peak_pressure: f64,
+    /// Largest density of any particle [kg/m³].
+    pub peak_density: f64,
+    /// Largest temperature of any particle [K].
+    pub max_temperature: f64,
+    /// Largest temperature rise T - T0 of any particle [K].
+    pub max_temperature_rise: f64,
+    /// Velocities at t_end [m/s].
+    pub final_velocities: Vec<[f64; 3]>,
+    /// Largest |E - E0|/E_ref over all steps, E_ref = max(|E0|, K0 + W0): the initial
+    /// energy, or the initial kinetic plus stored elastic energy when that is larger (a
+    /// pre-compressed bed at rest has E0 = 0).
+    pub max_energy_error: f64,
+    /// Largest |Σp - Σp0| over all steps, relative to Σ|p0| [-].
+    pub max_momentum_error: f64,
+    /// E0 [J].
+    pub initial_energy: f64,
+    /// E(t_end) [J].
+    pub final_energy: f64,
+    /// Wall-clock time of the stepping loop [s].
+    pub wall_time: f64,
+    /// Neighbour search used.
+    pub neighbour_search: String,
+}

@@ -1,0 +1,191 @@
+//! The bookkeeping both run loops share, written once: the initial state and its overlap
+//! check, the tracker and the first frame, progress and interrupts, the per-step tracking
+//! with the energy guard, the record cadence and the summary.
+//!
+//! A loop owns the stepping; everything a user sees of a run (frames, the energy stop,
+//! Ctrl-C, the summary) goes through a [`Book`], so both loops show it alike.
+
+use super::numbering::Relabelling;
+use crate::error::{Error, Result};
+use crate::model::{Eval, Model};
+use crate::observe::{check_step_length, energy_drift, Energy, Frame, Observer, Summary, Tracker};
+use crate::scene::Scene;
+use crate::settings::RunSettings;
+use crate::state::{Properties, State};
+
+/// A run's books. `Send`, so that the fixed-step loop can take it into a batch of steps on
+/// the model's pool; the observer, which need not be, is passed in on the calling thread.
+pub(super) struct Book<'s> {
+    settings: &'s RunSettings,
+    /// The constants in the scene's numbering, which frames and the summary are given in.
+    scene_props: Properties,
+    /// The particles' numbering while stepping (the scene's, unless the loop renumbers).
+    pub(super) numbering: Relabelling,
+    tracker: Tracker,
+    has_walls: bool,
+    clock: std::time::Instant,
+}
+
+impl<'s> Book<'s> {
+    /// The initial state of `scene` for `model` (in the scene's numbering) and an empty
+    /// evaluation.
+    pub(super) fn initial_state(scene: &Scene, model: &Model) -> (State, Eval) {
+        (
+            State::from_scene(scene, &model.props),
+            Eval::new(&model.props),
+        )
+    }
+
+    /// The outcome of the first evaluation, after the initial-overlap check: an overlap the
+    /// scene does not allow is reported as such, even when it is deep enough to break the
+    /// EOS first (the evaluation would otherwise report `EosRange` at t = 0). `pairs` must
+    /// hold every pair that can touch.
+    pub(super) fn check_initial_overlaps(
+        scene: &Scene,
+        first: Result<()>,
+        in_contact: bool,
+        pairs: impl Iterator<Item = (usize, usize)>,
+    ) -> Result<()> {
+        if !scene.allow_initial_overlap && (first.is_err() || in_contact) {
+            scene.check_overlaps(pairs)?;
+        }
+        first
+    }
+
+    /// Opens the books at the initial state `(st, ev)`, in the numbering `numbering`: the
+    /// tracker starts there, the observer gets the first frame, and the clock starts.
+    pub(super) fn open(
+        settings: &'s RunSettings,
+        scene: &Scene,
+        scene_props: Properties,
+        numbering: Relabelling,
+        (st, ev): (&State, &Eval),
+        observer: &mut dyn Observer,
+    ) -> Result<Book<'s>> {
+        let mut tracker = Tracker::new(st, &numbering.props, ev);
+        let e = tracker.observe(0.0, st, ev, &numbering.props);
+        let book = Book {
+            settings,
+            scene_props,
+            numbering,
+            tracker,
+            has_walls: !scene.walls().is_empty(),
+            clock: std::time::Instant::now(),
+        };
+        book.frame(observer, 0, 0.0, st, ev, e)?;
+        Ok(Book {
+            clock: std::time::Instant::now(),
+            ..book
+        })
+    }
+
+    /// Reports progress and stops with [`Error::Interrupted`] when the observer asks.
+    pub(super) fn poll(&self, observer: &mut dyn Observer, steps: u64, time: f64) -> Result<()> {
+        observer.progress(steps);
+        if observer.interrupted() {
+            return Err(Error::Interrupted { time, steps });
+        }
+        Ok(())
+    }
+
+    /// Tracks the state after a step that ended at `t` (`dt` the step taken): the state is
+    /// finite, the peaks, contact times and errors, the energy guard, and with
+    /// `next = Some(dt)` the length of the next step ([`check_step_length`]), all in one
+    /// sweep over the particles ([`Tracker::observe_step`]). Errors come in that order.
+    pub(super) fn track(
+        &mut self,
+        model: &Model,
+        t: f64,
+        (st, ev): (&State, &Eval),
+        dt: f64,
+        next: Option<f64>,
+    ) -> Result<Energy> {
+        let props = &self.numbering.props;
+        let next = next.map(|h| (self.has_walls, h));
+        let (e, too_long) = self.tracker.observe_step(model, t, st, ev, props, next)?;
+        if let Some(tol) = self.settings.energy_tolerance {
+            if e.relative_error > tol {
+                return Err(energy_drift(ev, t, e.relative_error, tol, dt));
+            }
+        }
+        if let (true, Some((has_walls, h))) = (too_long, next) {
+            check_step_length(st, props, has_walls, t, h)?;
+        }
+        Ok(e)
+    }
+
+    /// Hands the state after step `step` to the observer when a frame is due: every
+    /// `record_every` steps, and at the `last` step.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn record(
+        &self,
+        observer: &mut dyn Observer,
+        step: u64,
+        time: f64,
+        (st, ev): (&State, &Eval),
+        energy: Energy,
+        last: bool,
+    ) -> Result<()> {
+        if step.is_multiple_of(self.settings.record_every) || last {
+            self.frame(observer, step, time, st, ev, energy)?;
+        }
+        Ok(())
+    }
+
+    /// One frame, in the scene's numbering.
+    fn frame(
+        &self,
+        observer: &mut dyn Observer,
+        step: u64,
+        time: f64,
+        st: &State,
+        ev: &Eval,
+        energy: Energy,
+    ) -> Result<()> {
+        let (state, eval) = self.numbering.scene_order(st, ev);
+        observer.frame(&Frame {
+            step,
+            time,
+            state: &state,
+            eval: &eval,
+            props: &self.scene_props,
+            energy,
+        })
+    }
+
+    /// Follows a renumbering of the particles: new particle k is old particle `order[k]`.
+    /// `st` and `ev` are renumbered with the books, so that the tracked errors keep their
+    /// origin ([`Tracker`]'s `ErrorBase`).
+    pub(super) fn renumber(&mut self, order: &[u32], st: &mut State, ev: &mut Eval) {
+        let before = Tracker::sums(st, &self.numbering.props);
+        st.permute(order);
+        ev.permute(order);
+        self.numbering.permute(order);
+        self.tracker
+            .permute(order, before, st, &self.numbering.props);
+    }
+
+    /// Closes the books: the summary of a run that took `steps` steps (`dt` the step it
+    /// reports) and `evaluations` right-hand sides, ending in `(st, ev)`.
+    pub(super) fn close(
+        self,
+        (st, ev): (&State, &Eval),
+        dt: f64,
+        steps: u64,
+        evaluations: u64,
+        search: &str,
+    ) -> Summary {
+        let wall_time = self.clock.elapsed().as_secs_f64();
+        let (st, _) = self.numbering.scene_order(st, ev);
+        self.tracker.into_summary(
+            self.settings,
+            dt,
+            steps,
+            evaluations,
+            &st,
+            &self.scene_props,
+            wall_time,
+            search,
+        )
+    }
+}

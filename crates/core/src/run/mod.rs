@@ -1,0 +1,116 @@
+//! Runs a scene: [`simulate`] picks the loop once from the settings, and the loops step.
+//!
+//! * `step_size`: the automatic fixed step and the step count.
+//! * `book`: the bookkeeping both loops share (set-up, the overlap check, the first frame,
+//!   progress and interrupts, the tracker and the energy guard, the record cadence, the
+//!   summary).
+//! * `numbering`: the fixed-step loop's renumbering of the particles, and the way back.
+//! * `fixed`: the fixed-step loop (RK4, Verlet, Yoshida4) in batches on the model's pool.
+//! * `events`: the event-driven loop (every stepper; the adaptive ones always).
+
+mod book;
+pub mod events;
+mod fixed;
+mod numbering;
+mod step_size;
+
+pub use step_size::{auto_dt, auto_dt_for, precompressed_divisor, AUTO_DT_STEPS_PER_CONTACT};
+
+// The run's vocabulary, importable from here as from its own modules.
+pub use crate::observe::{Energy, Frame, NoObserver, Observer, Recorder, Summary, Tee};
+pub use crate::settings::{RunSettings, DEFAULT_ENERGY_TOLERANCE};
+
+use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::scene::Scene;
+use crate::settings::StepperKind;
+use crate::stepper::{Rk4, Verlet, Yoshida4};
+
+/// The loop a run takes, decided once from its settings. Each loop is monomorphised for its
+/// stepper, and no stepper reaches a loop that cannot run it.
+enum Plan {
+    /// `run::events`: every stepper, event-driven.
+    Events,
+    /// `run::fixed` with RK4.
+    FixedRk4,
+    /// `run::fixed` with velocity Verlet.
+    FixedVerlet,
+    /// `run::fixed` with Yoshida4.
+    FixedYoshida4,
+}
+
+impl Plan {
+    fn of(settings: &RunSettings) -> Plan {
+        if settings.event_driven() {
+            return Plan::Events;
+        }
+        match settings.stepper {
+            StepperKind::Rk4 => Plan::FixedRk4,
+            StepperKind::Verlet => Plan::FixedVerlet,
+            StepperKind::Yoshida4 => Plan::FixedYoshida4,
+            // Adaptive steppers are event-driven (`RunSettings::event_driven`).
+            StepperKind::Dopri5 | StepperKind::Dop853 => Plan::Events,
+        }
+    }
+}
+
+/// Runs `scene` with `settings`, handing recorded frames to `observer`.
+pub fn simulate(
+    scene: &Scene,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    simulate_with(scene, settings, Model::new(scene), observer)
+}
+
+/// Like [`simulate`] with a prepared model (e.g. one with a cell-list search), built for
+/// `scene` and still in its numbering (not [`Model::relabel`]led): anything else is an
+/// [`Error::Invalid`] naming the field `model`.
+pub fn simulate_with(
+    scene: &Scene,
+    settings: &RunSettings,
+    model: Model,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    let outcome = (|| {
+        settings.validate()?;
+        check_model(scene, &model)?;
+        match Plan::of(settings) {
+            Plan::Events => events::run_events(scene, settings, model, observer),
+            Plan::FixedRk4 => fixed::run::<Rk4>(scene, settings, model, observer),
+            Plan::FixedVerlet => fixed::run::<Verlet>(scene, settings, model, observer),
+            Plan::FixedYoshida4 => fixed::run::<Yoshida4>(scene, settings, model, observer),
+        }
+    })();
+    let fin = observer.finish(outcome.as_ref());
+    let summary = outcome?;
+    fin?;
+    Ok(summary)
+}
+
+/// The scene has particles, and the model was built for it and is in its numbering.
+fn check_model(scene: &Scene, model: &Model) -> Result<()> {
+    if scene.is_empty() {
+        return Err(Error::invalid(
+            "particles",
+            "[]",
+            "the scene has no particles",
+        ));
+    }
+    if model.props.len() != scene.len() {
+        return Err(Error::invalid(
+            "model",
+            format!("{} particles", model.props.len()),
+            format!("was built for another scene: this one has {}", scene.len()),
+        ));
+    }
+    if model.is_renumbered() {
+        return Err(Error::invalid(
+            "model",
+            "renumbered",
+            "Model::relabel has renumbered its particles: simulate_with needs one in the \
+             scene's numbering (build a new Model)",
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,95 @@
+//! The scene file: TOML, SI units, unknown keys and wrong types rejected by name.
+
+use super::{Scene, DEFAULT_TEMPERATURE};
+use crate::error::{Error, Result};
+use crate::material::Material;
+use crate::settings::RunSettings;
+use serde::{Deserialize, Serialize};
+
+/// The on-disk form of a scene.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct SceneFile {
+    #[serde(default)]
+    pub(super) allow_initial_overlap: bool,
+    #[serde(default)]
+    pub(super) run: RunSettings,
+    /// Inline material definitions; particles may also name library materials.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub(super) materials: Vec<Material>,
+    #[serde(default)]
+    pub(super) particles: Vec<ParticleEntry>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub(super) walls: Vec<WallEntry>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ParticleEntry {
+    pub(super) position: [f64; 3],
+    #[serde(default)]
+    pub(super) velocity: [f64; 3],
+    pub(super) radius: f64,
+    pub(super) material: String,
+    #[serde(default = "default_temperature")]
+    pub(super) temperature: f64,
+}
+
+fn default_temperature() -> f64 {
+    DEFAULT_TEMPERATURE
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct WallEntry {
+    pub(super) point: [f64; 3],
+    pub(super) normal: [f64; 3],
+}
+
+impl SceneFile {
+    pub(super) fn into_scene(self) -> Result<Scene> {
+        let mut s = Scene::new();
+        s.allow_initial_overlap = self.allow_initial_overlap;
+        self.run.validate()?;
+        s.run = self.run;
+        let mut inline: Vec<Material> = Vec::new();
+        for (k, m) in self.materials.into_iter().enumerate() {
+            m.validate().map_err(|e| match e {
+                Error::Invalid {
+                    field,
+                    value,
+                    reason,
+                } => Error::Invalid {
+                    field: format!("materials[{k}].{field}"),
+                    value,
+                    reason,
+                },
+                other => other,
+            })?;
+            inline.push(m);
+        }
+        for (i, p) in self.particles.into_iter().enumerate() {
+            let m = match inline.iter().find(|m| m.name == p.material) {
+                Some(m) => m.clone(),
+                None => Material::named(&p.material).map_err(|e| match e {
+                    Error::UnknownMaterial { name, known } => Error::UnknownMaterial {
+                        name: format!("particles[{i}].material = {name}"),
+                        known: format!(
+                            "{known}{}",
+                            inline
+                                .iter()
+                                .map(|m| format!(", {}", m.name))
+                                .collect::<String>()
+                        ),
+                    },
+                    other => other,
+                })?,
+            };
+            s.add_particle(p.position, p.velocity, p.radius, &m, p.temperature)?;
+        }
+        for w in self.walls {
+            s.add_wall(w.point, w.normal)?;
+        }
+        Ok(s)
+    }
+}
