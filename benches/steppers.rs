@@ -17,9 +17,9 @@
 //! the model's setup and the neighbour-list build are not counted but list rebuilds during
 //! the run are. Fixed-step runs (`events = false`) use the model's automatic neighbour search
 //! (brute force for 2, the cell list otherwise); event-driven runs (`rk4+events`,
-//! `verlet+events`, `yoshida4+events`, `dopri5`, `dop853`, all at the same fixed dt) go over
-//! all pairs (O(N²), see `docs/MODEL.md` §Events) and are benched on 2 and 100 particles
-//! only. One thread
+//! `verlet+events`, `yoshida4+events`, `dopri5`, `dop853`, all at the same fixed dt) share
+//! one step size across the scene (`docs/MODEL.md` §Events) and are benched on 2 and 100
+//! particles only. One thread
 //! (`threads = 1`), so figures are per core. Throughput is in particles per second, i.e.
 //! the inverse of the cost per particle-step.
 //!
@@ -194,7 +194,7 @@ fn per_step(c: &mut Criterion) {
         g.sampling_mode(SamplingMode::Flat);
         for (label, stepper, events) in CONFIGS {
             if events && n > 1000 {
-                continue; // O(N²) gap checks: see the module comment
+                continue; // one step size for the whole scene: see the module comment
             }
             let base = RunSettings {
                 stepper,

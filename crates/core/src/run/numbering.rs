@@ -7,7 +7,7 @@ use crate::state::{Properties, State};
 /// The run loop's numbering of the particles. After a neighbour-list build whose slot order
 /// is not the current numbering, the loop renumbers every per-particle array as the slots
 /// ([`Model::relabel`]), so that the pair passes read and write them in place instead of
-/// gathering copies (`docs/PERFORMANCE.md` §Scaling). Only steppers with
+/// gathering copies (`docs/PERFORMANCE.md` §Design, slots and relabelling). Only steppers with
 /// [`Stepper::RELABELS`] are renumbered. Frames, errors and the summary are given in the
 /// scene's numbering: `original[k]` is the scene index of particle k.
 pub(super) struct Relabelling {
