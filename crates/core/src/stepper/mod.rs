@@ -70,8 +70,15 @@ mod tests {
                 matches!(kind, StepperKind::Dopri5 | StepperKind::Dop853)
             );
         }
-        // The embedded pairs' orders in the table are their tableaus' propagation orders.
-        assert_eq!(tableau::DOPRI5.b.len(), 7);
-        assert_eq!(tableau::DOP853.b.len(), 12);
+        // The table's cost column is each tableau's stage count (the FSAL stage of DOPRI5
+        // is the next step's first).
+        for tab in [&tableau::RK4, &tableau::DOPRI5, &tableau::DOP853] {
+            assert_eq!(
+                tab.c.len() as u32,
+                tab.kind.evaluations_per_step(),
+                "{}",
+                tab.kind
+            );
+        }
     }
 }
