@@ -6,6 +6,7 @@
 
 mod convert;
 mod errors;
+mod frames;
 mod log;
 mod material;
 mod run;

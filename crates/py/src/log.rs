@@ -78,7 +78,7 @@ pub fn read_mcap<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict
         .clone()
         .ok_or_else(|| bad_file(py, path, "no scene.toml attachment".into()))?;
     let d = PyDict::new(py);
-    crate::run::frames_into(py, &d, got.recorder)?;
+    crate::frames::frames_into(py, &d, got.recorder)?;
     d.set_item(
         "summary",
         match &got.summary {

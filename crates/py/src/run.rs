@@ -4,10 +4,9 @@
 
 use crate::convert::to_py;
 use crate::errors::to_pyerr;
+use crate::frames::frames_into;
 use crate::scene::PyScene;
 use crate::settings::PyRunSettings;
-use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::time::{Duration, Instant};
@@ -179,42 +178,4 @@ pub fn run<'py>(
     d.set_item("summary", to_py(py, &summary)?)?;
     d.set_item("settings", PyRunSettings { inner: settings })?;
     Ok(d)
-}
-
-/// Puts the recorded frames into `d` as numpy arrays that take over the recorder's buffers
-/// (also used by `read_mcap`, so a logged run reads back as the same arrays).
-pub(crate) fn frames_into(py: Python<'_>, d: &Bound<'_, PyDict>, rec: Recorder) -> PyResult<()> {
-    let (t, n) = (rec.frames(), rec.n);
-    let shape_err = |e: numpy::ndarray::ShapeError| {
-        pyo3::exceptions::PyRuntimeError::new_err(format!("recorder arrays: {e}"))
-    };
-    let vec3 = |v: Vec<f64>| Array3::from_shape_vec((t, n, 3), v).map_err(shape_err);
-    let per = |v: Vec<f64>| Array2::from_shape_vec((t, n), v).map_err(shape_err);
-    d.set_item("time", Array1::from(rec.time).into_pyarray(py))?;
-    let steps: Vec<i64> = rec.step.iter().map(|&s| s as i64).collect();
-    d.set_item("step", Array1::from(steps).into_pyarray(py))?;
-    d.set_item("position", vec3(rec.position)?.into_pyarray(py))?;
-    d.set_item("velocity", vec3(rec.velocity)?.into_pyarray(py))?;
-    d.set_item("density", per(rec.density)?.into_pyarray(py))?;
-    d.set_item("pressure", per(rec.pressure)?.into_pyarray(py))?;
-    d.set_item(
-        "internal_energy",
-        per(rec.internal_energy)?.into_pyarray(py),
-    )?;
-    d.set_item("temperature", per(rec.temperature)?.into_pyarray(py))?;
-    // Entropy relative to the reference state [J/K] (zero without dissipation).
-    d.set_item("entropy", per(rec.entropy)?.into_pyarray(py))?;
-    d.set_item(
-        "kinetic_energy",
-        Array1::from(rec.kinetic_energy).into_pyarray(py),
-    )?;
-    d.set_item(
-        "internal_energy_total",
-        Array1::from(rec.internal_energy_total).into_pyarray(py),
-    )?;
-    d.set_item(
-        "total_energy",
-        Array1::from(rec.total_energy).into_pyarray(py),
-    )?;
-    Ok(())
 }
