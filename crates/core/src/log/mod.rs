@@ -10,7 +10,7 @@
 //! * `/energy` — JSON with a jsonschema: kinetic, internal, total, relative_error;
 //! * `/scene` — `foxglove.SceneUpdate`, one sphere per particle, hand-encoded ([`foxglove`]).
 //!
-//! At the end it holds a `summary` metadata record (the run's [`Summary`]) or, when the run
+//! At the end it holds a `summary` metadata record (the run's [`Summary`](crate::Summary)) or, when the run
 //! stopped on an error or an interrupt, an `error` record; either way the file is closed with
 //! its summary section, so every frame written so far stays readable.
 //!
@@ -19,15 +19,14 @@
 //!
 //! Memory stays bounded whatever the run's length: the stepping thread copies each frame's
 //! values (only those the chosen channels need) into a batch of at most [`BATCH_BYTES`] or one
-//! frame, handed over without a thread wake-up (`log/handoff.rs`); a background thread
-//! encodes, compresses and writes the other batch, and at the run's end the stepping thread
-//! writes the last frames and closes the file itself (through
-//! `log/writer/`, thermodem's own MCAP writer: the `mcap` crate's spends ~0.45 μs on each
-//! small message, a quarter of the paper's run for its 3003). Two batches of captured frames, one encoded
-//! message, the open chunk's records (up to [`DEFAULT_CHUNK_SIZE`] and one small message) and
-//! the compressed bytes of one chunk are all that is held: for N particles about 80 N bytes per
-//! captured frame and 111 N per encoded `/scene` message, whose compressed form (a chunk of its
-//! own) is held until it is written.
+//! frame, handed over without a thread wake-up (`handoff.rs`); a background thread encodes,
+//! compresses and writes the other batch, and at the run's end the stepping thread writes the
+//! last frames and closes the file itself, through `writer/`, thermodem's own MCAP writer (the
+//! `mcap` crate's spends ~0.45 μs on each small message, a quarter of the paper's run for its
+//! 3003). Two batches of captured frames (about 80 N bytes per frame for N particles), one
+//! encoded message (111 N bytes for `/scene`, the largest), the open chunk's records (up to
+//! [`DEFAULT_CHUNK_SIZE`] plus one message) and one chunk's compressed bytes are all that is
+//! held.
 //!
 //! The files, each one idea: `options` (what to log), `logger` ([`McapLogger`],
 //! the stepping thread's side), `batch` (captured frames), `handoff` (passing batches between
