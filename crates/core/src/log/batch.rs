@@ -3,7 +3,7 @@
 
 use super::options::Channels;
 use super::protobuf::FrameView;
-use crate::run::{Energy, Frame};
+use crate::observe::{Energy, Frame};
 use crate::state::Properties;
 
 /// A batch of captured frames grows until it holds at least this many bytes (at most this

@@ -1,6 +1,6 @@
 //! The `/energy` channel: its JSON schema and the encoder of its messages.
 
-use crate::run::Energy;
+use crate::observe::Energy;
 
 /// The JSON schema of `/energy` messages.
 pub const ENERGY_SCHEMA: &str = r#"{

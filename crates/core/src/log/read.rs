@@ -4,7 +4,7 @@
 
 use super::protobuf::decode_particles;
 use crate::error::{Error, Result};
-use crate::run::{Recorder, Summary};
+use crate::observe::{Recorder, Summary};
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
 use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
