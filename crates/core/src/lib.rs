@@ -25,6 +25,7 @@ pub mod log;
 pub mod material;
 pub mod model;
 pub mod neighbours;
+pub mod parallel;
 pub mod run;
 pub mod scene;
 pub mod scenes;

@@ -27,7 +27,7 @@
 //!   (the crossover is measured by `benches/scaling.rs`, see `docs/PERFORMANCE.md`).
 
 mod cell_list;
-pub(crate) mod par;
+pub(crate) use crate::parallel::chunks as par;
 
 pub use cell_list::{CellList, DEFAULT_SKIN_FRACTION};
 

@@ -201,7 +201,7 @@ pub(crate) fn gather2<T: Copy + Send + Sync, U: Copy + Send + Sync>(
 }
 
 /// Runs `f(first_slot, a, b, e)` over chunks of slots, where `a` and `b` hold one item per
-/// slot and `e` one item per list entry (CSR `start`, as in [`super::NeighbourLists`]): each
+/// slot and `e` one item per list entry (CSR `start`, as in [`crate::neighbours::NeighbourLists`]): each
 /// chunk gets its slots' items and exactly its slots' entries. Reduces with `red`. Splits
 /// recursively with `rayon::join`, so it allocates nothing.
 pub(crate) fn chunks_csr<A, B, E, R>(
