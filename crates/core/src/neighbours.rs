@@ -28,6 +28,7 @@
 
 mod cell_list;
 pub(crate) use crate::parallel::chunks as par;
+pub(crate) use crate::parallel::permuted;
 
 pub use cell_list::{CellList, DEFAULT_SKIN_FRACTION};
 
@@ -110,12 +111,6 @@ impl NeighbourLists {
         self.identity = true;
         Some(old)
     }
-}
-
-/// `v` renumbered by `order`: entry k of the result is `v[order[k]]`.
-pub(crate) fn permuted<T: Copy>(v: &[T], order: &[u32]) -> Vec<T> {
-    debug_assert_eq!(v.len(), order.len());
-    order.iter().map(|&i| v[i as usize]).collect()
 }
 
 /// A strategy that keeps [`NeighbourLists`] valid as the particles move.

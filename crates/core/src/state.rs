@@ -64,7 +64,6 @@ impl Properties {
 
     /// Renumbers the particles: new particle k is old particle `order[k]`.
     pub(crate) fn permute(&mut self, order: &[u32]) {
-        use crate::neighbours::permuted;
         self.radius = permuted(&self.radius, order);
         self.mass = permuted(&self.mass, order);
         self.inv_mass = permuted(&self.inv_mass, order);
@@ -128,7 +127,6 @@ impl State {
     /// Renumbers the particles: new particle k is old particle `order[k]`
     /// ([`crate::model::Model::relabel`]).
     pub fn permute(&mut self, order: &[u32]) {
-        use crate::neighbours::permuted;
         self.position = permuted(&self.position, order);
         self.momentum = permuted(&self.momentum, order);
         self.internal_energy = permuted(&self.internal_energy, order);
@@ -142,4 +140,10 @@ impl State {
     pub fn is_empty(&self) -> bool {
         self.position.is_empty()
     }
+}
+
+/// `v` renumbered by `order`: entry k of the result is `v[order[k]]`.
+pub(crate) fn permuted<T: Copy>(v: &[T], order: &[u32]) -> Vec<T> {
+    debug_assert_eq!(v.len(), order.len());
+    order.iter().map(|&i| v[i as usize]).collect()
 }

@@ -1,0 +1,225 @@
+//! Pass 1: the contact volumes ([`Model::volumes`], [`Model::drift_volumes`]).
+
+use super::pressure::{first_fault, Fault};
+use super::slots::pack_positions;
+use super::walls::walls_touched;
+use super::{Eval, Model, ROW_BLOCK};
+use crate::contact::wall_volume_change;
+use crate::error::Result;
+use crate::parallel::chunks as par;
+use crate::parallel::on_pool;
+use crate::simd::pair_rows;
+use nalgebra::Vector3;
+
+impl Model {
+    /// Pass 1: contact volumes V_i = V0_i + Σ ΔV_i at positions `pos`.
+    pub fn volumes(&mut self, pos: &[Vector3<f64>], time: f64, ev: &mut Eval) -> Result<()> {
+        self.volume_pass(pos, None, time, ev)
+    }
+
+    /// The symplectic steppers' kick, drift and volume pass: [`Model::kick_drift`] then
+    /// [`Model::volumes`] at the new positions, with the same results. When the particles
+    /// are numbered as slots ([`Model::relabel`]) and the search measures displacements
+    /// ([`NeighbourSearch::built_at`]), the drift's sweep also packs the positions for the
+    /// pair loop and measures how far they moved since the list build: two passes over the
+    /// positions fewer (`docs/PERFORMANCE.md` §Scaling).
+    #[allow(clippy::too_many_arguments)]
+    pub fn drift_volumes(
+        &mut self,
+        pos: &mut [Vector3<f64>],
+        mom: &mut [Vector3<f64>],
+        force: &[Vector3<f64>],
+        h_kick: f64,
+        h_drift: f64,
+        time: f64,
+        ev: &mut Eval,
+    ) -> Result<()> {
+        let n = self.props.len();
+        let fused = self.search.lists().identity
+            && self.search.lists().len() == n
+            && self.search.built_at().is_some_and(|x| x.len() == n)
+            && pos.len() == n
+            && mom.len() == n
+            && force.len() == n;
+        if !fused {
+            self.kick_drift(pos, mom, force, h_kick, h_drift);
+            return self.volume_pass(pos, None, time, ev);
+        }
+        let par = self.parallel(n);
+        let Model {
+            props,
+            search,
+            slots,
+            pool,
+            ..
+        } = self;
+        let (inv_m, radius) = (&props.inv_mass, &props.radius);
+        slots.xr.resize(n, [0.0; 4]);
+        let built_at = search.built_at().expect("checked above");
+        let max_d2 = on_pool(pool, par, || {
+            par::chunks3(
+                par,
+                pos,
+                mom,
+                &mut slots.xr,
+                |o, xs, ps, xr| {
+                    // Four running maxima, as the search's own check keeps them.
+                    let mut m = [0.0f64; 4];
+                    for (j, ((x, p), r)) in xs.iter_mut().zip(ps.iter_mut()).zip(xr).enumerate() {
+                        let i = o + j;
+                        *p += force[i] * h_kick;
+                        *x += *p * (inv_m[i] * h_drift);
+                        *r = [x.x, x.y, x.z, radius[i]];
+                        m[j % 4] = m[j % 4].max((*x - built_at[i]).norm_squared());
+                    }
+                    m[0].max(m[1]).max(m[2].max(m[3]))
+                },
+                || 0.0,
+                f64::max,
+            )
+        });
+        self.volume_pass(pos, Some(max_d2), time, ev)
+    }
+
+    /// The volume pass at `pos`; `drifted = Some(max_d2)` when [`Model::drift_volumes`] has
+    /// packed `pos` into the slot records (numbered as slots) and measured the largest squared
+    /// displacement since the list build.
+    fn volume_pass(
+        &mut self,
+        pos: &[Vector3<f64>],
+        drifted: Option<f64>,
+        time: f64,
+        ev: &mut Eval,
+    ) -> Result<()> {
+        let n = self.props.len();
+        let par = self.parallel(n);
+        let Model {
+            props,
+            walls,
+            search,
+            slots,
+            wall_candidates,
+            pool,
+            uniform,
+            simd,
+            ..
+        } = self;
+        let (uniform, simd) = (*uniform, *simd);
+        let (in_contact, fault) = on_pool(pool, par, || {
+            let rebuilt = match drifted {
+                Some(max_d2) => search.update_measured(pos, &props.radius, par, max_d2),
+                None => search.update(pos, &props.radius, par),
+            };
+            let lists = search.lists();
+            if rebuilt || slots.v0.len() != n {
+                slots.v0.resize(n, 0.0);
+                par::gather(par, &mut slots.v0, &props.rest_volume, &lists.order);
+            }
+            // The drift packed them in slot order, unless a rebuild has changed the order.
+            if drifted.is_none() || rebuilt {
+                pack_positions(par, &mut slots.xr, pos, &props.radius, &lists.order);
+            }
+            if !walls.is_empty() && !wall_candidates.current(&**search) {
+                wall_candidates.find(walls, &**search, &props.radius);
+            }
+            let wall_candidates = &*wall_candidates;
+            slots.geom.resize(lists.list.len(), 0.0);
+            // Particles numbered as slots (`Model::relabel`): the outputs go straight to `ev`.
+            let identity = lists.identity && ev.volume.len() == n && ev.contacts.len() == n;
+            let (volume_out, contacts_out) = if identity {
+                (&mut ev.volume, &mut ev.contacts)
+            } else {
+                slots.volume.resize(n, 0.0);
+                slots.contacts.resize(n, 0);
+                (&mut slots.volume, &mut slots.contacts)
+            };
+            let (xr, v0s, order, start) = (&slots.xr, &slots.v0, &lists.order, &lists.start);
+            let result = par::chunks_csr(
+                par,
+                start,
+                volume_out,
+                contacts_out,
+                &mut slots.geom,
+                &|o_chunk, vol_chunk, cnt_chunk, geom_chunk| {
+                    // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] over each row (`contact.rs`), with
+                    // one square root per contact and one division (none for equal spheres).
+                    let rows = pair_rows::Rows {
+                        start,
+                        list: &lists.list,
+                        xr,
+                    };
+                    let mut in_contact = 0usize;
+                    let mut fault = None;
+                    let e_chunk = start[o_chunk] as usize;
+                    let blocks = vol_chunk
+                        .chunks_mut(ROW_BLOCK)
+                        .zip(cnt_chunk.chunks_mut(ROW_BLOCK));
+                    for (b, (vol, cnt)) in blocks.enumerate() {
+                        let o = o_chunk + b * ROW_BLOCK;
+                        let entries =
+                            start[o] as usize - e_chunk..start[o + vol.len()] as usize - e_chunk;
+                        pair_rows::volume_rows(
+                            simd,
+                            rows,
+                            o,
+                            uniform,
+                            vol,
+                            cnt,
+                            &mut geom_chunk[entries],
+                        );
+                        let mut near = wall_candidates.cursor_at(o);
+                        for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
+                            let k = o + m;
+                            let (v0, sum, mut c) = (v0s[k], *vk, *ck);
+                            let mut v = v0 + v0 * sum;
+                            let mask = if walls.is_empty() {
+                                0
+                            } else {
+                                near.walls_of(k)
+                            };
+                            if mask != 0 {
+                                let [xi, yi, zi, ri] = xr[k];
+                                let x = Vector3::new(xi, yi, zi);
+                                for (_, h) in walls_touched(walls, mask, &x, ri) {
+                                    v += wall_volume_change(v0, ri, h).0;
+                                    c += 1;
+                                }
+                            }
+                            if c > 0 {
+                                in_contact += 1;
+                                let f = if !v.is_finite() {
+                                    Some(Fault::NonFiniteVolume(v))
+                                } else if v <= 0.0 {
+                                    Some(Fault::Collapse(v))
+                                } else {
+                                    None
+                                };
+                                if let Some(f) = f {
+                                    fault = first_fault(fault, Some((order[k] as usize, f)));
+                                }
+                            }
+                            *vk = v;
+                            *ck = c;
+                        }
+                    }
+                    (in_contact, fault)
+                },
+                &|a, b| (a.0 + b.0, first_fault(a.1, b.1)),
+            );
+            slots.geom_for = Some((pos.as_ptr() as usize, pos.len()));
+            if !identity {
+                par::gather2(
+                    par,
+                    &mut ev.volume,
+                    &slots.volume,
+                    &mut ev.contacts,
+                    &slots.contacts,
+                    &lists.slot,
+                );
+            }
+            result
+        });
+        ev.particles_in_contact = in_contact;
+        self.pressure_fault(fault, time, ev)
+    }
+}
