@@ -1,13 +1,14 @@
 //! Pass 3: the forces and volume rates ([`Model::forces`]), and the kicks and drift.
 
-use super::slots::pack_positions;
+use super::slots::{pack_positions, Slots};
 use super::walls::{walls_touched, WallCandidates};
 use super::{Eval, IsentropeCache, Model, ROW_BLOCK};
-use crate::contact::wall_volume_change;
+use crate::contact::{wall_volume_change, Wall};
 use crate::error::Result;
+use crate::neighbours::NeighbourLists;
 use crate::parallel::chunks as par;
 use crate::parallel::on_pool;
-use crate::simd::pair_rows;
+use crate::simd::{pair_rows, Simd};
 use nalgebra::Vector3;
 
 impl Model {
@@ -109,6 +110,12 @@ impl Model {
 
     /// [`Model::forces`]; `q_in_records` when the isentrope pass has written q = P V0 into
     /// the packed records already ([`Model::isentrope_forces`]).
+    ///
+    /// The mode is chosen once, here: with the pair geometry of `pos` cached by the volume
+    /// pass and no rates (the symplectic steppers) the vector rows of
+    /// [`pair_rows::force_rows`] run; otherwise the scalar pair loop
+    /// ([`ForceInputs::pairs`]), compiled once per combination of cached geometry, rates and
+    /// walls.
     pub(super) fn force_pass(
         &mut self,
         pos: &[Vector3<f64>],
@@ -140,75 +147,29 @@ impl Model {
         };
         on_pool(pool, par, || {
             let lists = search.lists();
-            let order = &lists.order;
-            if slots.v0.len() != n {
-                slots.v0.resize(n, 0.0);
-                par::gather(par, &mut slots.v0, &props.rest_volume, order);
-            }
             let cached = slots.geom_for == Some((pos.as_ptr() as usize, pos.len()))
                 && slots.geom.len() == lists.list.len();
-            if !cached {
-                pack_positions(par, &mut slots.xr, pos, &props.radius, order);
-            }
-            // q = P V0 per slot. The symplectic steppers' force rows read it from the fourth
-            // lane of the packed positions (`pair_rows::force_rows`), where the radius was:
-            // every volume pass packs the radii again.
+            // The symplectic steppers' case: geometry from the volume pass, no rates.
             let symplectic = cached && !with_rate;
-            let (pr, v0s) = (&ev.pressure, &slots.v0);
-            if symplectic {
-                // With `q_in_records` the isentrope pass wrote them, from these pressures.
-                if !q_in_records {
-                    par::chunks1(
-                        par,
-                        &mut slots.xr,
-                        |o, chunk| {
-                            for (m, x) in chunk.iter_mut().enumerate() {
-                                x[3] = pr[order[o + m] as usize] * v0s[o + m];
-                            }
-                        },
-                        || (),
-                        |_, _| (),
-                    );
-                }
-            } else {
-                slots.q.resize(n, 0.0);
-                par::chunks1(
-                    par,
-                    &mut slots.q,
-                    |o, chunk| {
-                        for (m, q) in chunk.iter_mut().enumerate() {
-                            *q = pr[order[o + m] as usize] * v0s[o + m];
-                        }
-                    },
-                    || (),
-                    |_, _| (),
-                );
-            }
             // Particles numbered as slots (`Model::relabel`): the pass reads the counts from
             // `ev` and writes the forces (and rates) there, without gathers.
             let identity = lists.identity && ev.force.len() == n;
-            if !cached && !identity {
-                // With the geometry cached, `slots.contacts` holds this evaluation's counts
-                // already: the volume pass wrote them (and `ev.contacts` from them).
-                slots.contacts.resize(n, 0);
-                par::gather(par, &mut slots.contacts, &ev.contacts, order);
-            }
-            if with_rate {
-                slots.vel.resize(n, Vector3::zeros());
-                let inv_mass = &props.inv_mass;
-                par::chunks1(
-                    par,
-                    &mut slots.vel,
-                    |o, chunk| {
-                        for (m, v) in chunk.iter_mut().enumerate() {
-                            let i = order[o + m] as usize;
-                            *v = mom[i] * inv_mass[i];
-                        }
-                    },
-                    || (),
-                    |_, _| (),
-                );
-            }
+            let inputs = ForceSetup {
+                par,
+                pos,
+                mom,
+                radius: &props.radius,
+                rest_volume: &props.rest_volume,
+                inv_mass: &props.inv_mass,
+                pressure: &ev.pressure,
+                contacts: &ev.contacts,
+                order: &lists.order,
+                cached,
+                with_rate,
+                q_in_records,
+                identity,
+            };
+            inputs.prepare(slots);
             let Eval {
                 force: ev_force,
                 volume_rate: ev_rate,
@@ -221,123 +182,37 @@ impl Model {
                 slots.force.resize(n, Vector3::zeros());
                 (&mut slots.force, &slots.contacts)
             };
-            // Without `with_rate` the rates are not kept (`Eval::volume_rate`).
-            let rate_out = if identity && with_rate {
-                &mut *ev_rate
-            } else {
-                slots.rate.resize(n, 0.0);
-                &mut slots.rate
+            let k = ForceInputs {
+                walls,
+                radius: &props.radius,
+                lists,
+                wall_candidates,
+                xr: &slots.xr,
+                q: &slots.q,
+                v0s: &slots.v0,
+                vel: &slots.vel,
+                geom: &slots.geom,
+                cnt,
+                simd,
             };
-            let (xr, q, v0s, vel, geom) = (&slots.xr, &slots.q, &slots.v0, &slots.vel, &slots.geom);
-            let start = &lists.start;
-            par::chunks2(
-                par,
-                force_out,
-                rate_out,
-                |o_chunk, force_chunk, rate_chunk| {
-                    let blocks = force_chunk
-                        .chunks_mut(ROW_BLOCK)
-                        .zip(rate_chunk.chunks_mut(ROW_BLOCK));
-                    for (b, (force, rate)) in blocks.enumerate() {
-                        let o = o_chunk + b * ROW_BLOCK;
-                        if symplectic {
-                            // The symplectic steppers' case: geometry from the volume pass.
-                            let list = &lists.list;
-                            let rows = pair_rows::Rows { start, list, xr };
-                            pair_rows::force_rows(simd, rows, o, geom, cnt, force);
-                            // The walls' terms, for the candidates in contact (`rate` is not
-                            // read without `with_rate`).
-                            if walls.is_empty() {
-                                continue;
-                            }
-                            let mut near = wall_candidates.cursor_at(o);
-                            while let Some((k, mask)) = near.next_below(o + force.len()) {
-                                if cnt[k] == 0 {
-                                    continue;
-                                }
-                                let [xi, yi, zi, qi] = xr[k];
-                                let ri = props.radius[order[k] as usize];
-                                let x = Vector3::new(xi, yi, zi);
-                                for (w, h) in walls_touched(walls, mask, &x, ri) {
-                                    let a = wall_volume_change(1.0, ri, h).1;
-                                    force[k - o] += w.normal.into_inner() * (qi * a);
-                                }
-                            }
-                            continue;
-                        }
-                        let mut near = wall_candidates.cursor_at(o);
-                        for (m, (fk, rk)) in force.iter_mut().zip(rate.iter_mut()).enumerate() {
-                            let k = o + m;
-                            let mut f = Vector3::zeros();
-                            let mut r = 0.0;
-                            let mask = if walls.is_empty() {
-                                0
-                            } else {
-                                near.walls_of(k)
-                            };
-                            if cnt[k] > 0 {
-                                // The records' fourth lane holds q in the symplectic steppers'
-                                // pass (and may still hold it from one in a later pass on the same
-                                // positions), so the radius comes from the constants.
-                                let [xi, yi, zi, lane3] = xr[k];
-                                let ri = props.radius[order[k] as usize];
-                                let qi = if symplectic { lane3 } else { q[k] };
-                                let vi = if with_rate { vel[k] } else { Vector3::zeros() };
-                                let partners = lists.of_slot(k);
-                                let es = start[k] as usize;
-                                let gs = &geom[es..es + partners.len()];
-                                if symplectic {
-                                    f = *fk;
-                                } else {
-                                    for (&l, &g) in partners.iter().zip(gs) {
-                                        let l = l as usize;
-                                        let [xj, yj, zj, rj] = xr[l];
-                                        let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
-                                        if cached {
-                                            if g != 0.0 {
-                                                f += dx * (g * (qi + q[l]));
-                                                if with_rate {
-                                                    r += v0s[k] * g * dx.dot(&(vi - vel[l]));
-                                                }
-                                            }
-                                            continue;
-                                        }
-                                        let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
-                                        let r_sum = ri + rj;
-                                        if d2 < r_sum * r_sum {
-                                            // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one
-                                            // root, and the same bits for i and for j.
-                                            let inv = 1.0 / r_sum;
-                                            let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
-                                            f += dx * (c3 * (qi + q[l]));
-                                            if with_rate {
-                                                r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
-                                            }
-                                        }
-                                    }
-                                }
-                                if mask != 0 {
-                                    let x = Vector3::new(xi, yi, zi);
-                                    for (w, h) in walls_touched(walls, mask, &x, ri) {
-                                        let a = wall_volume_change(1.0, ri, h).1;
-                                        f += w.normal.into_inner() * (qi * a);
-                                        if with_rate {
-                                            r += v0s[k] * a * w.normal.dot(&vi);
-                                        }
-                                    }
-                                }
-                            }
-                            *fk = f;
-                            // Without rates `rate` is scratch that nothing reads.
-                            if with_rate {
-                                *rk = r;
-                            }
-                        }
-                    }
-                },
-                || (),
-                |_, _| (),
-            );
+            if symplectic {
+                k.symplectic(par, force_out);
+            } else if with_rate {
+                // Without `with_rate` the rates are not kept (`Eval::volume_rate`).
+                let rate_out = if identity {
+                    &mut *ev_rate
+                } else {
+                    slots.rate.resize(n, 0.0);
+                    &mut slots.rate
+                };
+                match cached {
+                    true => k.pairs::<true, true>(par, force_out, rate_out),
+                    false => k.pairs::<false, true>(par, force_out, rate_out),
+                }
+            } else {
+                // Not cached: a symplectic pass would have taken the rows above.
+                k.pairs::<false, false>(par, force_out, &mut []);
+            }
             if identity {
                 return;
             }
@@ -348,5 +223,270 @@ impl Model {
                 par::gather(par, ev_rate, &slots.rate, &lists.slot);
             }
         });
+    }
+}
+
+/// What a force pass reads to fill the slot-ordered inputs of its pair loop.
+struct ForceSetup<'a> {
+    par: bool,
+    pos: &'a [Vector3<f64>],
+    mom: &'a [Vector3<f64>],
+    radius: &'a [f64],
+    rest_volume: &'a [f64],
+    inv_mass: &'a [f64],
+    pressure: &'a [f64],
+    contacts: &'a [u32],
+    order: &'a [u32],
+    cached: bool,
+    with_rate: bool,
+    q_in_records: bool,
+    identity: bool,
+}
+
+impl ForceSetup<'_> {
+    /// The slot-ordered inputs: rest volumes, positions (unless cached), q = P V0, the
+    /// contact counts (unless the volume pass left them or the pass reads `ev`'s), and with
+    /// rates the velocities.
+    fn prepare(&self, slots: &mut Slots) {
+        let (n, par, order) = (self.order.len(), self.par, self.order);
+        if slots.v0.len() != n {
+            slots.v0.resize(n, 0.0);
+            par::gather(par, &mut slots.v0, self.rest_volume, order);
+        }
+        if !self.cached {
+            pack_positions(par, &mut slots.xr, self.pos, self.radius, order);
+        }
+        // q = P V0 per slot. The symplectic steppers' force rows read it from the fourth
+        // lane of the packed positions (`pair_rows::force_rows`), where the radius was:
+        // every volume pass packs the radii again.
+        let (pr, v0s) = (self.pressure, &slots.v0);
+        if self.cached && !self.with_rate {
+            // With `q_in_records` the isentrope pass wrote them, from these pressures.
+            if !self.q_in_records {
+                par::chunks1(
+                    par,
+                    &mut slots.xr,
+                    |o, chunk| {
+                        for (m, x) in chunk.iter_mut().enumerate() {
+                            x[3] = pr[order[o + m] as usize] * v0s[o + m];
+                        }
+                    },
+                    || (),
+                    |_, _| (),
+                );
+            }
+        } else {
+            slots.q.resize(n, 0.0);
+            par::chunks1(
+                par,
+                &mut slots.q,
+                |o, chunk| {
+                    for (m, q) in chunk.iter_mut().enumerate() {
+                        *q = pr[order[o + m] as usize] * v0s[o + m];
+                    }
+                },
+                || (),
+                |_, _| (),
+            );
+        }
+        if !self.cached && !self.identity {
+            // With the geometry cached, `slots.contacts` holds this evaluation's counts
+            // already: the volume pass wrote them (and `ev.contacts` from them).
+            slots.contacts.resize(n, 0);
+            par::gather(par, &mut slots.contacts, self.contacts, order);
+        }
+        if self.with_rate {
+            slots.vel.resize(n, Vector3::zeros());
+            let (mom, inv_mass) = (self.mom, self.inv_mass);
+            par::chunks1(
+                par,
+                &mut slots.vel,
+                |o, chunk| {
+                    for (m, v) in chunk.iter_mut().enumerate() {
+                        let i = order[o + m] as usize;
+                        *v = mom[i] * inv_mass[i];
+                    }
+                },
+                || (),
+                |_, _| (),
+            );
+        }
+    }
+}
+
+/// The slot-ordered inputs of a force pass's pair loop.
+struct ForceInputs<'a> {
+    walls: &'a [Wall],
+    /// Radii in the model's numbering.
+    radius: &'a [f64],
+    lists: &'a NeighbourLists,
+    wall_candidates: &'a WallCandidates,
+    /// Packed positions; the fourth lane holds the radius, or q in the symplectic pass.
+    xr: &'a [[f64; 4]],
+    q: &'a [f64],
+    v0s: &'a [f64],
+    vel: &'a [Vector3<f64>],
+    geom: &'a [f64],
+    /// Contact counts per slot.
+    cnt: &'a [u32],
+    simd: Simd,
+}
+
+impl ForceInputs<'_> {
+    /// The symplectic steppers' pass: the vector rows over the cached geometry with q in the
+    /// records, then the walls' terms for the candidates in contact.
+    fn symplectic(&self, par: bool, force_out: &mut [Vector3<f64>]) {
+        let (lists, xr, cnt, walls) = (self.lists, self.xr, self.cnt, self.walls);
+        par::chunks1(
+            par,
+            force_out,
+            |o_chunk, force_chunk| {
+                for (b, force) in force_chunk.chunks_mut(ROW_BLOCK).enumerate() {
+                    let o = o_chunk + b * ROW_BLOCK;
+                    let rows = pair_rows::Rows {
+                        start: &lists.start,
+                        list: &lists.list,
+                        xr,
+                    };
+                    pair_rows::force_rows(self.simd, rows, o, self.geom, cnt, force);
+                    if walls.is_empty() {
+                        continue;
+                    }
+                    let mut near = self.wall_candidates.cursor_at(o);
+                    while let Some((k, mask)) = near.next_below(o + force.len()) {
+                        if cnt[k] == 0 {
+                            continue;
+                        }
+                        let [xi, yi, zi, qi] = xr[k];
+                        let ri = self.radius[lists.order[k] as usize];
+                        let x = Vector3::new(xi, yi, zi);
+                        for (w, h) in walls_touched(walls, mask, &x, ri) {
+                            let a = wall_volume_change(1.0, ri, h).1;
+                            force[k - o] += w.normal.into_inner() * (qi * a);
+                        }
+                    }
+                }
+            },
+            || (),
+            |_, _| (),
+        );
+    }
+
+    /// The scalar pair loop over every slot: with `CACHED` the pair geometry from the volume
+    /// pass, else computed here; with `WITH_RATE` also the volume rates into `rate_out`
+    /// (which is otherwise not touched and may be empty).
+    fn pairs<const CACHED: bool, const WITH_RATE: bool>(
+        &self,
+        par: bool,
+        force_out: &mut [Vector3<f64>],
+        rate_out: &mut [f64],
+    ) {
+        if self.walls.is_empty() {
+            self.pairs_walls::<CACHED, WITH_RATE, false>(par, force_out, rate_out)
+        } else {
+            self.pairs_walls::<CACHED, WITH_RATE, true>(par, force_out, rate_out)
+        }
+    }
+
+    /// [`ForceInputs::pairs`], with `WALLS` when there are walls to test.
+    fn pairs_walls<const CACHED: bool, const WITH_RATE: bool, const WALLS: bool>(
+        &self,
+        par: bool,
+        force_out: &mut [Vector3<f64>],
+        rate_out: &mut [f64],
+    ) {
+        let block = |o_chunk: usize, force_chunk: &mut [Vector3<f64>], rate_chunk: &mut [f64]| {
+            for (b, force) in force_chunk.chunks_mut(ROW_BLOCK).enumerate() {
+                let o = o_chunk + b * ROW_BLOCK;
+                let rate = if WITH_RATE {
+                    &mut rate_chunk[b * ROW_BLOCK..b * ROW_BLOCK + force.len()]
+                } else {
+                    &mut []
+                };
+                self.pair_block::<CACHED, WITH_RATE, WALLS>(o, force, rate);
+            }
+        };
+        if WITH_RATE {
+            par::chunks2(par, force_out, rate_out, block, || (), |_, _| ());
+        } else {
+            par::chunks1(
+                par,
+                force_out,
+                |o, f| block(o, f, &mut []),
+                || (),
+                |_, _| (),
+            );
+        }
+    }
+
+    /// One block of [`ForceInputs::pairs_walls`]: slots `o..o + force.len()`.
+    #[inline(always)]
+    fn pair_block<const CACHED: bool, const WITH_RATE: bool, const WALLS: bool>(
+        &self,
+        o: usize,
+        force: &mut [Vector3<f64>],
+        rate: &mut [f64],
+    ) {
+        let (lists, xr, q, v0s, vel, geom) =
+            (self.lists, self.xr, self.q, self.v0s, self.vel, self.geom);
+        let start = &lists.start;
+        let mut near = self.wall_candidates.cursor_at(o);
+        for (m, fk) in force.iter_mut().enumerate() {
+            let k = o + m;
+            let mut f = Vector3::zeros();
+            let mut r = 0.0;
+            let mask = if WALLS { near.walls_of(k) } else { 0 };
+            if self.cnt[k] > 0 {
+                // The records' fourth lane may still hold q from a symplectic pass on the
+                // same positions, so the radius comes from the constants.
+                let [xi, yi, zi, _] = xr[k];
+                let ri = self.radius[lists.order[k] as usize];
+                let qi = q[k];
+                let vi = if WITH_RATE { vel[k] } else { Vector3::zeros() };
+                let partners = lists.of_slot(k);
+                let es = start[k] as usize;
+                let gs = &geom[es..es + partners.len()];
+                for (&l, &g) in partners.iter().zip(gs) {
+                    let l = l as usize;
+                    let [xj, yj, zj, rj] = xr[l];
+                    let dx = Vector3::new(xi - xj, yi - yj, zi - zj);
+                    if CACHED {
+                        if g != 0.0 {
+                            f += dx * (g * (qi + q[l]));
+                            if WITH_RATE {
+                                r += v0s[k] * g * dx.dot(&(vi - vel[l]));
+                            }
+                        }
+                        continue;
+                    }
+                    let d2 = dx.x * dx.x + dx.y * dx.y + dx.z * dx.z;
+                    let r_sum = ri + rj;
+                    if d2 < r_sum * r_sum {
+                        // (dΔV/dd)/(V0 d) = 3 d/(r_i + r_j)³: one division, one root, and
+                        // the same bits for i and for j.
+                        let inv = 1.0 / r_sum;
+                        let c3 = 3.0 * d2.sqrt() * (inv * inv * inv);
+                        f += dx * (c3 * (qi + q[l]));
+                        if WITH_RATE {
+                            r += v0s[k] * c3 * dx.dot(&(vi - vel[l]));
+                        }
+                    }
+                }
+                if WALLS && mask != 0 {
+                    let x = Vector3::new(xi, yi, zi);
+                    for (w, h) in walls_touched(self.walls, mask, &x, ri) {
+                        let a = wall_volume_change(1.0, ri, h).1;
+                        f += w.normal.into_inner() * (qi * a);
+                        if WITH_RATE {
+                            r += v0s[k] * a * w.normal.dot(&vi);
+                        }
+                    }
+                }
+            }
+            *fk = f;
+            if WITH_RATE {
+                rate[m] = r;
+            }
+        }
     }
 }

@@ -3,11 +3,13 @@
 //! mapping to errors ([`Model::pressure_fault`]).
 
 use super::{Eval, IsentropeCache, Model};
-use crate::eos::ColdPoint;
+use crate::eos::{ColdPoint, MieGruneisen};
 use crate::error::{Error, Result};
 use crate::parallel::chunks as par;
 use crate::parallel::on_pool;
 use crate::simd::isentrope::{self, CachedCold};
+use crate::simd::Simd;
+use crate::state::Properties;
 
 /// The first failure of a pass, kept by particle index so that parallel runs report the
 /// same particle as a sequential one; [`Model::pressure_fault`] makes it an [`Error`].
@@ -184,121 +186,40 @@ impl Model {
             ..
         } = ev;
         let (volume, contacts) = (&*volume, &*contacts);
-        // The records' slice (empty when q is not written there).
-        let v0s = &slots.v0;
-        let records = if q_in_records {
-            &mut slots.xr[..]
-        } else {
-            &mut []
+        let k = Isentropes {
+            p,
+            eos,
+            mu_max,
+            inv_v0,
+            v_old,
+            volume,
+            contacts,
+            simd,
         };
-        // One particle: the isentrope step from the cached cold curve (when it is at the old
-        // volume) and the pressure at the new volume, or the fault.
-        let particle = |i: usize, ui: &mut f64, out: &mut f64, cached: &mut CachedCold| {
-            let mat = p.material[i] as usize;
-            let eos = &eos[mat];
-            let (v0, va, vb) = (p.rest_volume[i], v_old[i], volume[i]);
-            let pr = if contacts[i] == 0 && va == vb {
-                eos.gamma0 * (*ui * inv_v0[i])
-            } else {
-                let b = eos.cold_point(v0, vb);
-                if contacts[i] > 0 && b.mu > mu_max[mat] {
-                    return Some((i, Fault::EosRange { mu: b.mu }));
-                }
-                if va != vb {
-                    let [cv, mu, pc, dpc] = *cached;
-                    let a = if cv == va {
-                        ColdPoint { mu, pc, dpc }
-                    } else {
-                        eos.cold_point(v0, va)
-                    };
-                    *ui = eos.isentrope_between_inv(v0, inv_v0[i], va, vb, *ui, &a, &b);
-                }
-                *cached = [vb, b.mu, b.pc, b.dpc];
-                let e = *ui * inv_v0[i];
-                if contacts[i] == 0 {
-                    eos.gamma0 * e
-                } else {
-                    b.pc + eos.gruneisen(b.mu) * e
-                }
-            };
-            if !pr.is_finite() {
-                return Some((i, Fault::NonFinitePressure(pr)));
-            }
-            *out = pr;
-            None
-        };
-        // Four consecutive values, in place (a copy would be stored as scalars and loaded as
-        // one vector: a store-forwarding stall per block).
-        fn four(x: &[f64], i: usize) -> &[f64; 4] {
-            x[i..i + 4].try_into().expect("four")
-        }
-        let chunk_particles = |o: usize,
-                               us: &mut [f64],
-                               prs: &mut [f64],
-                               cache: &mut [CachedCold]|
-         -> Option<(usize, Fault)> {
-            let mut m = 0;
-            while m < us.len() {
-                let i = o + m;
-                // Four particles of one material, all in contact: try them as one
-                // block (`simd::isentrope`), which declines anything uncommon.
-                if m + 4 <= us.len()
-                    && p.material[i..i + 4].iter().all(|&k| k == p.material[i])
-                    && contacts[i..i + 4].iter().all(|&c| c > 0)
-                {
-                    let mat = p.material[i] as usize;
-                    let block = isentrope::Block {
-                        eos: &eos[mat],
-                        mu_max: mu_max[mat],
-                        v0: four(&p.rest_volume, i),
-                        inv_v0: four(inv_v0, i),
-                        va: four(v_old, i),
-                        vb: four(volume, i),
-                    };
-                    let u4 = (&mut us[m..m + 4]).try_into().expect("four");
-                    let p4 = (&mut prs[m..m + 4]).try_into().expect("four");
-                    let c4 = (&mut cache[m..m + 4]).try_into().expect("four");
-                    if isentrope::block(simd, &block, u4, p4, c4) {
-                        m += 4;
-                        continue;
-                    }
-                }
-                if let Some(f) = particle(i, &mut us[m], &mut prs[m], &mut cache[m]) {
-                    return Some(f);
-                }
-                m += 1;
-            }
-            None
-        };
-        // One chunk: the particles, then q = P V0 into their records while the pressures are
-        // in cache (the force pass's q, the same bits).
-        let chunk = |o: usize,
-                     us: &mut [f64],
-                     prs: &mut [f64],
-                     cache: &mut [CachedCold],
-                     records: &mut [[f64; 4]]|
-         -> Option<(usize, Fault)> {
-            let fault = chunk_particles(o, us, prs, cache);
-            if fault.is_none() {
-                for (m, x) in records.iter_mut().enumerate() {
-                    x[3] = prs[m] * v0s[o + m];
-                }
-            }
-            fault
-        };
+        // With q written into the records or without, chosen once per pass.
         let fault = on_pool(pool, par, || {
             if q_in_records {
+                let v0s = &slots.v0;
+                // The particles, then q = P V0 into their records while the pressures are in
+                // cache (the force pass's q, the same bits).
+                let chunk = |o: usize,
+                             us: &mut [f64],
+                             prs: &mut [f64],
+                             cache: &mut [CachedCold],
+                             records: &mut [[f64; 4]]| {
+                    let fault = k.chunk(o, us, prs, cache);
+                    if fault.is_none() {
+                        for (m, x) in records.iter_mut().enumerate() {
+                            x[3] = prs[m] * v0s[o + m];
+                        }
+                    }
+                    fault
+                };
+                let records = &mut slots.xr[..];
                 par::chunks4(par, u, pressure, cold, records, chunk, || None, first_fault)
             } else {
-                par::chunks3(
-                    par,
-                    u,
-                    pressure,
-                    cold,
-                    |o, us, prs, cache| chunk(o, us, prs, cache, &mut []),
-                    || None,
-                    first_fault,
-                )
+                let chunk = |o, us: &mut _, prs: &mut _, cache: &mut _| k.chunk(o, us, prs, cache);
+                par::chunks3(par, u, pressure, cold, chunk, || None, first_fault)
             }
         });
         self.pressure_fault(fault, time, ev)
@@ -331,5 +252,114 @@ impl Model {
                 |_, _| (),
             )
         });
+    }
+}
+
+/// Four consecutive values, in place (a copy would be stored as scalars and loaded as one
+/// vector: a store-forwarding stall per block).
+fn four(x: &[f64], i: usize) -> &[f64; 4] {
+    x[i..i + 4].try_into().expect("four")
+}
+
+/// The inputs of the isentrope pass ([`Model::advance_isentropic_pressures`]).
+struct Isentropes<'a> {
+    p: &'a Properties,
+    eos: &'a [MieGruneisen],
+    mu_max: &'a [f64],
+    inv_v0: &'a [f64],
+    v_old: &'a [f64],
+    volume: &'a [f64],
+    contacts: &'a [u32],
+    simd: Simd,
+}
+
+impl Isentropes<'_> {
+    /// One particle: the isentrope step from the cached cold curve (when it is at the old
+    /// volume) and the pressure at the new volume, or the fault.
+    #[inline(always)]
+    fn particle(
+        &self,
+        i: usize,
+        ui: &mut f64,
+        out: &mut f64,
+        cached: &mut CachedCold,
+    ) -> Option<(usize, Fault)> {
+        let (p, inv_v0, contacts) = (self.p, self.inv_v0, self.contacts);
+        let mat = p.material[i] as usize;
+        let eos = &self.eos[mat];
+        let (v0, va, vb) = (p.rest_volume[i], self.v_old[i], self.volume[i]);
+        let pr = if contacts[i] == 0 && va == vb {
+            eos.gamma0 * (*ui * inv_v0[i])
+        } else {
+            let b = eos.cold_point(v0, vb);
+            if contacts[i] > 0 && b.mu > self.mu_max[mat] {
+                return Some((i, Fault::EosRange { mu: b.mu }));
+            }
+            if va != vb {
+                let [cv, mu, pc, dpc] = *cached;
+                let a = if cv == va {
+                    ColdPoint { mu, pc, dpc }
+                } else {
+                    eos.cold_point(v0, va)
+                };
+                *ui = eos.isentrope_between_inv(v0, inv_v0[i], va, vb, *ui, &a, &b);
+            }
+            *cached = [vb, b.mu, b.pc, b.dpc];
+            let e = *ui * inv_v0[i];
+            if contacts[i] == 0 {
+                eos.gamma0 * e
+            } else {
+                b.pc + eos.gruneisen(b.mu) * e
+            }
+        };
+        if !pr.is_finite() {
+            return Some((i, Fault::NonFinitePressure(pr)));
+        }
+        *out = pr;
+        None
+    }
+
+    /// The particles `o..o + us.len()`, in blocks of four where they allow it.
+    #[inline(always)]
+    fn chunk(
+        &self,
+        o: usize,
+        us: &mut [f64],
+        prs: &mut [f64],
+        cache: &mut [CachedCold],
+    ) -> Option<(usize, Fault)> {
+        let (p, contacts) = (self.p, self.contacts);
+        let mut m = 0;
+        while m < us.len() {
+            let i = o + m;
+            // Four particles of one material, all in contact: try them as one block
+            // (`simd::isentrope`), which declines anything uncommon.
+            if m + 4 <= us.len()
+                && p.material[i..i + 4].iter().all(|&k| k == p.material[i])
+                && contacts[i..i + 4].iter().all(|&c| c > 0)
+            {
+                let mat = p.material[i] as usize;
+                let block = isentrope::Block {
+                    eos: &self.eos[mat],
+                    mu_max: self.mu_max[mat],
+                    v0: four(&p.rest_volume, i),
+                    inv_v0: four(self.inv_v0, i),
+                    va: four(self.v_old, i),
+                    vb: four(self.volume, i),
+                };
+                let u4 = (&mut us[m..m + 4]).try_into().expect("four");
+                let p4 = (&mut prs[m..m + 4]).try_into().expect("four");
+                let c4 = (&mut cache[m..m + 4]).try_into().expect("four");
+                if isentrope::block(self.simd, &block, u4, p4, c4) {
+                    m += 4;
+                    continue;
+                }
+            }
+            if let Some(f) = self.particle(i, &mut us[m], &mut prs[m], &mut cache[m]) {
+                return Some(f);
+            }
+            m += 1;
+        }
+        None
     }
 }

@@ -2,13 +2,14 @@
 
 use super::pressure::{first_fault, Fault};
 use super::slots::pack_positions;
-use super::walls::walls_touched;
+use super::walls::{walls_touched, WallCandidates};
 use super::{Eval, Model, ROW_BLOCK};
-use crate::contact::wall_volume_change;
+use crate::contact::{wall_volume_change, Wall};
 use crate::error::Result;
+use crate::neighbours::NeighbourLists;
 use crate::parallel::chunks as par;
 use crate::parallel::on_pool;
-use crate::simd::pair_rows;
+use crate::simd::{pair_rows, Simd};
 use nalgebra::Vector3;
 
 impl Model {
@@ -133,79 +134,25 @@ impl Model {
                 slots.contacts.resize(n, 0);
                 (&mut slots.volume, &mut slots.contacts)
             };
-            let (xr, v0s, order, start) = (&slots.xr, &slots.v0, &lists.order, &lists.start);
-            let result = par::chunks_csr(
-                par,
-                start,
-                volume_out,
-                contacts_out,
-                &mut slots.geom,
-                &|o_chunk, vol_chunk, cnt_chunk, geom_chunk| {
-                    // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] over each row (`contact.rs`), with
-                    // one square root per contact and one division (none for equal spheres).
-                    let rows = pair_rows::Rows {
-                        start,
-                        list: &lists.list,
-                        xr,
-                    };
-                    let mut in_contact = 0usize;
-                    let mut fault = None;
-                    let e_chunk = start[o_chunk] as usize;
-                    let blocks = vol_chunk
-                        .chunks_mut(ROW_BLOCK)
-                        .zip(cnt_chunk.chunks_mut(ROW_BLOCK));
-                    for (b, (vol, cnt)) in blocks.enumerate() {
-                        let o = o_chunk + b * ROW_BLOCK;
-                        let entries =
-                            start[o] as usize - e_chunk..start[o + vol.len()] as usize - e_chunk;
-                        pair_rows::volume_rows(
-                            simd,
-                            rows,
-                            o,
-                            uniform,
-                            vol,
-                            cnt,
-                            &mut geom_chunk[entries],
-                        );
-                        let mut near = wall_candidates.cursor_at(o);
-                        for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
-                            let k = o + m;
-                            let (v0, sum, mut c) = (v0s[k], *vk, *ck);
-                            let mut v = v0 + v0 * sum;
-                            let mask = if walls.is_empty() {
-                                0
-                            } else {
-                                near.walls_of(k)
-                            };
-                            if mask != 0 {
-                                let [xi, yi, zi, ri] = xr[k];
-                                let x = Vector3::new(xi, yi, zi);
-                                for (_, h) in walls_touched(walls, mask, &x, ri) {
-                                    v += wall_volume_change(v0, ri, h).0;
-                                    c += 1;
-                                }
-                            }
-                            if c > 0 {
-                                in_contact += 1;
-                                let f = if !v.is_finite() {
-                                    Some(Fault::NonFiniteVolume(v))
-                                } else if v <= 0.0 {
-                                    Some(Fault::Collapse(v))
-                                } else {
-                                    None
-                                };
-                                if let Some(f) = f {
-                                    fault = first_fault(fault, Some((order[k] as usize, f)));
-                                }
-                            }
-                            *vk = v;
-                            *ck = c;
-                        }
-                    }
-                    (in_contact, fault)
-                },
-                &|a, b| (a.0 + b.0, first_fault(a.1, b.1)),
-            );
+            let rows = VolumeRows {
+                walls,
+                lists,
+                wall_candidates,
+                xr: &slots.xr,
+                v0s: &slots.v0,
+                uniform,
+                simd,
+            };
+            let (start, geom) = (&lists.start, &mut slots.geom);
+            let red = |a: Found, b: Found| (a.0 + b.0, first_fault(a.1, b.1));
+            // With walls or without, chosen once per pass.
+            let result = if walls.is_empty() {
+                let f = |o, v: &mut _, c: &mut _, g: &mut _| rows.chunk::<false>(o, v, c, g);
+                par::chunks_csr(par, start, volume_out, contacts_out, geom, &f, &red)
+            } else {
+                let f = |o, v: &mut _, c: &mut _, g: &mut _| rows.chunk::<true>(o, v, c, g);
+                par::chunks_csr(par, start, volume_out, contacts_out, geom, &f, &red)
+            };
             slots.geom_for = Some((pos.as_ptr() as usize, pos.len()));
             if !identity {
                 par::gather2(
@@ -221,5 +168,84 @@ impl Model {
         });
         ev.particles_in_contact = in_contact;
         self.pressure_fault(fault, time, ev)
+    }
+}
+
+/// What a chunk of the volume pass finds: the particles in contact and the first fault.
+type Found = (usize, Option<(usize, Fault)>);
+
+/// The slot-ordered inputs of the volume pass's pair loop.
+struct VolumeRows<'a> {
+    walls: &'a [Wall],
+    lists: &'a NeighbourLists,
+    wall_candidates: &'a WallCandidates,
+    xr: &'a [[f64; 4]],
+    v0s: &'a [f64],
+    uniform: Option<(f64, f64)>,
+    simd: Simd,
+}
+
+impl VolumeRows<'_> {
+    /// The volumes and contact counts of slots `o_chunk..o_chunk + vol_chunk.len()`, and the
+    /// pair geometry of their entries (`geom_chunk`); with `WALLS` the walls' terms too.
+    fn chunk<const WALLS: bool>(
+        &self,
+        o_chunk: usize,
+        vol_chunk: &mut [f64],
+        cnt_chunk: &mut [u32],
+        geom_chunk: &mut [f64],
+    ) -> Found {
+        let (lists, xr, v0s) = (self.lists, self.xr, self.v0s);
+        let (start, order) = (&lists.start, &lists.order);
+        // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] over each row (`contact.rs`), with one square
+        // root per contact and one division (none for equal spheres).
+        let rows = pair_rows::Rows {
+            start,
+            list: &lists.list,
+            xr,
+        };
+        let mut in_contact = 0usize;
+        let mut fault = None;
+        let e_chunk = start[o_chunk] as usize;
+        let blocks = vol_chunk
+            .chunks_mut(ROW_BLOCK)
+            .zip(cnt_chunk.chunks_mut(ROW_BLOCK));
+        for (b, (vol, cnt)) in blocks.enumerate() {
+            let o = o_chunk + b * ROW_BLOCK;
+            let entries = start[o] as usize - e_chunk..start[o + vol.len()] as usize - e_chunk;
+            let geom = &mut geom_chunk[entries];
+            pair_rows::volume_rows(self.simd, rows, o, self.uniform, vol, cnt, geom);
+            let mut near = self.wall_candidates.cursor_at(o);
+            for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
+                let k = o + m;
+                let (v0, sum, mut c) = (v0s[k], *vk, *ck);
+                let mut v = v0 + v0 * sum;
+                let mask = if WALLS { near.walls_of(k) } else { 0 };
+                if WALLS && mask != 0 {
+                    let [xi, yi, zi, ri] = xr[k];
+                    let x = Vector3::new(xi, yi, zi);
+                    for (_, h) in walls_touched(self.walls, mask, &x, ri) {
+                        v += wall_volume_change(v0, ri, h).0;
+                        c += 1;
+                    }
+                }
+                if c > 0 {
+                    in_contact += 1;
+                    let f = if !v.is_finite() {
+                        Some(Fault::NonFiniteVolume(v))
+                    } else if v <= 0.0 {
+                        Some(Fault::Collapse(v))
+                    } else {
+                        None
+                    };
+                    if let Some(f) = f {
+                        fault = first_fault(fault, Some((order[k] as usize, f)));
+                    }
+                }
+                *vk = v;
+                *ck = c;
+            }
+        }
+        (in_contact, fault)
     }
 }
