@@ -16,8 +16,9 @@
 // iterator rewrites clippy suggests would zip four or five slices and read worse.
 #![allow(clippy::needless_range_loop)]
 
-// The modules bottom up: each uses only those above it in this list (docs/ARCHITECTURE.md;
-// `tools/check_layers.py` checks it).
+// Each module uses only the modules below it in the layers of docs/ARCHITECTURE.md, bottom
+// up: error, settings, eos, material, contact, scene, state, parallel, neighbours, simd,
+// model, stepper, observe, run, log (`tools/check_layers.py` checks it).
 pub mod contact;
 pub mod eos;
 pub mod error;
@@ -27,6 +28,7 @@ pub mod material;
 pub mod model;
 pub mod neighbours;
 pub mod observe;
+pub mod parallel;
 pub mod run;
 pub mod scene;
 pub mod settings;

@@ -6,10 +6,13 @@ use super::energy::{Energy, TRACK_CHUNK};
 use super::guards::{check_finite, check_step_length};
 use super::Summary;
 use crate::error::Result;
-use crate::model::{Eval, Model};
+use crate::model::Eval;
+use crate::parallel;
 use crate::settings::RunSettings;
 use crate::state::{Properties, State};
 use nalgebra::Vector3;
+use rayon::ThreadPool;
+use std::sync::Arc;
 
 /// Per-step tracking of peaks, contact times and conservation errors.
 pub(crate) struct Tracker {
@@ -257,7 +260,7 @@ impl Tracker {
     /// relative, far above their rounding): the divisions were most of the pass's cost.
     pub(crate) fn observe_step(
         &mut self,
-        model: &Model,
+        pool: &Option<Arc<ThreadPool>>,
         t: f64,
         st: &State,
         ev: &Eval,
@@ -301,7 +304,8 @@ impl Tracker {
             one = [run(0..n)];
             &one
         } else {
-            many = model.map_chunks(n, TRACK_CHUNK, run);
+            many =
+                parallel::map_chunks(pool, parallel::runs_parallel(pool, n), n, TRACK_CHUNK, run);
             &many
         };
         let mut all = start;
@@ -602,7 +606,9 @@ mod tests {
             let long = check_step_length(st, props, walls, t, dt_next).is_err();
             for tr in [&mut swept, &mut per_particle] {
                 let next = Some((walls, dt_next));
-                let (f, too_long) = tr.observe_step(model, t, st, ev, props, next).unwrap();
+                let (f, too_long) = tr
+                    .observe_step(model.pool(), t, st, ev, props, next)
+                    .unwrap();
                 let bits = |e: &Energy| [e.kinetic.to_bits(), e.internal.to_bits()];
                 assert_eq!(bits(&f), bits(&e));
                 let peaks = |t: &Tracker| {

@@ -102,7 +102,9 @@ impl<'s> Book<'s> {
     ) -> Result<Energy> {
         let props = &self.numbering.props;
         let next = next.map(|h| (self.has_walls, h));
-        let (e, too_long) = self.tracker.observe_step(model, t, st, ev, props, next)?;
+        let (e, too_long) = self
+            .tracker
+            .observe_step(model.pool(), t, st, ev, props, next)?;
         if let Some(tol) = self.settings.energy_tolerance {
             if e.relative_error > tol {
                 return Err(energy_drift(ev, t, e.relative_error, tol, dt));

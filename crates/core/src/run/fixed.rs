@@ -61,7 +61,7 @@ pub(super) fn run<S: Stepper + Send>(
         (&st, &ev),
         observer,
     )?;
-    let pool = model.pool();
+    let pool = model.pool().clone();
     let record_every = settings.record_every;
     // Steps between two looks at the batch's clock: every step for scenes whose steps may be
     // slow (a 10⁶-sphere step takes ~0.1 s, and a batch must end within ~20 ms of its last

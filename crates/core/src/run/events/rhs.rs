@@ -3,8 +3,8 @@
 
 use super::contacts::ContactSet;
 use crate::contact::pair_volume_change;
-use crate::error::{Error, Result};
-use crate::model::{Eval, Model};
+use crate::error::Result;
+use crate::model::{Eval, Fault, Model};
 use crate::state::State;
 use nalgebra::Vector3;
 
@@ -91,6 +91,9 @@ impl SetRhs<'_> {
         let n = st.len();
         ev.force.fill(Vector3::zeros());
         let mut in_contact = 0;
+        // A fault stops the evaluation at its particle and is reported through the model's
+        // one mapping from faults to errors, as the fixed-step passes report theirs.
+        let fault = |i: usize, f: Fault, ev: &Eval| m.pressure_fault(Some((i, f)), time, ev);
         for i in 0..n {
             let e = st.internal_energy[i] / p.rest_volume[i];
             let eos = m.eos_of(i);
@@ -100,40 +103,19 @@ impl SetRhs<'_> {
                 in_contact += 1;
                 let v = ev.volume[i];
                 if !v.is_finite() {
-                    return Err(Error::NonFinite {
-                        particle: i,
-                        time,
-                        quantity: "volume",
-                        value: v,
-                    });
+                    return fault(i, Fault::NonFiniteVolume(v), ev);
                 }
                 if v <= 0.0 {
-                    return Err(Error::VolumeCollapse {
-                        particle: i,
-                        time,
-                        volume: v,
-                    });
+                    return fault(i, Fault::Collapse(v), ev);
                 }
                 let mu = p.rest_volume[i] / v - 1.0;
                 if mu > m.mu_max_of(i) {
-                    return Err(Error::EosRange {
-                        particle: i,
-                        time,
-                        density: p.mass[i] / v,
-                        mu,
-                        mu_max: m.mu_max_of(i),
-                        material: m.material_name_of(i).to_string(),
-                    });
+                    return fault(i, Fault::EosRange { mu }, ev);
                 }
                 eos.pressure_compression(mu, e)
             };
             if !ev.pressure[i].is_finite() {
-                return Err(Error::NonFinite {
-                    particle: i,
-                    time,
-                    quantity: "pressure",
-                    value: ev.pressure[i],
-                });
+                return fault(i, Fault::NonFinitePressure(ev.pressure[i]), ev);
             }
         }
         ev.particles_in_contact = in_contact;

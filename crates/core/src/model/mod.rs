@@ -1,0 +1,278 @@
+//! The right-hand side of Hamilton's equations: the neighbour-pair loop.
+//!
+//! `docs/MODEL.md` §Dynamics. With V_k(c) the contact volume of particle k and P_k its EOS
+//! pressure,
+//!
+//! ```text
+//! c_i' = p_i / m_i
+//! p_i' = -∂(Σ_k U_k)/∂c_i = Σ_k P_k ∂V_k/∂c_i        (central, equal and opposite per pair)
+//! U_k' = -P_k V_k'                                   (first law)
+//! ```
+//!
+//! For a pair (i, j) at distance d with unit normal n_ij = (c_i - c_j)/d the force on i is
+//! (P_i dV_i/dd + P_j dV_j/dd) n_ij. The evaluation runs in passes over particles: volumes,
+//! pressures, then forces and dU/dt; particles without contact skip the EOS's cold curve.
+//!
+//! # Parallel, deterministic passes
+//!
+//! The pair passes ([`Model::volumes`], [`Model::forces`]) run over *slots*, the neighbour
+//! search's cell order ([`crate::neighbours`]): their inputs are first gathered into
+//! slot-ordered copies (position packed with radius; pressure times rest volume), the pair
+//! loop streams over those, and its per-slot outputs are gathered back into particle order.
+//! When the particles are numbered as their slots ([`Model::relabel`], which the symplectic
+//! run loop does), the outputs go straight into the particle arrays, and
+//! [`Model::drift_volumes`] packs the positions in the drift's own pass.
+//! Each particle's sum runs over its own candidate list, in a fixed order, on one thread, so
+//! the result is bitwise the same for any number of threads and, since the slot order
+//! depends on the positions only, for any ordering of the scene's particles. The
+//! per-particle passes ([`Model::pressures`], [`Model::advance_isentropic`]) run over chunks
+//! of particles. Everything runs on the model's own rayon pool ([`Model::set_threads`]) when
+//! it has more than one thread and the scene has at least [`PARALLEL_MIN_PARTICLES`]
+//! particles, and on the calling thread otherwise.
+//!
+//! Both pair passes test the walls only for the spheres that were within reach of one at the
+//! last list build (`WallCandidates`): the others cannot touch a wall before the next
+//! build, so the result is the same.
+//!
+//! With g = (dΔV/dd)/V0 = 3 d²/(r_i + r_j)³ (the same for both partners) and q = P V0, the
+//! pair force on i is `dx * (g * (q_i + q_j) / d)` with dx = c_i - c_j. For j the same
+//! expression is evaluated with dx negated, which IEEE arithmetic does exactly, so the two
+//! pair forces cancel bitwise and momentum is conserved to the round-off of the per-particle
+//! sums.
+
+mod dissipation;
+mod eval;
+mod force;
+mod pressure;
+mod slots;
+#[cfg(test)]
+mod tests;
+mod volume;
+mod walls;
+
+pub(crate) use crate::parallel::in_pool;
+pub use crate::parallel::PARALLEL_MIN_PARTICLES;
+pub(crate) use dissipation::apply_dissipation;
+pub use eval::{Eval, IsentropeCache};
+#[allow(unused_imports)] // for the event-driven integrator's faults
+pub(crate) use pressure::Fault;
+
+use crate::contact::Wall;
+use crate::eos::MieGruneisen;
+use crate::error::{Error, Result};
+use crate::material::Dissipation;
+use crate::neighbours::{self, NeighbourSearch};
+use crate::parallel;
+use crate::scene::Scene;
+use crate::simd::Simd;
+use crate::state::Properties;
+use nalgebra::Vector3;
+use slots::{uniform_pair, Slots};
+use std::sync::Arc;
+use walls::WallCandidates;
+
+/// Slots per block of a pair pass's chunk: the vector rows run over a block, then the
+/// per-particle work that follows them (volume totals and faults, wall contacts) runs over
+/// the same block while its rows' data (≈ 230 B per slot: records, entries, geometry,
+/// outputs) are still in the core's cache. Run over a whole chunk instead (one chunk is the
+/// whole scene on one thread), that second loop read every array again from DRAM at 10⁶
+/// spheres. Blocking changes no value: each slot's sums are its own.
+const ROW_BLOCK: usize = 512;
+
+/// Everything constant during a run plus the neighbour search: evaluates the dynamics.
+pub struct Model {
+    /// Per-particle constants.
+    pub props: Properties,
+    eos: Vec<MieGruneisen>,
+    mu_max: Vec<f64>,
+    material_names: Vec<String>,
+    walls: Vec<Wall>,
+    search: Box<dyn NeighbourSearch>,
+    /// Bulk viscosity per material (`None`: conservative).
+    dissipation: Vec<Option<Dissipation>>,
+    /// P + q, the pressure the dissipative force pass uses.
+    total_pressure: Vec<f64>,
+    slots: Slots,
+    wall_candidates: WallCandidates,
+    /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
+    /// division (the same bits as computing them per pair).
+    uniform: Option<(f64, f64)>,
+    /// The instruction set the pair loops run with (`simd::pair_rows`): speed only, same bits.
+    simd: Simd,
+    pool: Option<Arc<rayon::ThreadPool>>,
+    threads: usize,
+    /// Set by [`Model::relabel`].
+    renumbered: bool,
+}
+
+impl Model {
+    /// Builds the model of `scene` with the automatic neighbour search
+    /// ([`neighbours::auto`]: brute force for small scenes, a cell list otherwise), running on
+    /// the calling thread until [`Model::set_threads`] is called.
+    pub fn new(scene: &Scene) -> Model {
+        Model::with_search(scene, neighbours::auto(scene.radii()))
+    }
+
+    /// Builds the model of `scene` with a given neighbour search.
+    pub fn with_search(scene: &Scene, search: Box<dyn NeighbourSearch>) -> Model {
+        let eos: Vec<MieGruneisen> = scene.materials().iter().map(|m| m.eos()).collect();
+        Model {
+            props: Properties::from_scene(scene),
+            mu_max: eos.iter().map(|e| e.mu_max()).collect(),
+            eos,
+            material_names: scene.materials().iter().map(|m| m.name.clone()).collect(),
+            walls: scene.walls().to_vec(),
+            search,
+            dissipation: scene.materials().iter().map(|m| m.dissipation).collect(),
+            total_pressure: Vec::new(),
+            slots: Slots::default(),
+            wall_candidates: WallCandidates::default(),
+            uniform: uniform_pair(scene.radii()),
+            simd: Simd::detect(),
+            pool: None,
+            threads: 1,
+            renumbered: false,
+        }
+    }
+
+    /// Sets the number of threads of the passes: `Some(n)` for n threads, `None` for
+    /// `RAYON_NUM_THREADS` if set, else one per logical CPU. The model owns its pool (it does
+    /// not use rayon's global one). Results do not depend on the choice. Scenes below
+    /// [`PARALLEL_MIN_PARTICLES`] always run on the calling thread and start no pool.
+    pub fn set_threads(&mut self, threads: Option<usize>) -> Result<()> {
+        if threads == Some(0) {
+            return Err(Error::invalid("threads", 0, "must be >= 1"));
+        }
+        if threads == Some(1) || self.props.len() < PARALLEL_MIN_PARTICLES {
+            self.pool = None;
+            self.threads = 1;
+            return Ok(());
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.unwrap_or(0))
+            .thread_name(|k| format!("thermodem-{k}"))
+            .build()
+            .map_err(|e| Error::invalid("threads", format!("{threads:?}"), e.to_string()))?;
+        self.threads = pool.current_num_threads();
+        self.pool = (self.threads > 1).then(|| Arc::new(pool));
+        Ok(())
+    }
+
+    /// Runs the pair rows and the isentrope pass with their copies for any CPU rather than
+    /// the AVX2 ones (`simd/`), as `THERMODEM_SIMD=scalar` does for a whole process. The
+    /// results are the same bits either way; this is for comparing them.
+    pub fn use_scalar_copies(&mut self) {
+        self.simd = Simd::SCALAR;
+    }
+
+    /// The model's thread pool (`None`: the calling thread), for [`in_pool`] and
+    /// [`parallel::map_chunks`].
+    pub(crate) fn pool(&self) -> &Option<Arc<rayon::ThreadPool>> {
+        &self.pool
+    }
+
+    /// The number of threads the passes use (1 until [`Model::set_threads`]).
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Whether passes over `n` particles run in parallel ([`parallel::runs_parallel`]).
+    #[inline]
+    fn parallel(&self, n: usize) -> bool {
+        parallel::runs_parallel(&self.pool, n)
+    }
+
+    /// The EOS of particle `i`.
+    #[inline]
+    pub fn eos_of(&self, i: usize) -> &MieGruneisen {
+        &self.eos[self.props.material[i] as usize]
+    }
+
+    /// The walls.
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+
+    /// The largest physical compression mu of particle `i`'s material.
+    #[inline]
+    pub fn mu_max_of(&self, i: usize) -> f64 {
+        self.mu_max[self.props.material[i] as usize]
+    }
+
+    /// The name of particle `i`'s material.
+    pub fn material_name_of(&self, i: usize) -> &str {
+        &self.material_names[self.props.material[i] as usize]
+    }
+
+    /// The neighbour search in use.
+    pub fn search_name(&self) -> &'static str {
+        self.search.name()
+    }
+
+    /// The neighbour search itself (its lists, build count, memory).
+    pub fn search(&self) -> &dyn NeighbourSearch {
+        self.search.as_ref()
+    }
+
+    /// Heap memory of the model: per-particle constants, the slot-ordered working copies and
+    /// the neighbour search [bytes]. Excludes the state and [`Eval`] buffers, which the run
+    /// loop and the stepper own.
+    pub fn heap_bytes(&self) -> usize {
+        let p = &self.props;
+        8 * (p.radius.capacity()
+            + p.mass.capacity()
+            + p.inv_mass.capacity()
+            + p.rest_volume.capacity()
+            + p.t0.capacity()
+            + p.specific_heat.capacity())
+            + 4 * p.material.capacity()
+            + self.slots.heap_bytes()
+            + self.wall_candidates.heap_bytes()
+            + self.search.heap_bytes()
+    }
+
+    /// Renumbers the particles as the neighbour search's slots when they are not numbered so
+    /// already (after a list build): returns the old order, new particle k being old particle
+    /// `order[k]`. The caller renumbers its own per-particle arrays (state, evaluation,
+    /// stepper buffers) with it. Numbered as slots, the pair passes read and write the
+    /// particle arrays in place, without gathers; the pair sums and every per-particle
+    /// result keep their bits (the slot order is a function of the positions alone).
+    ///
+    /// The run loop does this for the symplectic steppers; a caller that drives a model and a
+    /// stepper itself does it between steps, renumbering its [`State`](crate::state::State),
+    /// [`Eval`] and stepper ([`crate::stepper::Stepper::relabel`]) with the order returned.
+    pub fn relabel(&mut self) -> Option<Vec<u32>> {
+        let order = self.search.relabel_as_slots()?;
+        self.props.permute(&order);
+        self.renumbered = true;
+        Some(order)
+    }
+
+    /// Whether [`Model::relabel`] has renumbered the particles: then they are no longer in
+    /// the scene's order, and [`crate::simulate_with`] refuses the model.
+    pub fn is_renumbered(&self) -> bool {
+        self.renumbered
+    }
+
+    /// All three passes: the full right-hand side at (pos, mom, u).
+    pub fn evaluate(
+        &mut self,
+        pos: &[Vector3<f64>],
+        mom: &[Vector3<f64>],
+        u: &[f64],
+        time: f64,
+        with_rate: bool,
+        ev: &mut Eval,
+    ) -> Result<()> {
+        self.volumes(pos, time, ev)?;
+        self.pressures(u, time, ev)?;
+        // Runge–Kutta steppers (which need V') take the viscous force in the right-hand side;
+        // the symplectic ones apply it as a separate sub-flow (`Model::dissipate`).
+        if with_rate {
+            self.dynamics(pos, mom, with_rate, ev);
+        } else {
+            self.forces(pos, mom, with_rate, ev);
+        }
+        Ok(())
+    }
+}
