@@ -10,10 +10,16 @@ PYTHON ?= python3
 VENV ?= .venv-test
 VPY := $(VENV)/bin/python
 
-.PHONY: test toolchain deps install cargo-test clippy fmt pytest bench clean
+.PHONY: test quick toolchain deps install cargo-test cargo-unit clippy fmt pytest pytest-quick \
+	bench bench-work-precision docs-stability clean
 
 test: toolchain fmt cargo-test clippy pytest
 	@echo "make test: cargo test, clippy, rustfmt and pytest all passed"
+
+# The developer loop: the Rust unit tests (no integration tests) and the pytest tests not marked
+# `slow` (pyproject.toml: [tool.pytest.ini_options] markers), against the installed package.
+quick: toolchain cargo-unit pytest-quick
+	@echo "make quick: Rust unit tests and the fast pytest subset passed (make test runs everything)"
 
 toolchain:
 	@missing=0; \
@@ -45,6 +51,9 @@ install: deps
 cargo-test: toolchain
 	cargo test --workspace
 
+cargo-unit: toolchain
+	cargo test --workspace --lib
+
 clippy: toolchain
 	cargo clippy --workspace --all-targets -- -D warnings
 
@@ -52,14 +61,29 @@ fmt: toolchain
 	cargo fmt --all --check
 
 # pytest exits 5 when it collects no test: that is a failure here too.
-pytest: install
-	@rc=0; $(VPY) -m pytest tests/python -q -p no:cacheprovider || rc=$$?; \
-	if [ $$rc = 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; \
+PYTEST = rc=0; $(VPY) -m pytest tests/python -q -p no:cacheprovider $(1) || rc=$$?; \
+	if [ $$rc = 5 ]; then echo "make: pytest collected no tests" >&2; exit 1; fi; \
 	exit $$rc
+
+pytest: install
+	@$(call PYTEST,)
+
+pytest-quick: install
+	@$(call PYTEST,-m "not slow")
 
 # Python's overhead over Rust on the paper's run (not part of `test`: it measures time).
 bench: install
 	$(VPY) benches/python_overhead.py
+
+# The work-precision benchmark with the peers (benches/peers; numba and scipy: pip install
+# '.[bench]' into the venv), written into docs/img.
+bench-work-precision: install
+	$(VPY) benches/work_precision.py
+
+# docs/STABILITY.md and docs/img/stability_*.png from the stress suite, stamped with the commit
+# (about 15-25 minutes on 2 cores).
+docs-stability: install
+	$(VPY) tools/regen_stability.py
 
 clean:
 	rm -rf $(VENV)

@@ -41,7 +41,10 @@ except ImportError as exc:  # pragma: no cover
         "benches/peers/model_ref.py needs scipy (pip install scipy)") from exc
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-REFERENCE_JSON = os.path.join(HERE, "reference.json")
+# The one stored copy of the reference: package data of thermodem, which
+# `thermodem bench work-precision` reads from an installed package too.
+REFERENCE_JSON = os.path.normpath(os.path.join(
+    HERE, os.pardir, os.pardir, "python", "thermodem", "data", "reference.json"))
 
 # ---------------------------------------------------------------- materials
 STEEL_4340 = dict(rho0=7810.0, c=4578.0, gamma0=1.67, b=0.43,

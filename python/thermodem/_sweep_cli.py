@@ -1,5 +1,5 @@
 """`thermodem sweep SCENE.toml --vary PATH=SPEC ...`: a scene file over a grid of parameters,
-on dask (thermodem.sweep). Registered by cli.py."""
+on dask (thermodem.sweep). Registered by cli.py; imports nothing of it."""
 
 from __future__ import annotations
 
@@ -11,6 +11,8 @@ from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
+from . import _core
+from ._cli_common import UserError, dt_arg, seconds_arg
 from ._run import SCENE
 
 _INT = re.compile(r"^[+-]?\d+$")
@@ -59,9 +61,6 @@ def parse_vary(text: str) -> Tuple[str, List[Any]]:
 
 
 def add_parser(sub: Any) -> None:
-    from .cli import _dt, _seconds
-    from . import _core
-
     p = sub.add_parser(
         "sweep",
         help="run a scene file over a grid of parameters (on dask)",
@@ -104,10 +103,10 @@ def add_parser(sub: Any) -> None:
         "--stepper", choices=_core.steppers(), default=SCENE, help="time stepper (default: the scene's)"
     )
     p.add_argument(
-        "--dt", type=_dt, default=SCENE, metavar="DT", help="step size [s] or 'auto' (default: the scene's)"
+        "--dt", type=dt_arg, default=SCENE, metavar="DT", help="step size [s] or 'auto' (default: the scene's)"
     )
     p.add_argument(
-        "--t-end", type=_seconds, default=SCENE, metavar="T", help="end time [s] (default: the scene's)"
+        "--t-end", type=seconds_arg, default=SCENE, metavar="T", help="end time [s] (default: the scene's)"
     )
     p.add_argument("--csv", metavar="FILE", help="write the whole table as CSV (- for stdout)")
     p.add_argument(
@@ -121,24 +120,22 @@ _UNITS = {"peak_pressure": "Pa", "max_temperature_rise": "K", "contact_duration"
 
 
 def run(args: argparse.Namespace) -> int:
-    from .cli import _UserError
-
     from importlib.util import find_spec
 
     from .sweep import sweep
 
     missing = [m for m in ("distributed", "pandas") if find_spec(m) is None]
     if missing:
-        raise _UserError(
+        raise UserError(
             f"sweep needs {' and '.join(missing)}: pip install 'thermodem[sweep]'"
         )
     params: Dict[str, List[Any]] = {}
     for name, values in args.vary:
         if name in params:
-            raise _UserError(f"--vary {name} is given twice")
+            raise UserError(f"--vary {name} is given twice")
         params[name] = values
     if args.log and args.out is None:
-        raise _UserError("--log needs --out DIR")
+        raise UserError("--log needs --out DIR")
     kw = {k: getattr(args, k) for k in ("stepper", "dt", "t_end") if getattr(args, k) is not SCENE}
     try:
         table = sweep(
@@ -153,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
             **kw,
         )
     except TypeError as e:
-        raise _UserError(str(e)) from None
+        raise UserError(str(e)) from None
     if args.csv == "-":
         table.to_csv(sys.stdout, index=False)
     else:

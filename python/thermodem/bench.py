@@ -1,7 +1,6 @@
 """The work-precision benchmark: run time against error for every stepper, and the peers.
 
-    thermodem bench work-precision [--out DIR] [--quick]
-    python benches/work_precision.py [--out DIR] [--quick]
+    thermodem bench work-precision [--out DIR] [--quick] [--peers DIR]
 
 Two cases: the paper's example (`Scene.paper()`: two spheres, ±250 m/s, 25 μs; the force has a
 kink at contact onset) and `chain3_close` of `benches/peers/model_ref.py` (three spheres in a
@@ -16,8 +15,9 @@ Every thermodem configuration is swept:
 * `dopri5`, `dop853` over `rtol` (adaptive, event-driven), and `dop853` over a fixed `dt`
   with events (its order).
 
-Errors are measured against the stored independent reference (`benches/peers/reference.json`,
-scipy DOP853 with event restarts at rtol = 1e-13), never against thermodem itself:
+Errors are measured against the independent reference shipped with the package
+(`thermodem/data/reference.json`: scipy DOP853 with event restarts at rtol = 1e-13, written by
+the repository's `benches/peers/model_ref.py`), never against thermodem itself:
 
 * `dv`: final-velocity error, max over particles of |v_i - v_ref,i|, relative to the impact
   speed (the largest initial particle speed, 250 m/s in both cases);
@@ -27,10 +27,11 @@ scipy DOP853 with event restarts at rtol = 1e-13), never against thermodem itsel
 The time is the whole `thermodem.simulate` call from Python (scene copy, settings, stepping,
 the returned arrays), the median over repeats after one untimed warm-up call; frames are
 recorded only at the start and the end (`record_every` = 10⁹) so recording is not what is
-timed. The peers run in the same process on the same cases, timed the same way around their
-whole `run(case, ...)` call: a numba-jitted RK4 over dt (JIT compilation excluded by a warm-up)
-and scipy's `solve_ivp` DOP853 with a Python right-hand side over rtol. Both are optional
-(`pip install 'thermodem[bench]'`); without them the thermodem part still runs.
+timed. The peers, when their directory is given (`--peers DIR` or $THERMODEM_PEERS: the
+repository's `benches/peers`), run in the same process on the same cases, timed the same way
+around their whole `run(case, ...)` call: a numba-jitted RK4 over dt (JIT compilation excluded
+by a warm-up) and scipy's `solve_ivp` DOP853 with a Python right-hand side over rtol. They need
+numba and scipy (`pip install 'thermodem[bench]'`); without them the thermodem part still runs.
 
 Outputs in DIR: `work_precision_paper.png`, `work_precision_chain.png` (log-log, run time
 against final-velocity error, one curve per method; needs matplotlib), `work_precision.csv`
@@ -43,6 +44,7 @@ import argparse
 import csv
 import gc
 import importlib
+import importlib.resources
 import json
 import math
 import os
@@ -68,23 +70,12 @@ ORDER_FLOOR = 1e-11
 #: Frames are recorded every this many steps (plus the first and last): i.e. never.
 RECORD_EVERY = 10**9
 
-#: A copy of the values used from `benches/peers/reference.json`, for when that file is not
-#: found (an installed package run outside the repository). `tests/python/test_bench.py`
-#: checks that it equals the file.
-EMBEDDED_REFERENCE: Dict[str, Dict[str, Any]] = {
-    "paper": {
-        "final_velocities": [[-249.99999999999457, 0.0, 0.0], [249.99999999999457, 0.0, 0.0]],
-        "peak_pressure": 9822362417.376186,
-    },
-    "chain3_close": {
-        "final_velocities": [
-            [-37.14772265420931, 0.0, 0.0],
-            [43.841370661178196, 0.0, 0.0],
-            [243.30635199303117, 0.0, 0.0],
-        ],
-        "peak_pressure": 4687933977.657519,
-    },
-}
+#: The reference solution, package data (`thermodem/data/reference.json`).
+REFERENCE = "data/reference.json"
+#: The cases of the reference that the benchmark uses.
+REFERENCE_CASES = ("paper", "chain3_close")
+#: The peers' modules, in their directory (`--peers DIR`).
+PEER_MODULES = ("numba_rk4", "scipy_dop853", "model_ref")
 
 
 # ------------------------------------------------------------------------------------ cases
@@ -313,8 +304,13 @@ class Peers:
         self.scipy: Any = None
         self.model_ref: Any = None
         self.missing: Dict[str, str] = {}
+        msg = None
         if peers_dir is None:
-            msg = "benches/peers not found (run from the repository, or set THERMODEM_PEERS)"
+            msg = "no peers directory given: --peers DIR or $THERMODEM_PEERS, the repository's benches/peers"
+        elif not all((peers_dir / f"{m}.py").is_file() for m in PEER_MODULES):
+            msg = (f"benches/peers not found: {peers_dir} lacks one of "
+                   f"{', '.join(m + '.py' for m in PEER_MODULES)}")
+        if msg is not None:
             self.missing = {"numba RK4 (dt)": msg, "scipy DOP853 (rtol)": msg}
             return
         if str(peers_dir) not in sys.path:
@@ -689,32 +685,17 @@ def read_csv(path: Path) -> List[Point]:
 
 
 # ------------------------------------------------------------------------------------ driver
-def find_peers(start: Optional[Sequence[Path]] = None) -> Optional[Path]:
-    """`benches/peers` of the repository: $THERMODEM_PEERS, else searched upward from the
-    current directory and from this file."""
-    env = os.environ.get("THERMODEM_PEERS")
-    if env:
-        p = Path(env)
-        return p if (p / "reference.json").is_file() else None
-    for base in start or (Path.cwd(), Path(__file__).resolve().parent):
-        for d in (base, *base.parents):
-            if (d / "benches" / "peers" / "reference.json").is_file():
-                return d / "benches" / "peers"
-    return None
+def peers_from(arg: Optional[str]) -> Optional[Path]:
+    """The peers' directory: `arg` (--peers), else $THERMODEM_PEERS, else None (no peers)."""
+    given = arg if arg else os.environ.get("THERMODEM_PEERS")
+    return Path(given) if given else None
 
 
-def load_reference(peers_dir: Optional[Path]) -> Tuple[Dict[str, Dict[str, Any]], str]:
-    if peers_dir is not None:
-        path = peers_dir / "reference.json"
-        with open(path) as fh:
-            data = json.load(fh)
-        try:
-            shown = os.path.relpath(path)
-        except ValueError:  # another drive (Windows)
-            shown = str(path)
-        return {k: data[k] for k in EMBEDDED_REFERENCE}, shown if not shown.startswith("..") \
-            else str(path)
-    return EMBEDDED_REFERENCE, "embedded copy of benches/peers/reference.json"
+def load_reference() -> Tuple[Dict[str, Dict[str, Any]], str]:
+    """The reference's cases used here, and where they come from (for the report)."""
+    text = importlib.resources.files(__package__).joinpath(REFERENCE).read_text(encoding="utf-8")
+    data = json.loads(text)
+    return {k: data[k] for k in REFERENCE_CASES}, f"thermodem/{REFERENCE}"
 
 
 def environment() -> Dict[str, Any]:
@@ -743,14 +724,14 @@ def environment() -> Dict[str, Any]:
 
 def run(out: Path, quick: bool = False, peers_dir: Optional[Path] = None,
         log: Callable[[str], None] = print, clock: str = "wall") -> Dict[str, Any]:
-    """Runs the benchmark, writes its files into `out` and returns what it found. `clock`
-    is what `time_s` (table, plots, headline) measures: "wall" (perf_counter) or "cpu"
-    (process_time, for a machine shared with other work); both are in the CSV."""
+    """Runs the benchmark, writes its files into `out` and returns what it found. The peers
+    run when `peers_dir` (the repository's `benches/peers`) is given. `clock` is what
+    `time_s` (table, plots, headline) measures: "wall" (perf_counter) or "cpu" (process_time,
+    for a machine shared with other work); both are in the CSV."""
     if clock not in ("wall", "cpu"):
         raise ValueError(f"clock: expected 'wall' or 'cpu', got {clock!r}")
     out.mkdir(parents=True, exist_ok=True)
-    peers_dir = peers_dir if peers_dir is not None else find_peers()
-    refs, ref_source = load_reference(peers_dir)
+    refs, ref_source = load_reference()
     budget = Budget(0.02, 1, 3) if quick else Budget(0.5, 5, 201)
     peer_budget = Budget(0.02, 1, 3) if quick else Budget(1.0, 3, 21)
     peers = Peers(peers_dir)
@@ -841,19 +822,22 @@ def add_parser(sub: Any) -> None:
         "work-precision",
         help="run time against error of every stepper, with the numba and scipy peers",
         description="Sweeps every stepper over dt or rtol on the paper's example and a "
-        "3-sphere chain, measures errors against the stored reference "
-        "(benches/peers/reference.json), times each whole call from Python, and prints a "
-        "table, the convergence orders and the headline; writes PNGs, a CSV and a JSON. "
-        "The numba and scipy peers need `pip install 'thermodem[bench]'` and the repository's "
-        "benches/peers (found upward from the current directory, or $THERMODEM_PEERS).",
+        "3-sphere chain, measures errors against the independent reference shipped with the "
+        "package, times each whole call from Python, and prints a table, the convergence "
+        "orders and the headline; writes PNGs, a CSV and a JSON. With --peers DIR (the "
+        "repository's benches/peers) the numba and scipy peers run beside it; they need "
+        "`pip install 'thermodem[bench]'`.",
     )
     wp.add_argument("--out", metavar="DIR", default="work-precision",
                     help="output directory (default: ./work-precision)")
-    _common_options(wp)
+    _common_options(wp, None)
     wp.set_defaults(func=_cmd_work_precision)
 
 
-def _common_options(p: argparse.ArgumentParser) -> None:
+def _common_options(p: argparse.ArgumentParser, default_peers: Optional[str]) -> None:
+    p.add_argument("--peers", metavar="DIR", default=default_peers,
+                   help="directory of the peer solvers (the repository's benches/peers; default: "
+                   + (default_peers if default_peers else "$THERMODEM_PEERS, else no peers") + ")")
     p.add_argument("--quick", action="store_true",
                    help="a few points per curve and one repeat: a smoke test, not a measurement")
     p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
@@ -862,16 +846,19 @@ def _common_options(p: argparse.ArgumentParser) -> None:
 
 
 def _cmd_work_precision(args: argparse.Namespace) -> int:
-    run(Path(args.out), quick=args.quick, clock=args.clock)
+    run(Path(args.out), quick=args.quick, peers_dir=peers_from(args.peers), clock=args.clock)
     sys.stdout.flush()
     return 0
 
 
-def main(argv: Optional[Sequence[str]] = None, default_out: str = "work-precision") -> int:
-    """`python benches/work_precision.py`: the same as `thermodem bench work-precision`."""
-    p = argparse.ArgumentParser(prog="work_precision.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", metavar="DIR", default=default_out)
-    _common_options(p)
+def main(argv: Optional[Sequence[str]] = None, default_out: str = "work-precision",
+         default_peers: Optional[str] = None, prog: str = "work_precision.py") -> int:
+    """The benchmark as a script of its own (the repository's `benches/work_precision.py`
+    passes its output and peers directories as the defaults)."""
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", metavar="DIR", default=default_out,
+                   help=f"output directory (default: {default_out})")
+    _common_options(p, default_peers)
     args = p.parse_args(argv)
-    run(Path(args.out), quick=args.quick, clock=args.clock)
+    run(Path(args.out), quick=args.quick, peers_dir=peers_from(args.peers), clock=args.clock)
     return 0

@@ -3,9 +3,9 @@
     thermodem paper [--stepper S] [--dt DT] [--json] [--plot DIR] [--log FILE]
     thermodem run SCENE.toml [--stepper S] [--dt DT] [--t-end T] [--json] [--log FILE]
     thermodem inspect FILE.mcap
-    thermodem bench work-precision [--out DIR] [--quick]
+    thermodem bench work-precision [--out DIR] [--quick] [--peers DIR]
     thermodem sweep SCENE.toml --vary PATH=start:stop:count|a,b,c ... [--scheduler ADDR] [--out DIR]
-    thermodem stress [--out docs/STABILITY.md] [--quick] [--long-steps N]
+    thermodem stress [--out FILE] [--img DIR] [--quick] [--long-steps N]
 
 User errors (bad input, missing files, unstable runs, Ctrl-C) print one line on stderr and exit
 non-zero without a traceback: 1 for an error, 2 for a bad command line, 130 for Ctrl-C.
@@ -20,30 +20,15 @@ import sys
 from typing import Any, Dict, List, Optional, Sequence
 
 from . import _core
+from ._cli_common import UserError, dt_arg, one_line, seconds_arg
 from ._paper import render as render_paper
 from ._run import SCENE, Run, simulate
 
 
-class _UserError(Exception):
-    """An error of the command line's own (e.g. matplotlib missing for --plot)."""
-
-
-def _dt(text: str) -> Optional[float]:
-    if text.strip().lower() == "auto":
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a step in seconds (e.g. 1e-9) or 'auto', got {text!r}"
-        ) from None
-
-
-def _seconds(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a time in seconds, got {text!r}") from None
+# The shared helpers live in the leaf `_cli_common`; the old names stay importable from here.
+_UserError = UserError
+_dt = dt_arg
+_seconds = seconds_arg
 
 
 def _add_run_options(p: argparse.ArgumentParser, dt_help: str) -> None:
@@ -53,7 +38,7 @@ def _add_run_options(p: argparse.ArgumentParser, dt_help: str) -> None:
         default=SCENE,
         help="time stepper (default: the scene's)",
     )
-    p.add_argument("--dt", type=_dt, default=SCENE, metavar="DT", help=dt_help)
+    p.add_argument("--dt", type=dt_arg, default=SCENE, metavar="DT", help=dt_help)
     p.add_argument("--json", action="store_true", help="print the run's summary as JSON")
     p.add_argument(
         "--log",
@@ -106,7 +91,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scene", metavar="SCENE.toml", help="the scene file")
     _add_run_options(run, "step size [s], or 'auto' (default: the scene's)")
     run.add_argument(
-        "--t-end", type=_seconds, default=SCENE, metavar="T", help="end time [s] (default: the scene's)"
+        "--t-end", type=seconds_arg, default=SCENE, metavar="T", help="end time [s] (default: the scene's)"
     )
     run.set_defaults(func=_cmd_run)
 
@@ -124,7 +109,7 @@ def _parser() -> argparse.ArgumentParser:
     from ._sweep_cli import add_parser as add_sweep_parser  # `thermodem sweep` (thermodem.sweep)
 
     add_sweep_parser(sub)
-    from .stress import add_parser as add_stress_parser  # `thermodem stress` (docs/STABILITY.md)
+    from .stress import add_parser as add_stress_parser  # `thermodem stress`
 
     add_stress_parser(sub)
     return parser
@@ -158,7 +143,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            raise _UserError(
+            raise UserError(
                 "--plot needs matplotlib: pip install 'thermodem[plot]'"
             ) from None
     run = _simulate(_core.Scene.paper(), args)
@@ -217,26 +202,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def one_line(err: BaseException) -> str:
-    """An error message on one line. TOML parse errors come as a header, a source snippet
-    with a caret line, and the message; keep the header, the message and the source line."""
-    lines = [ln.rstrip() for ln in str(err).splitlines() if ln.strip()]
-    if len(lines) <= 1:
-        return lines[0].strip() if lines else type(err).__name__
-    snippet = [k for k, ln in enumerate(lines) if "|" in ln]
-    if not snippet:
-        return "; ".join(ln.strip() for ln in lines)
-    head = "; ".join(ln.strip() for ln in lines[: snippet[0]])
-    message = "; ".join(ln.strip() for ln in lines[snippet[-1] + 1 :])
-    source = [
-        ln.split("|", 1)[1].strip()
-        for ln in (lines[k] for k in snippet)
-        if ln.split("|", 1)[1].strip().strip("^")
-    ]
-    out = f"{head}: {message}" if message else head
-    return out + (f" (at `{source[0]}`)" if source else "")
-
-
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -246,7 +211,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 130
     except BrokenPipeError:
         return 1
-    except (_core.ThermodemError, OSError, _UserError) as e:
+    except (_core.ThermodemError, OSError, UserError) as e:
         print(f"thermodem: error: {one_line(e)}", file=sys.stderr)
         return 1
 

@@ -37,6 +37,7 @@ import numpy as np
 
 from . import _core
 from . import _run
+from ._cli_common import one_line
 from ._core import Scene, SceneError
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -328,8 +329,6 @@ class ScenePaths:
                 Scene.from_toml_str(_toml_dumps(data))
             except SceneError as e:
                 if "unknown field" in str(e):
-                    from .cli import one_line
-
                     raise _scene_error(
                         f"invalid parameter {path!r}: {one_line(e)}", path, value
                     ) from None
@@ -471,8 +470,6 @@ def run_point(
         except (KeyboardInterrupt, SystemExit):
             raise
         except BaseException as e:  # noqa: BLE001 - pyo3's PanicException is a BaseException
-            from .cli import one_line
-
             result.update(status="error", error=one_line(e), error_type=type(e).__name__)
         if tmp is not None and path is not None and tmp.exists():
             _finish_log(tmp, path, meta or {})
@@ -885,8 +882,6 @@ def _compute(
     bar: _PointBar,
 ) -> None:
     from distributed import as_completed
-
-    from .cli import one_line
 
     order = list(todo)
 

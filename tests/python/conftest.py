@@ -24,6 +24,13 @@ settings.register_profile("ci", deadline=None, max_examples=_N, derandomize=True
 settings.load_profile("ci" if os.environ.get("CI") else "default")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    # `make quick` runs `-m "not slow"`; `make test` runs everything.
+    config.addinivalue_line(
+        "markers", "slow: takes tens of seconds or more; left out of `make quick`"
+    )
+
+
 def thermodem_command() -> List[str]:
     """The installed `thermodem` console script (next to this interpreter)."""
     exe = Path(sys.executable).parent / "thermodem"
