@@ -24,11 +24,26 @@ settings.register_profile("ci", deadline=None, max_examples=_N, derandomize=True
 settings.load_profile("ci" if os.environ.get("CI") else "default")
 
 
+#: What `make quick` (`pytest -m "not slow"`) leaves out, marked `slow` here: the tests on the
+#: stress suite's quick run (fixture `quick`, test_stress.py), on a dask cluster (`two_workers`,
+#: `dask_pair`, test_sweep.py), the work-precision benchmark (test_bench.py), and the single
+#: tests marked `@pytest.mark.slow` in their files. `make test` runs everything.
+SLOW_FIXTURES = {"quick", "two_workers", "dask_pair", "local_table"}
+SLOW_FILES = {"test_bench.py"}
+
+
 def pytest_configure(config: pytest.Config) -> None:
-    # `make quick` runs `-m "not slow"`; `make test` runs everything.
     config.addinivalue_line(
-        "markers", "slow: takes tens of seconds or more; left out of `make quick`"
+        "markers", "slow: takes tens of seconds or more on 2 cores; left out of `make quick`"
     )
+
+
+@pytest.hookimpl(tryfirst=True)  # before `-m` deselects
+def pytest_collection_modifyitems(config: pytest.Config, items: List[pytest.Item]) -> None:
+    for item in items:
+        fixtures = set(getattr(item, "fixturenames", ()))
+        if item.path.name in SLOW_FILES or fixtures & SLOW_FIXTURES:
+            item.add_marker(pytest.mark.slow)
 
 
 def thermodem_command() -> List[str]:

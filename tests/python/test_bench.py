@@ -51,11 +51,15 @@ def methods(family: str) -> List[str]:
     return [s.method for s in bench._series(quick=True) if s.family == family]
 
 
-def test_embedded_reference_is_the_stored_one() -> None:
-    data = json.loads((PEERS / "reference.json").read_text())
-    for case, ref in bench.EMBEDDED_REFERENCE.items():
-        for key, value in ref.items():
-            assert data[case][key] == value, (case, key)
+def test_the_reference_is_the_stored_one() -> None:
+    """The benchmark measures against the one stored reference, package data written by
+    benches/peers/model_ref.py."""
+    data = json.loads((ROOT / "python" / "thermodem" / "data" / "reference.json").read_text())
+    refs, _ = bench.load_reference()
+    assert set(refs) == {c.peer_case for c in bench.CASES}
+    for case, ref in refs.items():
+        for key in ("final_velocities", "peak_pressure"):
+            assert ref[key] == data[case][key], (case, key)
 
 
 def test_every_thermodem_method_runs_and_converges(quick: Tuple[str, Path]) -> None:

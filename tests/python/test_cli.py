@@ -61,6 +61,7 @@ def test_log_file(tmp_path: Path) -> None:
     assert td.load_run(f).summary()["steps"] == 25_000
 
 
+@pytest.mark.slow
 def test_plot_writes_the_papers_figures(tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
     out = tmp_path / "figs"

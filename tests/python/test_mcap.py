@@ -137,6 +137,7 @@ def test_scene_colour_follows_temperature(logged) -> None:
     assert hot.g > 0.8 and hot.r > 0.8 and hot.b < 0.3
 
 
+@pytest.mark.slow
 def test_energy_validates_against_its_jsonschema(logged) -> None:
     path, run = logged
     f, r = reader(path)

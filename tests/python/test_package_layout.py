@@ -204,12 +204,3 @@ def test_commands_start_outside_the_repository(command: List[str], tmp_path: Pat
     assert p.returncode == 0, p.stderr
     assert "--out" in p.stdout
     assert "docs/STABILITY.md" not in p.stdout
-
-
-@pytest.mark.slow
-def test_stress_quick_writes_where_told_outside_the_repository(tmp_path: Path) -> None:
-    p = _outside("stress", "--quick", "--long-steps", "2000", "--no-plots", "--out", "report.md",
-                 tmp_path=tmp_path, timeout=900)
-    assert p.returncode == 0, p.stderr
-    assert (tmp_path / "report.md").read_text().startswith("# Numerical stability and hardening")
-    assert sorted(f.name for f in tmp_path.iterdir()) == ["report.md"]

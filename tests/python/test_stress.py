@@ -147,6 +147,25 @@ def test_report_is_written_whole(quick, tmp_path):
     assert "| nan" not in text.lower() and " nan |" not in text.lower()
 
 
+def test_cli_prints_the_report_or_writes_it_where_told(quick, tmp_path, monkeypatch, capsys):
+    """`thermodem stress` from outside the repository: the report on stdout without --out;
+    with --out only that file and its figures' directory, nothing else."""
+    from thermodem import cli
+
+    monkeypatch.setattr(stress, "run_suite", lambda **kw: quick)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["stress"]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("# Numerical stability and hardening") and "## Bad input" in printed
+    assert list(tmp_path.iterdir()) == []
+    assert cli.main(["stress", "--no-plots", "--out", "report.md"]) == 0
+    assert capsys.readouterr().out == "wrote report.md\n"
+    assert (tmp_path / "report.md").read_text() == printed
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["report.md"]
+    assert cli.main(["stress", "--img", "figs"]) == 1  # figures need a report to link them from
+    assert "--img needs --out" in capsys.readouterr().err
+
+
 def test_numerical_error_names_particle_time_and_quantity():
     scene = td.Scene.paper()
     with pytest.raises(td.NumericalError) as info:

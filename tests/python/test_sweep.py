@@ -427,6 +427,7 @@ def test_scene_paths_set_fields() -> None:
 # The command line
 
 
+@pytest.mark.slow
 def test_cli_sweep_writes_the_product_and_restarts(tmp_path: Path) -> None:
     args = ["sweep", str(EXAMPLES / "paper.toml"), "--vary", f"{VX}=100:300:3",
             "--vary", f"{R1}=0.02,0.019", "--dt", str(DT), "--out", str(tmp_path / "out"),
@@ -443,6 +444,7 @@ def test_cli_sweep_writes_the_product_and_restarts(tmp_path: Path) -> None:
     assert "6 points: 6 ok, 0 failed; 6 from existing results" in r.stdout
 
 
+@pytest.mark.slow
 def test_cli_sweep_interrupted_then_restarted(tmp_path: Path) -> None:
     import signal
 
