@@ -10,15 +10,15 @@ PYTHON ?= python3
 VENV ?= .venv-test
 VPY := $(VENV)/bin/python
 
-.PHONY: test quick toolchain deps install cargo-test cargo-unit clippy fmt pytest pytest-quick \
+.PHONY: test quick toolchain deps install cargo-test cargo-unit clippy fmt layout pytest pytest-quick \
 	bench bench-work-precision docs-stability clean
 
-test: toolchain fmt cargo-test clippy pytest
-	@echo "make test: cargo test, clippy, rustfmt and pytest all passed"
+test: toolchain fmt layout cargo-test clippy pytest
+	@echo "make test: rustfmt, the layout checks, cargo test, clippy and pytest all passed"
 
 # The developer loop: the Rust unit tests (no integration tests) and the pytest tests not marked
 # `slow` (pyproject.toml: [tool.pytest.ini_options] markers), against the installed package.
-quick: toolchain cargo-unit pytest-quick
+quick: toolchain layout cargo-unit pytest-quick
 	@echo "make quick: Rust unit tests and the fast pytest subset passed (make test runs everything)"
 
 toolchain:
@@ -53,6 +53,15 @@ cargo-test: toolchain
 
 cargo-unit: toolchain
 	cargo test --workspace --lib
+
+# The code's layout (docs/ARCHITECTURE.md): the core's modules depend one way, crates/py and
+# the Python package have no import cycle, and no file or function of the core is over its
+# size unless ARCHITECTURE.md names it. The self-test plants back-imports and checks that they
+# are caught.
+layout: toolchain
+	$(PYTHON) tools/check_layers.py
+	$(PYTHON) tools/check_layers.py --self-test
+	$(PYTHON) tools/check_sizes.py
 
 clippy: toolchain
 	cargo clippy --workspace --all-targets -- -D warnings

@@ -1,6 +1,7 @@
-//! Event-driven integration (issue: accuracy per unit cost). References are the independent
-//! scipy DOP853 solutions with event restarts at rtol = 1e-13 in `benches/peers/reference.json`
-//! (`python benches/peers/model_ref.py`), agreeing with Radau and a 1-D quadrature to ~1e-13.
+//! Event-driven integration: accuracy per unit cost. References are the independent scipy
+//! DOP853 solutions with event restarts at rtol = 1e-13 in
+//! `python/thermodem/data/reference.json` (made by `python benches/peers/model_ref.py`),
+//! agreeing with Radau and a 1-D quadrature to ~1e-13.
 
 use proptest::prelude::*;
 use thermodem::{simulate, Material, NoObserver, RunSettings, Scene, StepperKind, Summary};
