@@ -5,7 +5,7 @@ run from Rust.
     python benches/python_overhead.py [--repeats 21] [--rounds 5] [--max-ratio 1.2]
 
 Python: `td.simulate(td.Scene.paper())` (RK4, dt = 1 ns, 25 μs, a frame every 10 steps, the
-arrays returned as numpy), wall time around the call. Rust: `examples/paper_timing.rs`, the same
+arrays returned as numpy), wall time around the call. Rust: `benches/bin/paper_timing.rs`, the same
 `simulate(&Scene::paper(), ...)` into an in-memory `Recorder`, wall time around the call, built
 with `cargo build --release` (the profile the extension is built with). The two alternate in
 rounds so that both see the same machine load; each side's median over all its runs is

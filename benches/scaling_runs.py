@@ -6,7 +6,7 @@
 The criterion series (`cargo bench --bench scaling -- fcc_bed`, `scaling_table.py`) times one
 `Verlet::step` per size, one size after the other; on a shared machine whose speed drifts by
 10-30 % over minutes, the sizes then see different machines, and the max/min ratio says more
-about the drift than about the code. This script runs `examples/fcc_bed_bench` (the whole run
+about the drift than about the code. This script runs `benches/bin/fcc_bed_bench.rs` (the whole run
 loop: steps, tracking, one thread) for every size in each round, rounds alternating, and
 prints each size's median and best and the max/min ratio of the medians, so that the ratio
 compares sizes measured under the same conditions.
