@@ -417,7 +417,7 @@ def long_bounce(steps: int = 10**7, frames: int = 1000, steppers: Sequence[str] 
 
 
 def neumaier(values: np.ndarray) -> float:
-    """Neumaier's compensated sum, as `run.rs::compensated_sum` computes it."""
+    """Neumaier's compensated sum, as `observe/energy.rs::compensated_sum` computes it."""
     s = 0.0
     c = 0.0
     for x in values.tolist():
@@ -1142,32 +1142,32 @@ BUGS = [
     "| --- | --- | --- | --- |",
     "| event-driven run hung when one step covered a whole contact | `events=True` with dt ≥ the contact time: the "
     "contact switched on at its onset was toggled off again at the same instant (its gap was ≥ 0 there), and the "
-    "free flight switched it straight back on, forever | `events.rs::detect`: an active couple still closing at the "
+    "free flight switched it straight back on, forever | `run/events/contacts.rs::detect`: an active couple still closing at the "
     "step start is inside its contact; the separation is located in the step | `tests/stress.rs::events_step_longer_than_contact_terminates` |",
     "| event location restarted forever | two pressure peaks at V′ ≈ 0 (symmetric particles of a bed) each found "
-    "\"earlier\" than the other at the same landing point | `events.rs::locate`: after a restart that cannot move "
+    "\"earlier\" than the other at the same landing point | `run/events/locate.rs::locate`: after a restart that cannot move "
     "the landing point, every flipped event happens there together | `tests/stress.rs::bed_event_driven_terminates` |",
     "| event-driven run made no progress past the limit | Yoshida4 + events at 0.3–0.5 t_c on the 108-sphere bed, "
     "no tolerance: a couple in a sliding mode at zero gap (its contact pushes it apart, its neighbours push it "
-    "together) was switched on and off at instants 1e-19 s apart, millions of times | `events.rs` Zeno guard: after "
+    "together) was switched on and off at instants 1e-19 s apart, millions of times | `run/events/step_control.rs` Zeno guard: after "
     "64 steps in a row cut to < 1e-9 of their length, the couples doing it are held in their state until a step of "
     "normal length is taken | `tests/stress.rs::event_chatter_at_zero_gap_terminates` |",
     "| Verlet and Yoshida4's automatic dt past their limit on pre-compressed beds | at `auto_dt` a pre-compressed "
     "bed in a box exceeded the default energy tolerance (force jumps at onsets under pressure, a first-order error "
-    "per onset) | `run.rs::auto_dt_for`: dt/10 and dt/20 for them on scenes that may start compressed | "
+    "per onset) | `run/step_size.rs::auto_dt_for`: dt/10 and dt/20 for them on scenes that may start compressed | "
     "`tests/stress.rs::auto_dt_for_symplectic_steppers_on_a_precompressed_bed` |",
     "| spheres passed through each other silently | a fixed dt longer than r/|v| jumped two approaching spheres past "
-    "each other between two evaluations: perfect energy balance, no contact, a wrong result | `run.rs::check_step_length`: "
+    "each other between two evaluations: perfect energy balance, no contact, a wrong result | `observe/guards.rs::check_step_length`: "
     "`NumericalError` (quantity `displacement`) when a step would move a particle by more than its radius | "
     "`tests/stress.rs::tunnelling_is_an_error` |",
     "| energy error of a pre-compressed bed was in joules | E0 = 0 (U = 0 at t = 0), so \"relative\" meant absolute: "
-    "too strict for centimetre spheres, blind for micrometre ones | `run.rs::energy_reference`: errors relative to "
+    "too strict for centimetre spheres, blind for micrometre ones | `observe/energy.rs::energy_reference`: errors relative to "
     "max(|E0|, K0 + W0), W0 the stored elastic energy | `tests/stress.rs::precompressed_energy_error_is_relative` |",
     "| energy-error stop named no particle | `EnergyDrift` carried only a time | it names the particle in the stiffest "
     "contact and its pressure; Python sets `particle`, `time`, `quantity` on every `NumericalError` | "
     "`tests/stress.rs::past_the_limit_errors_are_named`, `tests/python/test_stress.py` |",
     "| negative times in Yoshida4 errors | the triple jump's middle sub-step runs backwards, so a failure at t = 0 "
-    "reported t < 0 | failures inside a step report a time in [t, t + dt] (`symplectic.rs`, `events.rs`) | "
+    "reported t < 0 | failures inside a step report a time in [t, t + dt] (`stepper/symplectic.rs`, `run/events/`) | "
     "`tests/stress.rs::past_the_limit_errors_are_named` |",
     "| `dt = NaN` in event-driven energy errors and summaries | `h_prop` is NaN between contact episodes | the step "
     "just taken; the summary's dt is the given dt or the largest step taken in contact | `tests/python/test_stress.py` |",
@@ -1189,7 +1189,7 @@ OPEN = [
     "is done: keep scenes near the origin.",
     "* Symplectic steppers lose their advantage wherever forces jump: an already compressed sphere touching a "
     "new partner (dense beds) costs a first-order energy error per onset. Their automatic dt on scenes that may "
-    "start compressed is therefore 10× (Verlet) and 20× (Yoshida4) below RK4's (`run.rs::auto_dt_for`), which "
+    "start compressed is therefore 10× (Verlet) and 20× (Yoshida4) below RK4's (`run/step_size.rs::auto_dt_for`), which "
     "puts it inside their bounded range (table above) at 10–20× the steps; RK4, or event-driven runs that land "
     "on the onsets, are the cheaper choice there.",
     "* With `energy_tolerance=None`, a dt past the limit can finish with finite but wrong numbers (and negative "
@@ -1378,7 +1378,7 @@ def roundoff_md(ro: Dict[str, Any]) -> List[str]:
     out = [
         f"A 3 mm projectile at 750 m/s into a free fcc bed ({ro['n']} spheres, no walls), {ro['steps']} steps of the "
         f"automatic dt ({ro['dt']:.3g} s). The per-particle energies of 100 recorded frames are summed four ways; "
-        "the engine's own tracker uses Neumaier's compensated sum (`run.rs::compensated_sum`).",
+        "the engine's own tracker uses Neumaier's compensated sum (`observe/energy.rs::compensated_sum`).",
         "",
         "| stepper | tracked max ΔE/E | max ΔE/E from the frames (exact sum) | summation error: naive | pairwise | Neumaier | max momentum error (frames) | tracked momentum error |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -1404,7 +1404,7 @@ def roundoff_md(ro: Dict[str, Any]) -> List[str]:
         "that the engine's energy error is the integrator's alone: with E0 and every tracked energy summed "
         "the same way, a state that does not change reports exactly 0 (free flight of 10⁶ particles, "
         "Extremes), and the 1e-13–1e-15 errors of DOP853 and small-dt RK4 are not summation noise. "
-        "Momentum: pair forces cancel bitwise (`model.rs`), so the total momentum only carries the "
+        "Momentum: pair forces cancel bitwise (`model/force.rs`), so the total momentum only carries the "
         "round-off of the per-particle force sums and of p += F dt; it grows like a random walk, staying "
         "near 1e-15 of Σ|p|.",
         "",

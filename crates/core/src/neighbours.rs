@@ -27,8 +27,6 @@
 //!   (the crossover is measured by `benches/scaling.rs`, see `docs/PERFORMANCE.md`).
 
 mod cell_list;
-pub(crate) use crate::parallel::chunks as par;
-pub(crate) use crate::parallel::permuted;
 
 pub use cell_list::{CellList, DEFAULT_SKIN_FRACTION};
 

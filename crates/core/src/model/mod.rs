@@ -50,11 +50,9 @@ mod tests;
 mod volume;
 mod walls;
 
-pub(crate) use crate::parallel::in_pool;
 pub use crate::parallel::PARALLEL_MIN_PARTICLES;
 pub(crate) use dissipation::apply_dissipation;
 pub use eval::{Eval, IsentropeCache};
-#[allow(unused_imports)] // for the event-driven integrator's faults
 pub(crate) use pressure::Fault;
 
 use crate::contact::Wall;
@@ -165,7 +163,7 @@ impl Model {
         self.simd = Simd::SCALAR;
     }
 
-    /// The model's thread pool (`None`: the calling thread), for [`in_pool`] and
+    /// The model's thread pool (`None`: the calling thread), for [`parallel::in_pool`] and
     /// [`parallel::map_chunks`].
     pub(crate) fn pool(&self) -> &Option<Arc<rayon::ThreadPool>> {
         &self.pool

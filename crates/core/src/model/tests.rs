@@ -47,7 +47,7 @@ fn the_fused_passes_give_the_separate_passes_values() {
                 .relabel()
                 .expect("an fcc bed is not generated in cell order");
             assert!(model.search().lists().identity);
-            let perm = |v: &mut Vec<Vector3<f64>>| *v = neighbours::permuted(v, &order);
+            let perm = |v: &mut Vec<Vector3<f64>>| *v = crate::state::permuted(v, &order);
             perm(&mut pos);
             perm(&mut mom);
             ev.permute(&order);

@@ -17,8 +17,8 @@
 //! their distance by more than a skin, so every pair now closer than r_i + r_j is still in
 //! the lists; beyond it the lists are rebuilt.
 
-use super::par;
 use super::{geometric_cmp, to_u32, NeighbourLists, NeighbourSearch};
+use crate::parallel::chunks as par;
 use nalgebra::Vector3;
 
 /// Default skin as a fraction of the largest contact range 2 r_max. A thicker skin means
@@ -321,7 +321,7 @@ impl NeighbourSearch for CellList {
     }
     fn relabel_as_slots(&mut self) -> Option<Vec<u32>> {
         let order = self.lists.relabel_as_slots()?;
-        self.x_build = super::permuted(&self.x_build, &order);
+        self.x_build = crate::state::permuted(&self.x_build, &order);
         Some(order)
     }
 }

@@ -216,7 +216,7 @@ impl Tracker {
         st: &State,
         props: &Properties,
     ) {
-        self.inv_heat = crate::neighbours::permuted(&self.inv_heat, order);
+        self.inv_heat = crate::state::permuted(&self.inv_heat, order);
         let (energy, momentum) = Tracker::sums(st, props);
         let b = &mut self.base;
         *b = ErrorBase {

@@ -1,14 +1,13 @@
 //! Parallel work that gives the same bits for any thread count: the chunked loops
 //! ([`chunks`]), the thread pool's scheduling ([`in_pool`], [`map_chunks`]), and the
-//! renumbering of per-particle arrays ([`permuted`]).
+//! gathers that renumber per-particle arrays in parallel (the sequential renumbering,
+//! [`crate::state::permuted`], sits with the state it permutes).
 //!
 //! A pool is an `Option<Arc<rayon::ThreadPool>>` (`None`: the calling thread), owned by the
 //! model ([`crate::model::Model::set_threads`]); whether a pass over `n` particles uses it is
 //! [`runs_parallel`].
 
 pub(crate) mod chunks;
-
-pub(crate) use crate::state::permuted;
 
 use rayon::ThreadPool;
 use std::sync::Arc;

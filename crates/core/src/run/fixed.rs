@@ -71,7 +71,7 @@ pub(super) fn run<S: Stepper + Send>(
     while k < n_steps {
         book.poll(observer, k, t)?;
         // The steps up to the next recorded frame, or [`BATCH_TIME`] of them, in one go on the
-        // model's pool (`model::in_pool`): the stepping thread hands the passes to the pool's
+        // model's pool (`parallel::in_pool`): the stepping thread hands the passes to the pool's
         // threads once per batch rather than once per pass. Observers are called between
         // batches, on the calling thread.
         let until = (k / record_every + 1)
@@ -79,7 +79,7 @@ pub(super) fn run<S: Stepper + Send>(
             .min(n_steps);
         let (st_ref, ev_ref, model_ref) = (&mut st, &mut ev, &mut model);
         let (stepper_ref, book_ref) = (&mut stepper, &mut book);
-        let batch = crate::model::in_pool(&pool, || -> Result<(u64, f64, Energy)> {
+        let batch = crate::parallel::in_pool(&pool, || -> Result<(u64, f64, Energy)> {
             let started = std::time::Instant::now();
             let (mut k, mut t) = (k, t);
             loop {

@@ -30,7 +30,7 @@ impl Relabelling {
         self.props.permute(order);
         self.original = Some(match &self.original {
             None => order.to_vec(),
-            Some(original) => crate::neighbours::permuted(original, order),
+            Some(original) => crate::state::permuted(original, order),
         });
     }
 

@@ -42,7 +42,7 @@ impl Kdk {
 
     /// Renumbers the buffers that carry over between steps: new particle k is old `order[k]`.
     fn relabel(&mut self, order: &[u32]) {
-        self.v_old = crate::neighbours::permuted(&self.v_old, order);
+        self.v_old = crate::state::permuted(&self.v_old, order);
         self.cold.permute(order);
     }
 
