@@ -6,7 +6,7 @@ use crate::scene::{rest_volume, Scene};
 use nalgebra::Vector3;
 
 /// The canonical state: positions c, momenta p and internal energies U.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct State {
     /// Centre positions c [m].
     pub position: Vec<Vector3<f64>>,
@@ -14,6 +14,24 @@ pub struct State {
     pub momentum: Vec<Vector3<f64>>,
     /// Internal energies U [J], zero in the reference state.
     pub internal_energy: Vec<f64>,
+}
+
+impl Clone for State {
+    fn clone(&self) -> Self {
+        State {
+            position: self.position.clone(),
+            momentum: self.momentum.clone(),
+            internal_energy: self.internal_energy.clone(),
+        }
+    }
+
+    /// Field by field, so that a copy into a state of the same size allocates nothing (the
+    /// derived `clone_from` allocates every array anew).
+    fn clone_from(&mut self, src: &Self) {
+        self.position.clone_from(&src.position);
+        self.momentum.clone_from(&src.momentum);
+        self.internal_energy.clone_from(&src.internal_energy);
+    }
 }
 
 /// Per-particle constants derived from the scene.

@@ -5,8 +5,9 @@ use crate::simd::isentrope::CachedCold;
 use crate::state::{permuted, Properties};
 use nalgebra::Vector3;
 
-/// Results of one evaluation of the right-hand side, reused across steps (no allocation).
-#[derive(Debug, Clone, Default)]
+/// Results of one evaluation of the right-hand side, reused across steps (no allocation;
+/// `clone_from` copies into the existing buffers).
+#[derive(Debug, Default)]
 pub struct Eval {
     /// Current (contact) volume V [m³].
     pub volume: Vec<f64>,
@@ -24,6 +25,27 @@ pub struct Eval {
     pub particles_in_contact: usize,
     /// Viscous pressure q [Pa] of the optional dissipation (zero when off or in expansion).
     pub viscous: Vec<f64>,
+}
+
+impl Clone for Eval {
+    fn clone(&self) -> Self {
+        let mut copy = Eval::default();
+        copy.clone_from(self);
+        copy
+    }
+
+    /// Field by field, so that a copy into buffers of the right size allocates nothing (the
+    /// derived `clone_from` allocates every buffer anew: the event-driven symplectic step
+    /// copies its start state once per step).
+    fn clone_from(&mut self, src: &Self) {
+        self.volume.clone_from(&src.volume);
+        self.pressure.clone_from(&src.pressure);
+        self.force.clone_from(&src.force);
+        self.volume_rate.clone_from(&src.volume_rate);
+        self.contacts.clone_from(&src.contacts);
+        self.particles_in_contact = src.particles_in_contact;
+        self.viscous.clone_from(&src.viscous);
+    }
 }
 
 impl Eval {
