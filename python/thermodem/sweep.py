@@ -25,7 +25,9 @@ import logging
 import math
 import os
 import re
+import signal
 import sys
+import threading
 import time
 import uuid
 import warnings
@@ -864,6 +866,32 @@ def auto_batch_size(n_points: int, n_threads: int) -> int:
     return max(1, min(16, n_points // (8 * max(1, n_threads))))
 
 
+@contextlib.contextmanager
+def _sigint_latch() -> Iterator[Callable[[], bool]]:
+    """Yields a function that says whether Ctrl-C came while the block ran. Python raises the
+    KeyboardInterrupt of a SIGINT in whatever code the main thread runs at that moment; when that
+    is a finaliser or a callback (a dask future released, a weakref collected), Python prints
+    "Exception ignored" and drops it, and the sweep would go on to the end and exit 0. The latch
+    remembers the signal so the result loop raises it at the next result. A handler the user
+    installed (anything but Python's default) is left alone, as is a sweep run off the main
+    thread, where no signal handler runs."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield lambda: False
+        return
+    hit = [False]
+
+    def handler(signum: int, frame: Any) -> None:
+        hit[0] = True
+        signal.default_int_handler(signum, frame)
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: hit[0]
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def _compute(
     scene_fn: Callable[..., Scene],
     points: List[Dict[str, Any]],
@@ -928,21 +956,26 @@ def _compute(
         )
         batch_of = {f.key: b for f, b in zip(futures, batches)}
         try:
-            for fut in as_completed(futures, loop=c.loop):
-                batch = batch_of[fut.key]
-                try:
-                    got = fut.result()
-                except Exception as e:  # the task itself failed on the cluster (e.g. KilledWorker)
-                    err = {
-                        "status": "error", "error": one_line(e), "error_type": type(e).__name__,
-                        "summary": None, "log": None,
-                    }
-                    for k in batch:  # not the points' own failure: a restart tries them again
-                        store(k, err, persist=False)
-                else:
-                    for k, res in zip(batch, got):
-                        store(k, res, persist=True)
-                fut.release()
+            with _sigint_latch() as interrupted:
+                for fut in as_completed(futures, loop=c.loop):
+                    if interrupted():
+                        raise KeyboardInterrupt
+                    batch = batch_of[fut.key]
+                    try:
+                        got = fut.result()
+                    except Exception as e:  # the task itself failed on the cluster (e.g. KilledWorker)
+                        err = {
+                            "status": "error", "error": one_line(e), "error_type": type(e).__name__,
+                            "summary": None, "log": None,
+                        }
+                        for k in batch:  # not the points' own failure: a restart tries them again
+                            store(k, err, persist=False)
+                    else:
+                        for k, res in zip(batch, got):
+                            store(k, res, persist=True)
+                    fut.release()
+                if interrupted():
+                    raise KeyboardInterrupt
         except BaseException:
             c.cancel(futures)
             raise

@@ -467,12 +467,36 @@ def test_cli_sweep_interrupted_then_restarted(tmp_path: Path) -> None:
         if p.poll() is None:
             p.kill()
             p.wait()
-    assert p.returncode == 130 and "interrupted" in err
     done = len(list(out.glob("point-*.json")))
+    assert p.returncode == 130 and "interrupted" in err, (p.returncode, done, err[-2000:])
     assert 20 <= done < 120 and not list(out.glob(".*partial*"))
     r = cli(*args, timeout=120)
     assert r.returncode == 0, r.stderr
     assert f"120 points: 120 ok, 0 failed; {done} from existing results" in r.stdout
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the drop itself
+def test_sigint_latch_remembers_an_interrupt_python_dropped() -> None:
+    # A KeyboardInterrupt raised inside a finaliser is printed and dropped by Python; the
+    # sweep's result loop asks the latch, so Ctrl-C still stops it.
+    import gc
+    import signal
+
+    from thermodem.sweep import _sigint_latch
+
+    class Finalised:
+        def __del__(self) -> None:
+            signal.raise_signal(signal.SIGINT)
+
+    with _sigint_latch() as interrupted:
+        assert not interrupted()
+        try:
+            Finalised()
+            gc.collect()
+        except KeyboardInterrupt:
+            pass
+        assert interrupted()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_cli_sweep_bad_input() -> None:
