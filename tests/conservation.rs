@@ -20,6 +20,7 @@ fn soft() -> Material {
         specific_heat: 900.0,
         source: None,
         dissipation: None,
+        ..Material::steel_4340()
     }
 }
 

@@ -262,6 +262,8 @@ fn memory_child() {
     let energy = Energy {
         kinetic: 1.0,
         internal: 0.0,
+        rotational: 0.0,
+        tangential: 0.0,
         total: 1.0,
         relative_error: 0.0,
     };

@@ -2,6 +2,7 @@
 //! structure-of-arrays so that every pass streams through contiguous memory.
 
 use crate::eos::MieGruneisen;
+use crate::rotation::Rotation;
 use crate::scene::{rest_volume, Scene};
 use nalgebra::Vector3;
 
@@ -14,6 +15,9 @@ pub struct State {
     pub momentum: Vec<Vector3<f64>>,
     /// Internal energies U [J], zero in the reference state.
     pub internal_energy: Vec<f64>,
+    /// Spins, orientations and tangential springs: `None` in a scene without friction or
+    /// spin, which then carries and costs nothing of them.
+    pub rotation: Option<Box<Rotation>>,
 }
 
 impl Clone for State {
@@ -22,6 +26,7 @@ impl Clone for State {
             position: self.position.clone(),
             momentum: self.momentum.clone(),
             internal_energy: self.internal_energy.clone(),
+            rotation: self.rotation.clone(),
         }
     }
 
@@ -31,6 +36,7 @@ impl Clone for State {
         self.position.clone_from(&src.position);
         self.momentum.clone_from(&src.momentum);
         self.internal_energy.clone_from(&src.internal_energy);
+        self.rotation.clone_from(&src.rotation);
     }
 }
 
@@ -130,6 +136,7 @@ impl State {
                 .map(|(v, m)| v * *m)
                 .collect(),
             internal_energy: vec![0.0; scene.len()],
+            rotation: None,
         }
     }
 
@@ -139,6 +146,7 @@ impl State {
             position: vec![Vector3::zeros(); n],
             momentum: vec![Vector3::zeros(); n],
             internal_energy: vec![0.0; n],
+            rotation: None,
         }
     }
 
@@ -148,6 +156,9 @@ impl State {
         self.position = permuted(&self.position, order);
         self.momentum = permuted(&self.momentum, order);
         self.internal_energy = permuted(&self.internal_energy, order);
+        if let Some(r) = &mut self.rotation {
+            r.permute(order);
+        }
     }
 
     /// Number of particles.

@@ -76,6 +76,8 @@ mod tests {
             let e = Energy {
                 kinetic: x,
                 internal: y,
+                rotational: 0.0,
+                tangential: 0.0,
                 total: x + y,
                 relative_error: y.abs(),
             };

@@ -101,6 +101,8 @@ pub struct Model {
     threads: usize,
     /// Set by [`Model::relabel`].
     renumbered: bool,
+    /// The tangential law, for a scene with friction or spin ([`crate::friction`]).
+    friction: Option<crate::friction::Friction>,
 }
 
 impl Model {
@@ -130,6 +132,7 @@ impl Model {
             pool: None,
             threads: 1,
             renumbered: false,
+            friction: None,
         }
     }
 
@@ -244,6 +247,16 @@ impl Model {
         self.props.permute(&order);
         self.renumbered = true;
         Some(order)
+    }
+
+    /// Sets the tangential law ([`crate::friction::Friction::of_scene`]).
+    pub fn set_friction(&mut self, friction: Option<crate::friction::Friction>) {
+        self.friction = friction;
+    }
+
+    /// The tangential law, when the scene has friction or spin.
+    pub fn friction(&self) -> Option<&crate::friction::Friction> {
+        self.friction.as_ref()
     }
 
     /// Whether [`Model::relabel`] has renumbered the particles: then they are no longer in

@@ -17,10 +17,22 @@ pub struct Energy {
     pub kinetic: f64,
     /// Σ U [J].
     pub internal: f64,
-    /// kinetic + internal [J].
+    /// Σ ½ I ω² [J] (0 without rotation).
+    pub rotational: f64,
+    /// Σ ½ k_t |ξ|², the energy stored in the tangential springs [J] (0 without friction).
+    pub tangential: f64,
+    /// kinetic + rotational + internal + tangential [J].
     pub total: f64,
     /// |total - E0| / E_ref, with E_ref = max(|E0|, K0 + W0) (see [`energy_reference`]).
     pub relative_error: f64,
+}
+
+/// The rotational and stored tangential energies of `st` (zeros without rotation).
+pub(crate) fn rotation_energies(st: &State) -> (f64, f64) {
+    match &st.rotation {
+        Some(r) => (r.rotational_energy(), r.stored),
+        None => (0.0, 0.0),
+    }
 }
 
 /// Neumaier's compensated sum, so the energy bookkeeping does not add its own round-off.
@@ -95,10 +107,13 @@ pub(crate) fn energy(st: &State, props: &Properties) -> Energy {
             compensated_sum(chunks().map(internal_of)),
         )
     };
-    let total = kinetic + internal;
+    let (rotational, tangential) = rotation_energies(st);
+    let total = kinetic + internal + rotational + tangential;
     Energy {
         kinetic,
         internal,
+        rotational,
+        tangential,
         total,
         relative_error: 0.0,
     }

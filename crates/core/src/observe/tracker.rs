@@ -1,7 +1,9 @@
 //! [`Tracker`]: per-step tracking of peaks, contact times and conservation errors, in one
 //! sweep over the particles.
 
-use super::energy::{compensated_sum, energy, energy_reference, neumaier_add, total_momentum};
+use super::energy::{
+    compensated_sum, energy, energy_reference, neumaier_add, rotation_energies, total_momentum,
+};
 use super::energy::{Energy, TRACK_CHUNK};
 use super::guards::{check_finite, check_step_length};
 use super::Summary;
@@ -340,10 +342,13 @@ impl Tracker {
         self.peak_density = peak_d;
         self.max_temperature = max_t;
         self.max_temperature_rise = max_rise;
-        let total = kinetic + internal;
+        let (rotational, tangential) = rotation_energies(st);
+        let total = kinetic + internal + rotational + tangential;
         let e = Energy {
             kinetic,
             internal,
+            rotational,
+            tangential,
             total,
             relative_error: self.energy_error(total),
         };

@@ -30,10 +30,11 @@ impl<'s> Book<'s> {
     /// The initial state of `scene` for `model` (in the scene's numbering) and an empty
     /// evaluation.
     pub(super) fn initial_state(scene: &Scene, model: &Model) -> (State, Eval) {
-        (
-            State::from_scene(scene, &model.props),
-            Eval::new(&model.props),
-        )
+        let mut st = State::from_scene(scene, &model.props);
+        if model.friction().is_some() {
+            st.rotation = Some(Box::new(crate::rotation::Rotation::from_scene(scene)));
+        }
+        (st, Eval::new(&model.props))
     }
 
     /// The outcome of the first evaluation, after the initial-overlap check: an overlap the

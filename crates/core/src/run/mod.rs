@@ -75,7 +75,25 @@ pub fn simulate_with(
     let outcome = (|| {
         settings.validate()?;
         check_model(scene, &model)?;
-        match Plan::of(settings) {
+        let mut model = model;
+        let plan = Plan::of(settings);
+        let friction = crate::friction::Friction::of_scene(scene)?;
+        if friction.is_some() && !matches!(plan, Plan::FixedVerlet | Plan::FixedYoshida4) {
+            let what = if settings.event_driven() {
+                format!("{} with events", settings.stepper)
+            } else {
+                settings.stepper.to_string()
+            };
+            return Err(Error::invalid(
+                "run.stepper",
+                what,
+                "a scene with friction or spin runs with verlet or yoshida4 at a fixed step \
+                 (events = false): the tangential springs are carried by the symplectic \
+                 steppers only",
+            ));
+        }
+        model.set_friction(friction);
+        match plan {
             Plan::Events => events::run_events(scene, settings, model, observer),
             Plan::FixedRk4 => fixed::run::<Rk4>(scene, settings, model, observer),
             Plan::FixedVerlet => fixed::run::<Verlet>(scene, settings, model, observer),

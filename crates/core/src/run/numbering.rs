@@ -64,6 +64,16 @@ impl Relabelling {
             position: back(&st.position, original),
             momentum: back(&st.momentum, original),
             internal_energy: back(&st.internal_energy, original),
+            rotation: st.rotation.as_ref().map(|r| {
+                // Scene particle i is current particle k with original[k] = i.
+                let mut inverse = vec![0u32; original.len()];
+                for (k, &i) in original.iter().enumerate() {
+                    inverse[i as usize] = k as u32;
+                }
+                let mut r = r.clone();
+                r.permute(&inverse);
+                r
+            }),
         };
         let eval = Eval {
             volume: back(&ev.volume, original),

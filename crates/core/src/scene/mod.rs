@@ -14,6 +14,7 @@ use nalgebra::{Unit, Vector3};
 
 pub mod builders;
 mod file;
+mod friction;
 
 /// A fully validated scene. Particle data are held as structure-of-arrays.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,6 +26,12 @@ pub struct Scene {
     pub(crate) material: Vec<u32>,
     pub(crate) temperature: Vec<f64>,
     walls: Vec<Wall>,
+    /// Initial angular velocities [rad/s]: empty when every particle starts without spin.
+    pub(crate) angular_velocity: Vec<Vector3<f64>>,
+    /// Coulomb coefficient of each wall: empty when every wall is frictionless.
+    pub(crate) wall_friction: Vec<f64>,
+    /// Coulomb coefficients given per material pair (indices into `materials`).
+    pub(crate) pair_friction: Vec<(u32, u32, f64)>,
     /// Permit particles to overlap at t = 0 (start pre-compressed).
     pub allow_initial_overlap: bool,
     /// Default run settings stored with the scene (overridable per run).
@@ -51,6 +58,9 @@ impl Scene {
             material: Vec::new(),
             temperature: Vec::new(),
             walls: Vec::new(),
+            angular_velocity: Vec::new(),
+            wall_friction: Vec::new(),
+            pair_friction: Vec::new(),
             allow_initial_overlap: false,
             run: RunSettings::default(),
         }

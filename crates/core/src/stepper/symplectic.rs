@@ -20,6 +20,7 @@
 
 use super::{Stepper, StepperKind};
 use crate::error::Result;
+use crate::friction::{tangential_pass, PassInput, PassOutput};
 use crate::model::{Eval, IsentropeCache, Model};
 use crate::state::State;
 
@@ -66,6 +67,7 @@ impl Kdk {
         ) {
             model.pressures(&st.internal_energy, t, ev)?;
             model.forces(&st.position, &st.momentum, false, ev);
+            add_tangential(st, ev);
         }
         Ok(())
     }
@@ -81,6 +83,9 @@ impl Kdk {
         h: f64,
     ) -> Result<()> {
         let half = 0.5 * h;
+        if let Some(r) = &mut st.rotation {
+            r.kick(half);
+        }
         // The volumes before the drift; the volume pass overwrites every entry of `ev.volume`.
         std::mem::swap(&mut self.v_old, &mut ev.volume);
         // The forces are the drift's input; the volume pass does not touch them.
@@ -98,8 +103,67 @@ impl Kdk {
             t_report,
             ev,
         )?;
+        if st.rotation.is_some() {
+            tangential(model, st, ev, h, t_report)?;
+        }
         model.kick(&mut st.momentum, &ev.force, half);
+        if let Some(r) = &mut st.rotation {
+            r.kick(half);
+        }
         Ok(())
+    }
+}
+
+/// The frictional part of a sub-step, after the drift and the normal forces at the new
+/// positions (`docs/MODEL.md` §Friction): the orientations turn by ω h, the springs move by
+/// the contact points' relative tangential displacement h v_t and are held to the Coulomb
+/// limit, whose heat goes into U (then the pressures and normal forces are refreshed for the
+/// new U); the tangential forces and torques are added for the closing kick.
+fn tangential(model: &mut Model, st: &mut State, ev: &mut Eval, h: f64, t: f64) -> Result<()> {
+    let Some(rot) = st.rotation.as_deref_mut() else {
+        return Ok(());
+    };
+    rot.rotate(h);
+    if let Some(friction) = model.friction() {
+        let input = PassInput {
+            position: &st.position,
+            momentum: &st.momentum,
+            angular_velocity: &rot.angular_velocity,
+            pressure: &ev.pressure,
+            viscous: &ev.viscous,
+            lists: model.search().lists(),
+            walls: model.walls(),
+            props: &model.props,
+        };
+        let out = PassOutput {
+            force: &mut rot.force,
+            torque: &mut rot.torque,
+        };
+        let e = tangential_pass(
+            friction,
+            &mut rot.springs,
+            &input,
+            Some(h),
+            &mut st.internal_energy,
+            out,
+        );
+        rot.stored = e.stored;
+        rot.heat += e.heat;
+        if e.heat > 0.0 {
+            model.pressures(&st.internal_energy, t, ev)?;
+            model.forces(&st.position, &st.momentum, false, ev);
+        }
+    }
+    add_tangential(st, ev);
+    Ok(())
+}
+
+/// Adds the tangential forces of the current state to the normal ones in `ev`.
+fn add_tangential(st: &State, ev: &mut Eval) {
+    if let Some(r) = &st.rotation {
+        for (f, t) in ev.force.iter_mut().zip(&r.force) {
+            *f += t;
+        }
     }
 }
 

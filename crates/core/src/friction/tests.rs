@@ -1,0 +1,270 @@
+//! Rotation and friction against Coulomb's impulse theory and the energy budget.
+
+use crate::error::Result;
+use crate::material::Material;
+use crate::observe::{Frame, Observer};
+use crate::scene::Scene;
+use crate::settings::{RunSettings, StepperKind};
+use crate::state::State;
+use nalgebra::Vector3;
+
+/// Steel 4340 with a shear modulus and Poisson's ratio (test data: G0 = 77 GPa, Steinberg's
+/// strength table; ν = 0.29) and a friction coefficient.
+fn steel(mu: f64) -> Material {
+    Material {
+        name: format!("steel-mu{mu}"),
+        shear_modulus: Some(77e9),
+        poisson_ratio: Some(0.29),
+        friction: mu,
+        ..Material::steel_4340()
+    }
+}
+
+/// Keeps every frame's state and energy.
+#[derive(Default)]
+struct Frames {
+    states: Vec<(f64, State, crate::observe::Energy)>,
+}
+
+impl Observer for Frames {
+    fn frame(&mut self, f: &Frame<'_>) -> Result<()> {
+        self.states.push((f.time, f.state.clone(), f.energy));
+        Ok(())
+    }
+}
+
+fn run(scene: &Scene, stepper: StepperKind, dt: f64, t_end: f64, every: u64) -> Frames {
+    let settings = RunSettings {
+        stepper,
+        dt: Some(dt),
+        t_end,
+        record_every: every,
+        ..RunSettings::default()
+    };
+    let mut frames = Frames::default();
+    crate::simulate(scene, &settings, &mut frames).unwrap();
+    frames
+}
+
+/// A sphere of radius r hits a wall at z = 0 with normal speed vn and tangential speed vt.
+fn oblique_at_wall(mu: f64, vn: f64, vt: f64) -> Scene {
+    let r = 0.01;
+    let mut s = Scene::new();
+    s.add_particle([0.0, 0.0, r + 1e-7], [vt, 0.0, -vn], r, &steel(mu), 298.15)
+        .unwrap();
+    s.add_wall([0.0; 3], [0.0, 0.0, 1.0]).unwrap();
+    s.set_wall_friction(0, mu).unwrap();
+    s
+}
+
+/// Gross sliding at a wall: Δv_t = μ(1+e) v_n and ω' r = (5/2) μ (1+e) v_n (Coulomb's
+/// impulse theory for a solid sphere), for incidence angles past tan θ = (7/2) μ (1+e),
+/// with e the run's own normal restitution.
+#[test]
+fn gross_sliding_at_a_wall_follows_coulombs_impulse_law() {
+    let (mu, vn, r) = (0.1, 10.0, 0.01);
+    for tan_theta in [1.0, 2.0, 4.0, 8.0] {
+        let vt = vn * tan_theta;
+        let f = run(
+            &oblique_at_wall(mu, vn, vt),
+            StepperKind::Verlet,
+            1e-10,
+            4e-6,
+            40000,
+        );
+        let (_, end, _) = f.states.last().unwrap();
+        let m = steel(mu).density * crate::scene::rest_volume(r);
+        let v = end.momentum[0] / m;
+        let w = end.rotation.as_ref().unwrap().angular_velocity[0];
+        assert!(v.z > 0.0, "the sphere must have left the wall: {v}");
+        let e = v.z / vn;
+        let want = mu * (1.0 + e) * vn;
+        let dvt = vt - v.x;
+        // The friction force −x at the contact point below the centre spins the sphere
+        // about +y.
+        let spin = w.y * r;
+        let (err_v, err_w) = ((dvt / want - 1.0).abs(), (spin / (2.5 * want) - 1.0).abs());
+        println!(
+            "tan θ = {tan_theta}: e = {e:.6}, Δv_t/μ(1+e)v_n = {:.6}, ω r/(5/2 μ(1+e)v_n) = {:.6}",
+            dvt / want,
+            spin / (2.5 * want)
+        );
+        assert!(
+            err_v < 1e-3 && err_w < 1e-3,
+            "tan θ = {tan_theta}: {err_v:e}, {err_w:e}"
+        );
+    }
+}
+
+/// Gross sliding of two unequal spheres: the tangential impulse is μ times the normal one,
+/// J_t = μ (1+e) m* v_n with m* = m1 m2/(m1 + m2), so sphere 1 loses Δv_t = J_t/m1 and spins
+/// up to ω1 = J_t r1/I1 = 5 J_t/(2 m1 r1), sphere 2 to ω2 = 5 J_t/(2 m2 r2).
+#[test]
+fn gross_sliding_of_two_unequal_spheres_follows_coulombs_impulse_law() {
+    let (mu, vn, vt) = (0.05, 1.0, 2.0);
+    let (r1, r2) = (0.01, 0.015);
+    let mut s = Scene::new();
+    let mat = steel(mu);
+    s.add_particle(
+        [-(r1 + r2) - 1e-8, 0.0, 0.0],
+        [vn, vt, 0.0],
+        r1,
+        &mat,
+        298.15,
+    )
+    .unwrap();
+    s.add_particle([0.0, 0.0, 0.0], [0.0; 3], r2, &mat, 298.15)
+        .unwrap();
+    let f = run(&s, StepperKind::Verlet, 1e-10, 1.2e-5, 100);
+    let (m1, m2) = (s.mass(0), s.mass(1));
+    let m_star = m1 * m2 / (m1 + m2);
+    // The contact frame at the closest approach: the normal turns by a few 1e-4 rad during
+    // the contact as the spheres slide past each other, and its mean is the normal there to
+    // second order.
+    let (_, mid, _) = f
+        .states
+        .iter()
+        .min_by(|a, b| {
+            let d = |st: &State| (st.position[0] - st.position[1]).norm();
+            d(&a.1).total_cmp(&d(&b.1))
+        })
+        .unwrap();
+    let n = (mid.position[1] - mid.position[0]).normalize();
+    let (_, start, _) = &f.states[0];
+    let (_, end, _) = f.states.last().unwrap();
+    let dp1 = end.momentum[0] - start.momentum[0];
+    let tangential = |v: Vector3<f64>| v - n * n.dot(&v);
+    let v_rel0 = start.momentum[0] / m1 - start.momentum[1] / m2;
+    let v_rel1 = end.momentum[0] / m1 - end.momentum[1] / m2;
+    let vn0 = v_rel0.dot(&n);
+    let e = -v_rel1.dot(&n) / vn0;
+    let j_n = (1.0 + e) * m_star * vn0;
+    let j_t = mu * j_n;
+    let rot = end.rotation.as_ref().unwrap();
+    let (w1, w2) = (
+        rot.angular_velocity[0].norm(),
+        rot.angular_velocity[1].norm(),
+    );
+    let checks = [
+        ("J_n", -dp1.dot(&n) / j_n),
+        ("Δv1_t", tangential(dp1).norm() / m1 / (j_t / m1)),
+        ("v2_t", tangential(end.momentum[1]).norm() / m2 / (j_t / m2)),
+        ("ω1", w1 / (5.0 * j_t / (2.0 * m1 * r1))),
+        ("ω2", w2 / (5.0 * j_t / (2.0 * m2 * r2))),
+    ];
+    println!("e = {e:.6}: {checks:?}");
+    for (what, ratio) in checks {
+        assert!((ratio - 1.0).abs() < 1e-3, "{what}: {ratio}");
+    }
+}
+
+/// Over a frictional oblique impact the budget kinetic + rotational + internal + stored
+/// tangential energy holds, the slip's heat is in U, and angular momentum about the origin is
+/// conserved to round-off. The energy error of a sliding contact is first order in dt (the
+/// return map takes the elastic predictor's ½ k_t h² v_t² as heat each step): it halves
+/// with dt, and stays constant once the contact is over.
+#[test]
+fn frictional_impact_keeps_the_energy_budget_and_angular_momentum() {
+    let mat = steel(0.3);
+    let mut s = Scene::new();
+    s.add_particle(
+        [-0.0201, 0.004, 0.0],
+        [200.0, 0.0, 30.0],
+        0.01,
+        &mat,
+        298.15,
+    )
+    .unwrap();
+    s.add_particle([0.0, 0.0, 0.0], [-100.0, 20.0, 0.0], 0.01, &mat, 298.15)
+        .unwrap();
+    for stepper in [StepperKind::Verlet, StepperKind::Yoshida4] {
+        let mut errors = Vec::new();
+        for dt in [1e-9, 5e-10] {
+            let f = run(&s, stepper, dt, 1e-5, 10);
+            let angular = |st: &State| -> Vector3<f64> {
+                let spin = st.rotation.as_ref().unwrap().spin_momentum();
+                st.position
+                    .iter()
+                    .zip(&st.momentum)
+                    .map(|(x, p)| x.cross(p))
+                    .sum::<Vector3<f64>>()
+                    + spin
+            };
+            let (_, first, e0) = &f.states[0];
+            let l0 = angular(first);
+            let mut max_err: f64 = 0.0;
+            let mut max_l: f64 = 0.0;
+            for (_, st, e) in &f.states {
+                max_err = max_err.max(e.relative_error);
+                max_l = max_l.max((angular(st) - l0).norm() / l0.norm());
+            }
+            let (_, end, e_end) = f.states.last().unwrap();
+            let rot = end.rotation.as_ref().unwrap();
+            println!(
+                "{stepper} dt = {dt:e}: max |ΔE|/E = {max_err:.3e}, max |ΔL|/|L| = {max_l:.3e}, \
+                 heat = {:.4e} J of E0 = {:.4e} J, rotational {:.4e} J, final error {:.3e}",
+                rot.heat, e0.total, e_end.rotational, e_end.relative_error
+            );
+            assert!(rot.heat > 0.0, "the impact must slide");
+            assert!(e_end.rotational > 0.0, "the impact must spin the spheres");
+            assert!(max_l < 1e-11, "{stepper}: angular momentum error {max_l:e}");
+            errors.push(max_err);
+        }
+        let order = (errors[0] / errors[1]).log2();
+        assert!(errors[0] < 3e-6, "{stepper}: energy error {:e}", errors[0]);
+        assert!((0.8..1.3).contains(&order), "{stepper}: order {order}");
+    }
+}
+
+/// A scene without friction and spin carries no rotation at all.
+#[test]
+fn a_frictionless_scene_carries_no_rotation() {
+    let f = run(&Scene::paper(), StepperKind::Verlet, 1e-8, 1e-6, 10);
+    assert!(f.states.iter().all(|(_, st, _)| st.rotation.is_none()));
+}
+
+/// Steppers that do not carry the springs refuse a frictional scene, naming the field.
+#[test]
+fn rk4_and_event_driven_runs_refuse_friction() {
+    let s = oblique_at_wall(0.1, 10.0, 10.0);
+    for settings in [
+        RunSettings {
+            stepper: StepperKind::Rk4,
+            ..RunSettings::default()
+        },
+        RunSettings {
+            stepper: StepperKind::Verlet,
+            events: true,
+            ..RunSettings::default()
+        },
+        RunSettings {
+            stepper: StepperKind::Dop853,
+            ..RunSettings::default()
+        },
+    ] {
+        let e = crate::simulate(&s, &settings, &mut crate::NoObserver).unwrap_err();
+        assert_eq!(e.kind(), crate::ErrorKind::Scene, "{e}");
+        assert!(e.to_string().contains("run.stepper"), "{e}");
+    }
+}
+
+/// A frictional material without its shear modulus is refused, naming material and field.
+#[test]
+fn friction_without_shear_modulus_names_the_field() {
+    let mut s = Scene::new();
+    let m = Material {
+        friction: 0.2,
+        ..Material::steel_4340()
+    };
+    s.add_particle([0.0; 3], [1.0, 0.0, 0.0], 0.01, &m, 298.15)
+        .unwrap();
+    s.add_particle([0.03, 0.0, 0.0], [0.0; 3], 0.01, &m, 298.15)
+        .unwrap();
+    let settings = RunSettings {
+        stepper: StepperKind::Verlet,
+        ..RunSettings::default()
+    };
+    let e = crate::simulate(&s, &settings, &mut crate::NoObserver).unwrap_err();
+    assert!(e.to_string().contains("shear_modulus"), "{e}");
+    assert!(e.to_string().contains("steel-4340"), "{e}");
+}
