@@ -191,6 +191,12 @@ class Scene:
         """Adds a rigid plane through `point` with inward `normal`; returns its index."""
     def add_box(self, lo: _Vec3, hi: _Vec3) -> None:
         """Adds the six inward-facing walls of the box [lo, hi]."""
+    def set_angular_velocity(self, i: int, omega: _Vec3) -> None:
+        """Sets particle `i`'s initial angular velocity [rad/s]."""
+    def set_wall_friction(self, w: int, friction: float) -> None:
+        """Sets wall `w`'s Coulomb friction coefficient (0 by default)."""
+    def set_pair_friction(self, a: Material, b: Material, friction: float) -> None:
+        """Sets the Coulomb coefficient between materials `a` and `b`."""
     def auto_dt(self) -> float:
         """The automatic step [s]: t_c/2000, t_c = π r/(3 c_s0), and ≤ 1e-4 r/|v|."""
     def copy(self) -> Scene: ...

@@ -33,6 +33,16 @@ ARRAYS: Dict[str, tuple] = {
     "total_energy": ("(T,)", "J"),
 }
 
+#: Arrays of a run with friction or spin (a run without them reads zeros: identity
+#: orientations, no spin, no tangential energy or heat): name -> (axes, unit).
+ROTATION_ARRAYS: Dict[str, tuple] = {
+    "angular_velocity": ("(T, N, 3)", "rad/s"),
+    "orientation": ("(T, N, 4)", "unit quaternion (x, y, z, w)"),
+    "rotational_energy": ("(T,)", "J"),
+    "tangential_energy": ("(T,)", "J"),
+    "frictional_heat": ("(T,)", "J"),
+}
+
 #: Suffixes `simulate(..., log=PATH)` and `Run.save` write.
 LOG_FORMATS = (".npz", ".mcap")
 
@@ -101,9 +111,48 @@ class Run:
     ) -> None:
         for name in ARRAYS:
             setattr(self, name, arrays[name])
+        self._rotation = {k: arrays[k] for k in ROTATION_ARRAYS if k in arrays}
         self._summary = summary
         self.scene = scene
         self.settings = settings
+
+    @property
+    def angular_velocity(self) -> np.ndarray:
+        """Angular velocities (T, N, 3) [rad/s]."""
+        return self._rotation_array("angular_velocity")
+
+    @property
+    def orientation(self) -> np.ndarray:
+        """Orientations (T, N, 4), unit quaternions (x, y, z, w), identity at t = 0."""
+        return self._rotation_array("orientation")
+
+    @property
+    def rotational_energy(self) -> np.ndarray:
+        """Σ ½ I ω² (T,) [J]."""
+        return self._rotation_array("rotational_energy")
+
+    @property
+    def tangential_energy(self) -> np.ndarray:
+        """Energy stored in the contacts' tangential springs (T,) [J]."""
+        return self._rotation_array("tangential_energy")
+
+    @property
+    def frictional_heat(self) -> np.ndarray:
+        """Heat made by slip since t = 0, already part of `internal_energy` (T,) [J]."""
+        return self._rotation_array("frictional_heat")
+
+    def _rotation_array(self, name: str) -> np.ndarray:
+        got = self._rotation.get(name)
+        if got is not None:
+            return got
+        t, n = self.time.shape[0], self.position.shape[1]
+        if name == "angular_velocity":
+            return np.zeros((t, n, 3))
+        if name == "orientation":
+            q = np.zeros((t, n, 4))
+            q[..., 3] = 1.0
+            return q
+        return np.zeros(t)
 
     def summary(self) -> Dict[str, Any]:
         """What the run measured, tracked at every step (SI units), as a new dict.
@@ -175,6 +224,7 @@ class Run:
         scene = self.scene.copy()
         scene.run = self.settings
         payload = {k: getattr(self, k) for k in ARRAYS}
+        payload.update(self._rotation)
         payload["format"] = np.array(_NPZ_FORMAT)
         payload["version"] = np.array(_core.__version__)
         payload["summary"] = np.array(json.dumps(self._summary))
@@ -247,7 +297,7 @@ def load_run(path: PathLike) -> Run:
     if fmt != _NPZ_FORMAT:
         raise SceneError(f"{p}: not a thermodem run file (format {fmt!r}, expected {_NPZ_FORMAT!r})")
     scene = Scene.from_toml_str(str(data["scene"]))
-    arrays = {k: data[k] for k in ARRAYS}
+    arrays = {k: data[k] for k in (*ARRAYS, *ROTATION_ARRAYS) if k in data}
     return Run(arrays, json.loads(str(data["summary"])), scene, scene.run)
 
 

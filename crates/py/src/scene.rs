@@ -182,6 +182,40 @@ impl PyScene {
         self.inner.add_wall(p, n).map_err(|e| to_pyerr(py, e))
     }
 
+    /// Sets the initial angular velocity ω [rad/s] of particle `i`.
+    fn set_angular_velocity(
+        &mut self,
+        py: Python<'_>,
+        i: usize,
+        omega: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let w = vec3(py, omega, &format!("particles[{i}].angular_velocity"))?;
+        self.inner
+            .set_angular_velocity(i, w)
+            .map_err(|e| to_pyerr(py, e))
+    }
+
+    /// Sets the Coulomb friction coefficient of wall `w` (0, frictionless, by default).
+    fn set_wall_friction(&mut self, py: Python<'_>, w: usize, friction: f64) -> PyResult<()> {
+        self.inner
+            .set_wall_friction(w, friction)
+            .map_err(|e| to_pyerr(py, e))
+    }
+
+    /// Sets the Coulomb coefficient between two materials, in place of the smaller of their
+    /// own coefficients.
+    fn set_pair_friction(
+        &mut self,
+        py: Python<'_>,
+        a: &PyMaterial,
+        b: &PyMaterial,
+        friction: f64,
+    ) -> PyResult<()> {
+        self.inner
+            .set_pair_friction(&a.inner, &b.inner, friction)
+            .map_err(|e| to_pyerr(py, e))
+    }
+
     /// Adds the six walls of the axis-aligned box [lo, hi], normals pointing inwards.
     fn add_box(
         &mut self,

@@ -268,3 +268,22 @@ fn friction_without_shear_modulus_names_the_field() {
     assert!(e.to_string().contains("shear_modulus"), "{e}");
     assert!(e.to_string().contains("steel-4340"), "{e}");
 }
+
+/// Spins and wall friction round-trip through the scene file.
+#[test]
+fn spins_and_wall_friction_round_trip_through_toml() {
+    let mut s = oblique_at_wall(0.25, 10.0, 5.0);
+    s.set_angular_velocity(0, [1.0, -2.0, 3.5]).unwrap();
+    let text = s.to_toml_string();
+    assert!(text.contains("angular_velocity") && text.contains("friction = 0.25"), "{text}");
+    let back = Scene::from_toml_str(&text).unwrap();
+    assert_eq!(back.wall_friction(0), 0.25);
+    assert_eq!(back.angular_velocities()[0], Vector3::new(1.0, -2.0, 3.5));
+    // The last `friction` is the wall's (the material's comes first).
+    let at = text.rfind("friction = 0.25").unwrap();
+    let bad = format!("{}friction = -0.5{}", &text[..at], &text[at + 15..]);
+    let e = Scene::from_toml_str(&bad).unwrap_err().to_string();
+    assert!(e.contains("walls[0].friction") && e.contains("-0.5"), "{e}");
+    let e = s.set_angular_velocity(0, [f64::NAN, 0.0, 0.0]).unwrap_err().to_string();
+    assert!(e.contains("particles[0].angular_velocity[0]"), "{e}");
+}

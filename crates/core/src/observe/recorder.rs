@@ -33,6 +33,16 @@ pub struct Recorder {
     pub internal_energy_total: Vec<f64>,
     /// Total energy, T [J].
     pub total_energy: Vec<f64>,
+    /// Angular velocities, T × N × 3 [rad/s]; empty for a run without rotation.
+    pub angular_velocity: Vec<f64>,
+    /// Orientations as unit quaternions (x, y, z, w), T × N × 4; empty without rotation.
+    pub orientation: Vec<f64>,
+    /// Rotational energy Σ ½ I ω², T [J]; empty without rotation.
+    pub rotational_energy: Vec<f64>,
+    /// Energy stored in the tangential springs, T [J]; empty without rotation.
+    pub tangential_energy: Vec<f64>,
+    /// Heat made by slip since t = 0, T [J]; empty without rotation.
+    pub frictional_heat: Vec<f64>,
 }
 
 impl Recorder {
@@ -61,6 +71,15 @@ impl Observer for Recorder {
         self.kinetic_energy.push(f.energy.kinetic);
         self.internal_energy_total.push(f.energy.internal);
         self.total_energy.push(f.energy.total);
+        if let Some(r) = &f.state.rotation {
+            for (w, q) in r.angular_velocity.iter().zip(&r.orientation) {
+                self.angular_velocity.extend_from_slice(w.as_slice());
+                self.orientation.extend_from_slice(q.coords.as_slice());
+            }
+            self.rotational_energy.push(f.energy.rotational);
+            self.tangential_energy.push(f.energy.tangential);
+            self.frictional_heat.push(r.heat);
+        }
         Ok(())
     }
 }

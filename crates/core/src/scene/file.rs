@@ -33,6 +33,9 @@ pub(super) struct ParticleEntry {
     pub(super) material: String,
     #[serde(default = "default_temperature")]
     pub(super) temperature: f64,
+    /// Initial angular velocity [rad/s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) angular_velocity: Option<[f64; 3]>,
 }
 
 fn default_temperature() -> f64 {
@@ -44,6 +47,13 @@ fn default_temperature() -> f64 {
 pub(super) struct WallEntry {
     pub(super) point: [f64; 3],
     pub(super) normal: [f64; 3],
+    /// Coulomb friction coefficient (0, frictionless, by default).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub(super) friction: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl SceneFile {
@@ -86,9 +96,15 @@ impl SceneFile {
                 })?,
             };
             s.add_particle(p.position, p.velocity, p.radius, &m, p.temperature)?;
+            if let Some(w) = p.angular_velocity {
+                s.set_angular_velocity(i, w)?;
+            }
         }
         for w in self.walls {
-            s.add_wall(w.point, w.normal)?;
+            let k = s.add_wall(w.point, w.normal)?;
+            if w.friction != 0.0 {
+                s.set_wall_friction(k, w.friction)?;
+            }
         }
         Ok(s)
     }

@@ -321,14 +321,21 @@ impl Scene {
                     radius: self.radius[i],
                     material: self.materials[self.material[i] as usize].name.clone(),
                     temperature: self.temperature[i],
+                    angular_velocity: self
+                        .angular_velocity
+                        .get(i)
+                        .filter(|w| **w != Vector3::zeros())
+                        .map(|w| (*w).into()),
                 })
                 .collect(),
             walls: self
                 .walls
                 .iter()
-                .map(|w| WallEntry {
+                .enumerate()
+                .map(|(k, w)| WallEntry {
                     point: w.point.into(),
                     normal: w.normal.into_inner().into(),
+                    friction: self.wall_friction(k),
                 })
                 .collect(),
         };
