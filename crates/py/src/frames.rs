@@ -44,7 +44,10 @@ pub(crate) fn frames_into(py: Python<'_>, d: &Bound<'_, PyDict>, rec: Recorder) 
     // Rotation, only for a run that has it (`thermodem.Run` fills in zeros otherwise).
     if !rec.rotational_energy.is_empty() {
         let quat = Array3::from_shape_vec((t, n, 4), rec.orientation).map_err(shape_err)?;
-        d.set_item("angular_velocity", vec3(rec.angular_velocity)?.into_pyarray(py))?;
+        d.set_item(
+            "angular_velocity",
+            vec3(rec.angular_velocity)?.into_pyarray(py),
+        )?;
         d.set_item("orientation", quat.into_pyarray(py))?;
         for (name, v) in [
             ("rotational_energy", rec.rotational_energy),

@@ -48,15 +48,11 @@ struct Contact {
 
 impl Contact {
     /// Moves the old spring into the current tangent plane (keeping its length), adds the
-    /// relative tangential displacement `h v_rel`, and applies the Coulomb limit. Returns the
-    /// spring and the heat of the slip [J].
+    /// relative tangential displacement `h v_t` (`v_t`: the contact points' relative
+    /// tangential velocity at the middle of the drift, from `tangential_velocity`), and
+    /// applies the Coulomb limit. Returns the spring and the heat of the slip [J].
     #[inline]
-    fn advance(
-        &self,
-        old: Vector3<f64>,
-        v_rel: Vector3<f64>,
-        h: Option<f64>,
-    ) -> (Vector3<f64>, f64) {
+    fn advance(&self, old: Vector3<f64>, v_t: Vector3<f64>, h: Option<f64>) -> (Vector3<f64>, f64) {
         let Some(h) = h else {
             return (old, 0.0);
         };
@@ -67,11 +63,18 @@ impl Contact {
         if projected > 0.0 {
             xi *= len / projected;
         }
-        xi += (v_rel - n * n.dot(&v_rel)) * h;
+        let slide = v_t * h;
+        xi += slide - n * n.dot(&slide);
         let stretch = xi.norm();
         let limit = self.cap / self.k_t;
         if stretch > limit {
-            let heat = 0.5 * self.k_t * (stretch * stretch - limit * limit);
+            // The work the particles did against the spring over the step, less what the
+            // spring keeps: the kicks apply its force at the old length and at the limit, so
+            // the work is k_t (|ξ_old| + |ξ_c|)/2 times the stretch h v_t, and the heat is
+            // k_t (|ξ_old| + |ξ_c|)/2 (|ξ| − |ξ_c|). (The spring's own drop,
+            // ½ k_t (|ξ|² − |ξ_c|²), counts the predictor's overshoot as heat too: an error
+            // of first order in dt in every sliding contact.)
+            let heat = 0.5 * self.k_t * (len + limit) * (stretch - limit);
             xi *= limit / stretch;
             return (xi, heat);
         }
@@ -135,30 +138,33 @@ pub fn tangential_pass(
             continue;
         }
         let d = d2.sqrt();
-        let g0 = 3.0 / rs;
-        let k_n = g0
-            * g0
-            * (friction.bulk_modulus(mi) * props.rest_volume[i]
-                + friction.bulk_modulus(mj) * props.rest_volume[j]);
         let f_n = 3.0 * d2 / (rs * rs * rs) * (q(i) + q(j));
         let c = Contact {
             n: dx / d,
-            k_t: friction.stiffness_ratio(mi, Some(mj)) * k_n,
+            k_t: pair_stiffness(friction, props, i, j),
             cap: mu * f_n.max(0.0),
         };
         // Lever arms to the point where the shrunk spheres touch.
         let li = ri * d / rs;
         let lj = d - li;
-        let v_rel = p[i] * props.inv_mass[i]
-            - p[j] * props.inv_mass[j]
-            - (w[i] * li + w[j] * lj).cross(&c.n);
+        // The relative tangential velocity of the contact points in the middle of the drift
+        // (positions h/2 back along the momenta), so that the spring's increment is
+        // time-symmetric; the normal at the end would make it first order.
+        let v_ij = p[i] * props.inv_mass[i] - p[j] * props.inv_mass[j];
+        let v_t = match advance {
+            Some(h) => {
+                let mid = dx - v_ij * (0.5 * h);
+                let d_mid = mid.norm();
+                let n_mid = mid / d_mid;
+                let li_mid = ri * d_mid / rs;
+                let v_rel = v_ij - (w[i] * li_mid + w[j] * (d_mid - li_mid)).cross(&n_mid);
+                v_rel - n_mid * n_mid.dot(&v_rel)
+            }
+            None => Vector3::zeros(),
+        };
         let k = key(i, j);
-        let old = springs
-            .pairs
-            .get(&k)
-            .copied()
-            .unwrap_or_else(Vector3::zeros);
-        let (xi, dq) = c.advance(old, v_rel, advance);
+        let old = take(&mut springs.pairs, k, advance.is_some());
+        let (xi, dq) = c.advance(old, v_t, advance);
         if dq > 0.0 {
             u[i] += 0.5 * dq;
             u[j] += 0.5 * dq;
@@ -183,24 +189,20 @@ pub fn tangential_pass(
             if h >= r || h <= 0.0 {
                 continue;
             }
-            let mi = props.material[i];
-            let g0 = 3.0 / r;
-            let k_n = g0 * g0 * friction.bulk_modulus(mi) * props.rest_volume[i];
             let f_n = 3.0 * h * h / (r * r * r) * q(i);
             let n = wall.normal.into_inner();
             let c = Contact {
                 n,
-                k_t: friction.stiffness_ratio(mi, None) * k_n,
+                k_t: wall_stiffness(friction, props, i),
                 cap: mu * f_n.max(0.0),
             };
-            let v_rel = p[i] * props.inv_mass[i] - (w[i] * h).cross(&n);
+            let v = p[i] * props.inv_mass[i];
+            let h_mid = advance.map_or(h, |step| h - 0.5 * step * v.dot(&n));
+            let v_rel = v - (w[i] * h_mid).cross(&n);
+            let v_t = v_rel - n * n.dot(&v_rel);
             let k = key(i, wi);
-            let old = springs
-                .walls
-                .get(&k)
-                .copied()
-                .unwrap_or_else(Vector3::zeros);
-            let (xi, dq) = c.advance(old, v_rel, advance);
+            let old = take(&mut springs.walls, k, advance.is_some());
+            let (xi, dq) = c.advance(old, v_t, advance);
             if dq > 0.0 {
                 u[i] += dq;
                 heat += dq;
@@ -212,8 +214,56 @@ pub fn tangential_pass(
         }
     }
     if advance.is_some() {
+        // Springs of contacts that no longer touch: their stored energy is released as heat
+        // (the contact unloads to F_n = 0, and with it the Coulomb limit, within the step).
+        for (&k, xi) in &springs.pairs {
+            let (i, j) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+            let k_t = pair_stiffness(friction, props, i, j);
+            let dq = 0.5 * k_t * xi.norm_squared();
+            u[i] += 0.5 * dq;
+            u[j] += 0.5 * dq;
+            heat += dq;
+        }
+        for (&k, xi) in &springs.walls {
+            let i = (k >> 32) as usize;
+            let dq = 0.5 * wall_stiffness(friction, props, i) * xi.norm_squared();
+            u[i] += dq;
+            heat += dq;
+        }
         springs.commit();
     }
     energy.heat = heat;
     energy
+}
+
+/// The spring of key `k` from `map` (zero for a new contact), taken out of it when `remove`
+/// so that what is left after the pass are the contacts that ended.
+#[inline]
+fn take(map: &mut crate::rotation::SpringMap, k: u64, remove: bool) -> Vector3<f64> {
+    let got = if remove {
+        map.remove(&k)
+    } else {
+        map.get(&k).copied()
+    };
+    got.unwrap_or_else(Vector3::zeros)
+}
+
+/// k_t of pair (i, j): (4G*/E*) k_n with k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j).
+#[inline]
+fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize) -> f64 {
+    let (mi, mj) = (props.material[i], props.material[j]);
+    let g0 = 3.0 / (props.radius[i] + props.radius[j]);
+    let k_n = g0
+        * g0
+        * (friction.bulk_modulus(mi) * props.rest_volume[i]
+            + friction.bulk_modulus(mj) * props.rest_volume[j]);
+    friction.stiffness_ratio(mi, Some(mj)) * k_n
+}
+
+/// k_t of particle i at a rigid wall: (4G*/E*) (3/r)² K V0.
+#[inline]
+fn wall_stiffness(friction: &Friction, props: &Properties, i: usize) -> f64 {
+    let mi = props.material[i];
+    let g0 = 3.0 / props.radius[i];
+    friction.stiffness_ratio(mi, None) * g0 * g0 * friction.bulk_modulus(mi) * props.rest_volume[i]
 }

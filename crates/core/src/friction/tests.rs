@@ -160,9 +160,9 @@ fn gross_sliding_of_two_unequal_spheres_follows_coulombs_impulse_law() {
 
 /// Over a frictional oblique impact the budget kinetic + rotational + internal + stored
 /// tangential energy holds, the slip's heat is in U, and angular momentum about the origin is
-/// conserved to round-off. The energy error of a sliding contact is first order in dt (the
-/// return map takes the elastic predictor's ½ k_t h² v_t² as heat each step): it halves
-/// with dt, and stays constant once the contact is over.
+/// conserved to round-off. The energy error is of second order in dt, as without friction:
+/// the slip's heat is the work the kicks did against the spring (`friction::pass`), not
+/// the spring's own drop, which would make it first order.
 #[test]
 fn frictional_impact_keeps_the_energy_budget_and_angular_momentum() {
     let mat = steel(0.3);
@@ -211,8 +211,9 @@ fn frictional_impact_keeps_the_energy_budget_and_angular_momentum() {
             errors.push(max_err);
         }
         let order = (errors[0] / errors[1]).log2();
-        assert!(errors[0] < 3e-6, "{stepper}: energy error {:e}", errors[0]);
-        assert!((0.8..1.3).contains(&order), "{stepper}: order {order}");
+        println!("{stepper}: order {order:.2}");
+        assert!(errors[0] < 2e-6, "{stepper}: energy error {:e}", errors[0]);
+        assert!(order > 1.7, "{stepper}: order {order}");
     }
 }
 
@@ -275,7 +276,10 @@ fn spins_and_wall_friction_round_trip_through_toml() {
     let mut s = oblique_at_wall(0.25, 10.0, 5.0);
     s.set_angular_velocity(0, [1.0, -2.0, 3.5]).unwrap();
     let text = s.to_toml_string();
-    assert!(text.contains("angular_velocity") && text.contains("friction = 0.25"), "{text}");
+    assert!(
+        text.contains("angular_velocity") && text.contains("friction = 0.25"),
+        "{text}"
+    );
     let back = Scene::from_toml_str(&text).unwrap();
     assert_eq!(back.wall_friction(0), 0.25);
     assert_eq!(back.angular_velocities()[0], Vector3::new(1.0, -2.0, 3.5));
@@ -284,6 +288,9 @@ fn spins_and_wall_friction_round_trip_through_toml() {
     let bad = format!("{}friction = -0.5{}", &text[..at], &text[at + 15..]);
     let e = Scene::from_toml_str(&bad).unwrap_err().to_string();
     assert!(e.contains("walls[0].friction") && e.contains("-0.5"), "{e}");
-    let e = s.set_angular_velocity(0, [f64::NAN, 0.0, 0.0]).unwrap_err().to_string();
+    let e = s
+        .set_angular_velocity(0, [f64::NAN, 0.0, 0.0])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("particles[0].angular_velocity[0]"), "{e}");
 }

@@ -6,7 +6,7 @@
 mod springs;
 
 pub(crate) use springs::key;
-pub use springs::Springs;
+pub use springs::{Map as SpringMap, Springs};
 
 use crate::scene::Scene;
 use nalgebra::{UnitQuaternion, Vector3};

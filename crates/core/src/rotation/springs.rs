@@ -27,7 +27,7 @@ impl Hasher for KeyHasher {
     }
 }
 
-type Map = HashMap<u64, Vector3<f64>, BuildHasherDefault<KeyHasher>>;
+pub type Map = HashMap<u64, Vector3<f64>, BuildHasherDefault<KeyHasher>>;
 
 /// The key of pair (i, j), i < j, or of particle i at wall w.
 #[inline]

@@ -1,0 +1,72 @@
+"""Rotation and friction through the Python API."""
+
+import numpy as np
+import pytest
+
+import thermodem as td
+
+SCENE = """
+[run]
+stepper = "verlet"
+dt = 1e-9
+t_end = 6e-6
+record_every = 100
+
+[[materials]]
+name = "steel-frictional"
+density = 7810.0
+sound_speed = 4578.0
+gamma0 = 1.67
+b = 0.43
+s1 = 1.33
+specific_heat = 448.0
+shear_modulus = 77e9
+poisson_ratio = 0.29
+friction = 0.1
+
+[[particles]]
+position = [0.0, 0.0, 0.0100001]
+velocity = [20.0, 0.0, -10.0]
+radius = 0.01
+material = "steel-frictional"
+
+[[walls]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+friction = 0.1
+"""
+
+
+def test_oblique_impact_spins_and_heats() -> None:
+    scene = td.Scene.from_toml_str(SCENE)
+    run = td.simulate(scene)
+    assert run.angular_velocity.shape == (run.time.size, 1, 3)
+    assert run.orientation.shape == (run.time.size, 1, 4)
+    w = run.angular_velocity[-1, 0]
+    v = run.velocity[-1, 0]
+    e = v[2] / 10.0
+    want = 0.1 * (1 + e) * 10.0
+    assert abs((20.0 - v[0]) / want - 1) < 1e-3
+    assert abs(w[1] * 0.01 / (2.5 * want) - 1) < 1e-3
+    assert run.frictional_heat[-1] > 0 and run.rotational_energy[-1] > 0
+    total = (run.kinetic_energy + run.internal_energy_total + run.rotational_energy
+             + run.tangential_energy)
+    np.testing.assert_allclose(total, run.total_energy, rtol=1e-12)
+    assert np.all(np.diff(run.frictional_heat) >= 0)
+    assert np.allclose(np.linalg.norm(run.orientation, axis=-1), 1.0)
+
+
+def test_frictionless_run_reads_zeros() -> None:
+    run = td.simulate(td.Scene.paper(), t_end=1e-6)
+    assert not run.angular_velocity.any() and not run.frictional_heat.any()
+    assert (run.orientation[..., 3] == 1.0).all()
+
+
+def test_friction_refuses_rk4_and_bad_input() -> None:
+    scene = td.Scene.from_toml_str(SCENE)
+    with pytest.raises(td.SceneError, match="run.stepper"):
+        td.simulate(scene, stepper="rk4")
+    with pytest.raises(td.SceneError, match=r"walls\[0\].friction"):
+        scene.set_wall_friction(0, -0.1)
+    with pytest.raises(td.SceneError, match=r"angular_velocity"):
+        scene.set_angular_velocity(0, [float("nan"), 0, 0])
