@@ -58,6 +58,13 @@ class Material:
         s3: float = 0.0,
         specific_heat: float,
         source: Optional[str] = None,
+        dissipation: Optional[Dict[str, float]] = None,
+        shear_modulus: Optional[float] = None,
+        poisson_ratio: Optional[float] = None,
+        thermal_conductivity: Optional[float] = None,
+        melt_temperature: Optional[float] = None,
+        melt_a: Optional[float] = None,
+        friction: float = 0.0,
     ) -> None: ...
     @staticmethod
     def named(name: str) -> Material:
@@ -90,6 +97,27 @@ class Material:
         """Specific heat c_p [J/(kg K)]."""
     @property
     def source(self) -> Optional[str]: ...
+    @property
+    def dissipation(self) -> Optional[Dict[str, float]]:
+        """Bulk viscosity {'linear': ..., 'quadratic': ...}, or None (off)."""
+    @property
+    def shear_modulus(self) -> Optional[float]:
+        """Shear modulus G0 [Pa], or None."""
+    @property
+    def poisson_ratio(self) -> Optional[float]:
+        """Poisson's ratio [-], or None."""
+    @property
+    def thermal_conductivity(self) -> Optional[float]:
+        """Thermal conductivity [W/(m K)], or None."""
+    @property
+    def melt_temperature(self) -> Optional[float]:
+        """Steinberg's melting temperature at the reference density T_m0 [K], or None."""
+    @property
+    def melt_a(self) -> Optional[float]:
+        """Steinberg's melting-curve parameter a [-], or None."""
+    @property
+    def friction(self) -> float:
+        """Coulomb friction coefficient [-]; 0 is frictionless."""
     @property
     def bulk_modulus(self) -> float:
         """rho0 c_s0² [Pa]."""

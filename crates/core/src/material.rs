@@ -4,7 +4,7 @@
 //! with a cited source for every number.
 
 use crate::eos::MieGruneisen;
-use crate::error::{require_non_negative, require_positive, Error, Result};
+use crate::error::{require_finite, require_non_negative, require_positive, Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// A material: the Mie–Grüneisen coefficients and the specific heat, in SI units.
@@ -36,6 +36,28 @@ pub struct Material {
     /// Off (`None`) by default: the paper's model is conservative.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dissipation: Option<Dissipation>,
+    /// Shear modulus G0 [Pa] (Steinberg's strength table), or `None` where no cited value exists.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shear_modulus: Option<f64>,
+    /// Poisson's ratio ν [-], from a cited source, or `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub poisson_ratio: Option<f64>,
+    /// Thermal conductivity [W/(m K)], from a cited source, or `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thermal_conductivity: Option<f64>,
+    /// Melting temperature at the reference density, Steinberg's T_m0 [K], or `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub melt_temperature: Option<f64>,
+    /// Steinberg's melting-curve parameter a [-] (`docs/MODEL.md` §Melting), or `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub melt_a: Option<f64>,
+    /// Coulomb friction coefficient [-] of the material's contacts; 0 is frictionless.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub friction: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0 && v.is_sign_positive()
 }
 
 /// Von Neumann–Richtmyer bulk viscosity, linear plus quadratic in the volumetric strain rate
@@ -149,6 +171,7 @@ impl Material {
             require_non_negative(f("dissipation.linear"), d.linear)?;
             require_non_negative(f("dissipation.quadratic"), d.quadratic)?;
         }
+        self.validate_mechanical(&f)?;
         let mu_max = self.eos().mu_max();
         if mu_max < 1e-3 {
             // The range depends on all five cold-curve coefficients together (a large gamma0
@@ -162,6 +185,33 @@ impl Material {
                 format!("the cold curve has no physical compression range (mu_max = {mu_max:e})"),
             ));
         }
+        Ok(())
+    }
+
+    /// Checks the optional mechanical, thermal and melting fields and the friction coefficient.
+    fn validate_mechanical(&self, f: &dyn Fn(&str) -> String) -> Result<()> {
+        if let Some(g) = self.shear_modulus {
+            require_positive(f("shear_modulus"), g)?;
+        }
+        if let Some(nu) = self.poisson_ratio {
+            if !(nu.is_finite() && (0.0..0.5).contains(&nu)) {
+                return Err(Error::invalid(
+                    f("poisson_ratio"),
+                    nu,
+                    "must be in [0, 0.5)",
+                ));
+            }
+        }
+        if let Some(k) = self.thermal_conductivity {
+            require_positive(f("thermal_conductivity"), k)?;
+        }
+        if let Some(t) = self.melt_temperature {
+            require_positive(f("melt_temperature"), t)?;
+        }
+        if let Some(a) = self.melt_a {
+            require_finite(f("melt_a"), a)?;
+        }
+        require_non_negative(f("friction"), self.friction)?;
         Ok(())
     }
 
@@ -198,6 +248,121 @@ mod tests {
         // rho0 c² ≈ 164 GPa: the bulk modulus of steel (the paper's 457.8 m/s would give 1.6 GPa).
         let k = Material::steel_4340().eos().bulk_modulus();
         assert!((k / 1e9 - 163.7).abs() < 0.1, "K = {k}");
+    }
+
+    #[test]
+    fn mechanical_fields_parse_default_and_validate() {
+        let base = "name='x'\ndensity=7810.0\nsound_speed=4578.0\ngamma0=1.67\nb=0.43\ns1=1.33\nspecific_heat=448.0\n";
+        let m: Material = toml::from_str(base).unwrap();
+        assert_eq!(
+            (m.shear_modulus, m.poisson_ratio, m.thermal_conductivity),
+            (None, None, None)
+        );
+        assert_eq!(
+            (m.melt_temperature, m.melt_a, m.friction),
+            (None, None, 0.0)
+        );
+        let full = format!(
+            "{base}shear_modulus=7.7e10\npoisson_ratio=0.29\nthermal_conductivity=44.5\n\
+             melt_temperature=1793.0\nmelt_a=1.5\nfriction=0.3\n"
+        );
+        let m: Material = toml::from_str(&full).unwrap();
+        m.validate().unwrap();
+        assert_eq!(m.shear_modulus, Some(7.7e10));
+        assert_eq!(m.poisson_ratio, Some(0.29));
+        assert_eq!(m.thermal_conductivity, Some(44.5));
+        assert_eq!(m.melt_temperature, Some(1793.0));
+        assert_eq!(m.melt_a, Some(1.5));
+        assert_eq!(m.friction, 0.3);
+        let back: Material = toml::from_str(&toml::to_string(&m).unwrap()).unwrap();
+        assert_eq!(back, m);
+        let steel = Material::steel_4340();
+        let bad = [
+            (
+                "shear_modulus",
+                Material {
+                    shear_modulus: Some(0.0),
+                    ..steel.clone()
+                },
+                "0",
+            ),
+            (
+                "shear_modulus",
+                Material {
+                    shear_modulus: Some(-1e9),
+                    ..steel.clone()
+                },
+                "-1000000000",
+            ),
+            (
+                "poisson_ratio",
+                Material {
+                    poisson_ratio: Some(0.5),
+                    ..steel.clone()
+                },
+                "0.5",
+            ),
+            (
+                "poisson_ratio",
+                Material {
+                    poisson_ratio: Some(-0.1),
+                    ..steel.clone()
+                },
+                "-0.1",
+            ),
+            (
+                "poisson_ratio",
+                Material {
+                    poisson_ratio: Some(f64::NAN),
+                    ..steel.clone()
+                },
+                "NaN",
+            ),
+            (
+                "thermal_conductivity",
+                Material {
+                    thermal_conductivity: Some(0.0),
+                    ..steel.clone()
+                },
+                "0",
+            ),
+            (
+                "melt_temperature",
+                Material {
+                    melt_temperature: Some(-5.0),
+                    ..steel.clone()
+                },
+                "-5",
+            ),
+            (
+                "melt_a",
+                Material {
+                    melt_a: Some(f64::INFINITY),
+                    ..steel.clone()
+                },
+                "inf",
+            ),
+            (
+                "friction",
+                Material {
+                    friction: -0.1,
+                    ..steel.clone()
+                },
+                "-0.1",
+            ),
+            (
+                "friction",
+                Material {
+                    friction: f64::NAN,
+                    ..steel.clone()
+                },
+                "NaN",
+            ),
+        ];
+        for (field, m, value) in bad {
+            let e = m.validate().unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains(value), "{field}: {e}");
+        }
     }
 
     #[test]

@@ -1,10 +1,11 @@
 //! `thermodem.Material`: EOS coefficients and heat capacity, SI units.
 
-use crate::convert::{float, to_py};
-use crate::errors::{scene_error, to_pyerr};
+use crate::convert::{float, json_to_py, to_py};
+use crate::errors::to_pyerr;
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
+use thermodem_core::material::Dissipation;
 use thermodem_core::Material;
 
 /// A material: Steinberg's Mie–Grüneisen coefficients and the specific heat, in SI units.
@@ -14,7 +15,8 @@ pub struct PyMaterial {
     pub inner: Material,
 }
 
-const FIELDS: [&str; 10] = [
+/// Every field of `Material`, in the order of `to_dict` and of the constructor's keywords.
+pub const FIELDS: [&str; 17] = [
     "name",
     "density",
     "sound_speed",
@@ -25,7 +27,50 @@ const FIELDS: [&str; 10] = [
     "s3",
     "specific_heat",
     "source",
+    "dissipation",
+    "shear_modulus",
+    "poisson_ratio",
+    "thermal_conductivity",
+    "melt_temperature",
+    "melt_a",
+    "friction",
 ];
+
+fn optional_float(v: &Bound<'_, PyAny>, field: &str) -> PyResult<Option<f64>> {
+    if v.is_none() {
+        Ok(None)
+    } else {
+        float(v, field).map(Some)
+    }
+}
+
+/// `None`, or a dict with the keys `linear` and `quadratic` (each defaults to 0).
+fn dissipation(v: &Bound<'_, PyAny>) -> PyResult<Option<Dissipation>> {
+    if v.is_none() {
+        return Ok(None);
+    }
+    let d = v.cast::<PyDict>().map_err(|_| {
+        PyTypeError::new_err(
+            "material dissipation: expected None or a dict {'linear': ..., 'quadratic': ...}",
+        )
+    })?;
+    let mut out = Dissipation {
+        linear: 0.0,
+        quadratic: 0.0,
+    };
+    for (k, x) in d.iter() {
+        match k.extract::<String>()?.as_str() {
+            "linear" => out.linear = float(&x, "dissipation.linear")?,
+            "quadratic" => out.quadratic = float(&x, "dissipation.quadratic")?,
+            other => {
+                return Err(PyTypeError::new_err(format!(
+                    "material dissipation has no field {other:?} (fields: linear, quadratic)"
+                )))
+            }
+        }
+    }
+    Ok(Some(out))
+}
 
 fn set_field(m: &mut Material, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
     let name = |v: &Bound<'_, PyAny>, field: &str| -> PyResult<String> {
@@ -50,6 +95,15 @@ fn set_field(m: &mut Material, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> 
                 Some(name(v, "source")?)
             }
         }
+        "dissipation" => m.dissipation = dissipation(v)?,
+        "shear_modulus" => m.shear_modulus = optional_float(v, "shear_modulus")?,
+        "poisson_ratio" => m.poisson_ratio = optional_float(v, "poisson_ratio")?,
+        "thermal_conductivity" => {
+            m.thermal_conductivity = optional_float(v, "thermal_conductivity")?
+        }
+        "melt_temperature" => m.melt_temperature = optional_float(v, "melt_temperature")?,
+        "melt_a" => m.melt_a = optional_float(v, "melt_a")?,
+        "friction" => m.friction = float(v, "friction")?,
         other => {
             return Err(PyTypeError::new_err(format!(
                 "Material has no field {other:?} (fields: {})",
@@ -64,7 +118,11 @@ fn set_field(m: &mut Material, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> 
 impl PyMaterial {
     /// A material from its coefficients; every number is checked and a bad one is named.
     #[new]
-    #[pyo3(signature = (*, name, density, sound_speed, gamma0, b, s1, s2 = 0.0, s3 = 0.0, specific_heat, source = None))]
+    #[pyo3(signature = (
+        *, name, density, sound_speed, gamma0, b, s1, s2 = 0.0, s3 = 0.0, specific_heat,
+        source = None, dissipation = None, shear_modulus = None, poisson_ratio = None,
+        thermal_conductivity = None, melt_temperature = None, melt_a = None, friction = 0.0
+    ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -78,41 +136,36 @@ impl PyMaterial {
         s3: f64,
         specific_heat: f64,
         source: Option<String>,
+        dissipation: Option<&Bound<'_, PyAny>>,
+        shear_modulus: Option<f64>,
+        poisson_ratio: Option<f64>,
+        thermal_conductivity: Option<f64>,
+        melt_temperature: Option<f64>,
+        melt_a: Option<f64>,
+        friction: f64,
     ) -> PyResult<Self> {
-        // Through serde, so that fields the core adds with a default need no change here.
-        let fields = serde_json::json!({
-            "name": name,
-            "density": density,
-            "sound_speed": sound_speed,
-            "gamma0": gamma0,
-            "b": b,
-            "s1": s1,
-            "s2": s2,
-            "s3": s3,
-            "specific_heat": specific_heat,
-            "source": source,
-        });
-        let m: Material = serde_json::from_value(fields).map_err(|e| {
-            // NaN and infinities have no JSON form: name the first such field.
-            let bad = [
-                ("density", density),
-                ("sound_speed", sound_speed),
-                ("gamma0", gamma0),
-                ("b", b),
-                ("s1", s1),
-                ("s2", s2),
-                ("s3", s3),
-                ("specific_heat", specific_heat),
-            ]
-            .into_iter()
-            .find(|(_, v)| !v.is_finite());
-            match bad {
-                Some((f, v)) => {
-                    scene_error(py, &format!("material {name:?}: {f}"), v, "must be finite")
-                }
-                None => scene_error(py, "material", format!("{name:?}"), &e.to_string()),
-            }
-        })?;
+        let mut m = Material {
+            name,
+            density,
+            sound_speed,
+            gamma0,
+            b,
+            s1,
+            s2,
+            s3,
+            specific_heat,
+            source,
+            dissipation: None,
+            shear_modulus,
+            poisson_ratio,
+            thermal_conductivity,
+            melt_temperature,
+            melt_a,
+            friction,
+        };
+        if let Some(d) = dissipation {
+            set_field(&mut m, "dissipation", d)?;
+        }
         m.validate().map_err(|e| to_pyerr(py, e))?;
         Ok(PyMaterial { inner: m })
     }
@@ -138,11 +191,17 @@ impl PyMaterial {
         Ok(PyMaterial { inner: m })
     }
 
-    /// The fields as a dict (the constructor's keywords).
-    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let d = to_py(py, &self.inner)?;
-        if !d.contains("source")? {
-            d.set_item("source", py.None())?;
+    /// Every field as a dict (the constructor's keywords), absent ones as None.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let v = serde_json::to_value(&self.inner)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        let d = PyDict::new(py);
+        for f in FIELDS {
+            match v.get(f) {
+                Some(x) => d.set_item(f, json_to_py(py, x)?)?,
+                None if f == "friction" => d.set_item(f, self.inner.friction)?,
+                None => d.set_item(f, py.None())?,
+            }
         }
         Ok(d)
     }
@@ -196,6 +255,41 @@ impl PyMaterial {
     fn source(&self) -> Option<&str> {
         self.inner.source.as_deref()
     }
+    /// Bulk viscosity `{'linear': ..., 'quadratic': ...}`, or None (off).
+    #[getter]
+    fn dissipation<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        self.inner.dissipation.map(|d| to_py(py, &d)).transpose()
+    }
+    /// Shear modulus G0 [Pa], or None.
+    #[getter]
+    fn shear_modulus(&self) -> Option<f64> {
+        self.inner.shear_modulus
+    }
+    /// Poisson's ratio [-], or None.
+    #[getter]
+    fn poisson_ratio(&self) -> Option<f64> {
+        self.inner.poisson_ratio
+    }
+    /// Thermal conductivity [W/(m K)], or None.
+    #[getter]
+    fn thermal_conductivity(&self) -> Option<f64> {
+        self.inner.thermal_conductivity
+    }
+    /// Steinberg's melting temperature at the reference density T_m0 [K], or None.
+    #[getter]
+    fn melt_temperature(&self) -> Option<f64> {
+        self.inner.melt_temperature
+    }
+    /// Steinberg's melting-curve parameter a [-], or None.
+    #[getter]
+    fn melt_a(&self) -> Option<f64> {
+        self.inner.melt_a
+    }
+    /// Coulomb friction coefficient [-]; 0 is frictionless.
+    #[getter]
+    fn friction(&self) -> f64 {
+        self.inner.friction
+    }
     /// Bulk modulus rho0 c² [Pa].
     #[getter]
     fn bulk_modulus(&self) -> f64 {
@@ -220,6 +314,6 @@ impl PyMaterial {
         &self,
         py: Python<'py>,
     ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyAny>)> {
-        Ok((PyTuple::empty(py), self.to_dict(py)?))
+        Ok((PyTuple::empty(py), self.to_dict(py)?.into_any()))
     }
 }
