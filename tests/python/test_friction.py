@@ -70,3 +70,20 @@ def test_friction_refuses_rk4_and_bad_input() -> None:
         scene.set_wall_friction(0, -0.1)
     with pytest.raises(td.SceneError, match=r"angular_velocity"):
         scene.set_angular_velocity(0, [float("nan"), 0, 0])
+
+
+def test_free_spin_turns_the_orientation_at_omega() -> None:
+    steel = td.Material.named("steel-4340").replace(name="steel-g", shear_modulus=77e9,
+                                                    poisson_ratio=0.29, friction=0.2)
+    scene = td.Scene()
+    scene.add_particle([0, 0, 0], [1.0, 0, 0], 0.01, steel)
+    scene.set_angular_velocity(0, [0.0, 0.0, 1000.0])
+    run = td.simulate(scene, stepper="verlet", dt=1e-8, t_end=1e-3, record_every=1000)
+    q = run.orientation[:, 0]
+    # A rotation by angle a about z is (0, 0, sin(a/2), cos(a/2)).
+    angle = 2 * np.arctan2(q[:, 2], q[:, 3])
+    want = np.angle(np.exp(1j * 1000.0 * run.time))
+    np.testing.assert_allclose(np.angle(np.exp(1j * angle)), want, atol=1e-9)
+    np.testing.assert_allclose(run.rotational_energy, 0.5 * 0.4 * scene.masses[0] * 0.01**2 * 1e6,
+                               rtol=1e-12)
+    np.testing.assert_allclose(run.total_energy, run.total_energy[0], rtol=1e-14)
