@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release --example fcc_bed_bench -- [--cells 20] [--steps 1000] [--threads 1]
-//!     [--radius 1e-3] [--overlap 1e-4] [--walls] [--dt SECONDS]
+//!     [--radius 1e-3] [--overlap 1e-4] [--walls] [--dt SECONDS] [--friction MU]
 //! ```
 //!
 //! Builds `scenes::fcc_bed` (4·cells³ spheres, nearest neighbours overlapping by `overlap` of
@@ -11,6 +11,9 @@
 //! velocity Verlet for `steps` steps and prints one JSON line: particles, contact pairs,
 //! the stepping loop's wall time (setup excluded, as in LAMMPS's "Loop time"), the cost per
 //! particle-step, list builds, heap bytes per particle and the process's peak RSS.
+//! `--friction MU` gives the spheres (and walls) Coulomb friction, with steel's G0 = 77 GPa
+//! (Steinberg's strength table) and ν = 0.29, and a small random velocity (0.1 m/s) so that
+//! the springs load.
 
 use std::time::Instant;
 use thermodem::model::Model;
@@ -58,6 +61,36 @@ fn cpu_time() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// `scene` with every sphere given a velocity of `speed` in a direction of its own
+/// (deterministic), so that the contacts' tangential springs load.
+fn with_jitter(scene: &thermodem::Scene, speed: f64) -> thermodem::Scene {
+    let mut out = thermodem::Scene::new();
+    out.allow_initial_overlap = scene.allow_initial_overlap;
+    let mats = scene.materials();
+    for i in 0..scene.len() {
+        let a = i as f64 * 2.399_963_229_728_653; // golden angle
+        let z = 1.0 - 2.0 * ((i as f64 * 0.618_033_988_749_895) % 1.0);
+        let s = (1.0 - z * z).sqrt();
+        let v = [speed * s * a.cos(), speed * s * a.sin(), speed * z];
+        let m = &mats[scene.material_indices()[i] as usize];
+        let x = scene.positions()[i];
+        out.add_particle(
+            [x.x, x.y, x.z],
+            v,
+            scene.radii()[i],
+            m,
+            scene.temperatures()[i],
+        )
+        .expect("valid particle");
+    }
+    for w in scene.walls() {
+        let (p, n) = (w.point, w.normal.into_inner());
+        out.add_wall([p.x, p.y, p.z], [n.x, n.y, n.z])
+            .expect("valid wall");
+    }
+    out
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let cells: usize = arg(&args, "--cells", 20);
@@ -66,15 +99,33 @@ fn main() {
     let radius: f64 = arg(&args, "--radius", 1e-3);
     let overlap: f64 = arg(&args, "--overlap", 1e-4);
     let walls = args.iter().any(|a| a == "--walls");
-    let bed = FccBed {
+    let friction: f64 = arg(&args, "--friction", 0.0);
+    let mut bed = FccBed {
         cells: [cells; 3],
         radius,
         overlap,
         walls,
         ..Default::default()
     };
+    if friction > 0.0 {
+        bed.material = thermodem::Material {
+            name: "steel-4340-frictional".into(),
+            shear_modulus: Some(77e9),
+            poisson_ratio: Some(0.29),
+            friction,
+            ..bed.material
+        };
+    }
     let t_build = Instant::now();
-    let scene = bed.build().expect("valid bed");
+    let mut scene = bed.build().expect("valid bed");
+    if friction > 0.0 {
+        scene = with_jitter(&scene, 0.1);
+        for w in 0..scene.walls().len() {
+            scene
+                .set_wall_friction(w, friction)
+                .expect("valid friction");
+        }
+    }
     let dt: f64 = arg(&args, "--dt", thermodem::auto_dt(&scene));
     let settings = RunSettings {
         stepper: StepperKind::Verlet,
@@ -112,7 +163,7 @@ fn main() {
          \"contact_pairs_per_particle\": {:.4}, \"loop_time_s\": {:.4}, \
          \"ns_per_particle_step\": {:.2}, \"cpu_s\": {cpu:.3}, \"cpu_ns_per_particle_step\": {:.2}, \
          \"setup_s\": {setup:.3}, \"search\": \"{}\", \
-         \"max_energy_error\": {:e}, \"peak_rss_bytes\": {}}}",
+         \"max_energy_error\": {:e}, \"friction\": {friction}, \"frictional_heat\": {:e}, \"peak_rss_bytes\": {}}}",
         2.0 * pairs as f64 / n as f64,
         pairs as f64 / n as f64,
         summary.wall_time,
@@ -120,6 +171,7 @@ fn main() {
         cpu / (n as f64 * steps as f64) * 1e9,
         summary.neighbour_search,
         summary.max_energy_error,
+        summary.frictional_heat,
         peak_rss(),
     );
 }

@@ -54,12 +54,16 @@ def test_oblique_impact_spins_and_heats() -> None:
     np.testing.assert_allclose(total, run.total_energy, rtol=1e-12)
     assert np.all(np.diff(run.frictional_heat) >= 0)
     assert np.allclose(np.linalg.norm(run.orientation, axis=-1), 1.0)
+    s = run.summary()
+    assert s["frictional_heat"] == run.frictional_heat[-1] > 0
+    assert s["max_angular_velocity"] >= np.abs(run.angular_velocity).max() > 0
 
 
 def test_frictionless_run_reads_zeros() -> None:
     run = td.simulate(td.Scene.paper(), t_end=1e-6)
     assert not run.angular_velocity.any() and not run.frictional_heat.any()
     assert (run.orientation[..., 3] == 1.0).all()
+    assert run.summary()["frictional_heat"] == 0.0 == run.summary()["max_angular_velocity"]
 
 
 def test_friction_refuses_rk4_and_bad_input() -> None:

@@ -54,6 +54,10 @@ pub struct Friction {
     normal_compliance: Vec<f64>,
     /// Reference bulk modulus K0 = ρ0 c0² of each material [Pa].
     bulk_modulus: Vec<f64>,
+    /// [`Friction::stiffness_ratio`] of each material pair (`n_mat × n_mat`) and of each
+    /// material against a wall, computed once.
+    ratio: Vec<f64>,
+    wall_ratio: Vec<f64>,
     /// Coulomb coefficient of each wall against any sphere.
     wall_mu: Vec<f64>,
 }
@@ -120,14 +124,23 @@ impl Friction {
                 _ => {}
             }
         }
-        Ok(Some(Friction {
+        let mut f = Friction {
             mu,
             n_mat,
             compliance,
             normal_compliance,
             bulk_modulus: mats.iter().map(|m| m.eos().bulk_modulus()).collect(),
+            ratio: Vec::new(),
+            wall_ratio: Vec::new(),
             wall_mu,
-        }))
+        };
+        let n = n_mat as u32;
+        f.ratio = (0..n)
+            .flat_map(|a| (0..n).map(move |b| (a, b)))
+            .map(|(a, b)| f.stiffness_ratio(a, Some(b)))
+            .collect();
+        f.wall_ratio = (0..n).map(|a| f.stiffness_ratio(a, None)).collect();
+        Ok(Some(f))
     }
 
     /// The Coulomb coefficient between materials `a` and `b`.
@@ -144,6 +157,18 @@ impl Friction {
         let shear = self.compliance[a] + b.map_or(0.0, |b| self.compliance[b]);
         let normal = self.normal_compliance[a] + b.map_or(0.0, |b| self.normal_compliance[b]);
         4.0 * normal / shear
+    }
+
+    /// [`Friction::stiffness_ratio`] of materials `a` and `b`, from the table.
+    #[inline]
+    pub fn pair_ratio(&self, a: u32, b: u32) -> f64 {
+        self.ratio[a as usize * self.n_mat + b as usize]
+    }
+
+    /// [`Friction::stiffness_ratio`] of material `a` against a wall, from the table.
+    #[inline]
+    pub fn wall_ratio(&self, a: u32) -> f64 {
+        self.wall_ratio[a as usize]
     }
 
     /// The reference bulk modulus K0 = ρ0 c0² of material `a` [Pa].

@@ -22,6 +22,8 @@ pub struct PassInput<'a> {
     pub viscous: &'a [f64],
     /// The neighbour candidates (every pair that can touch).
     pub lists: &'a NeighbourLists,
+    /// How many times the lists were built ([`crate::neighbours::NeighbourSearch::builds`]).
+    pub builds: u64,
     /// The walls.
     pub walls: &'a [Wall],
     /// The particles' constants.
@@ -57,17 +59,21 @@ impl Contact {
             return (old, 0.0);
         };
         let n = self.n;
-        let len = old.norm();
-        let mut xi = old - n * n.dot(&old);
-        let projected = xi.norm();
-        if projected > 0.0 {
-            xi *= len / projected;
+        let len2 = old.norm_squared();
+        let mut xi = old;
+        if len2 > 0.0 {
+            xi -= n * n.dot(&old);
+            let projected2 = xi.norm_squared();
+            if projected2 > 0.0 {
+                xi *= (len2 / projected2).sqrt();
+            }
         }
         let slide = v_t * h;
         xi += slide - n * n.dot(&slide);
-        let stretch = xi.norm();
+        let stretch2 = xi.norm_squared();
         let limit = self.cap / self.k_t;
-        if stretch > limit {
+        if stretch2 > limit * limit {
+            let (len, stretch) = (len2.sqrt(), stretch2.sqrt());
             // The work the particles did against the spring over the step, less what the
             // spring keeps: the kicks apply its force at the old length and at the limit, so
             // the work is k_t (|ξ_old| + |ξ_c|)/2 times the stretch h v_t, and the heat is
@@ -103,6 +109,7 @@ pub fn tangential_pass(
         pressure,
         viscous,
         lists,
+        builds,
         walls,
         props,
     } = *input;
@@ -113,70 +120,90 @@ pub fn tangential_pass(
         (pressure[i] + visc) * props.rest_volume[i]
     };
     let mut energy = TangentialEnergy::default();
-    let mut write = |springs: &mut Springs, wall: bool, k: u64, xi: Vector3<f64>, c: &Contact| {
-        energy.stored += 0.5 * c.k_t * xi.norm_squared();
-        if advance.is_some() {
-            if wall {
-                springs.next_walls.insert(k, xi);
-            } else {
-                springs.next_pairs.insert(k, xi);
-            }
-        }
-    };
     let mut heat = 0.0;
-    for (i, j) in lists.pairs() {
-        let (mi, mj) = (props.material[i], props.material[j]);
-        let mu = friction.pair_mu(mi, mj);
-        if mu <= 0.0 {
-            continue;
+    let release = |u: &mut [f64], i: usize, j: usize, xi: &Vector3<f64>| {
+        let inv_rs = 1.0 / (props.radius[i] + props.radius[j]);
+        let dq = 0.5 * pair_stiffness(friction, props, i, j, inv_rs) * xi.norm_squared();
+        u[i] += 0.5 * dq;
+        u[j] += 0.5 * dq;
+        dq
+    };
+    if advance.is_some() {
+        let orphans = springs.align(&lists.order, &lists.start, &lists.list, builds);
+        for (i, j, xi) in orphans {
+            heat += release(u, i, j, &xi);
         }
-        let (ri, rj) = (props.radius[i], props.radius[j]);
-        let dx = x[i] - x[j];
-        let d2 = dx.norm_squared();
-        let rs = ri + rj;
-        if d2 >= rs * rs {
-            continue;
-        }
-        let d = d2.sqrt();
-        let f_n = 3.0 * d2 / (rs * rs * rs) * (q(i) + q(j));
-        let c = Contact {
-            n: dx / d,
-            k_t: pair_stiffness(friction, props, i, j),
-            cap: mu * f_n.max(0.0),
-        };
-        // Lever arms to the point where the shrunk spheres touch.
-        let li = ri * d / rs;
-        let lj = d - li;
-        // The relative tangential velocity of the contact points in the middle of the drift
-        // (positions h/2 back along the momenta), so that the spring's increment is
-        // time-symmetric; the normal at the end would make it first order.
-        let v_ij = p[i] * props.inv_mass[i] - p[j] * props.inv_mass[j];
-        let v_t = match advance {
-            Some(h) => {
-                let mid = dx - v_ij * (0.5 * h);
-                let d_mid = mid.norm();
-                let n_mid = mid / d_mid;
-                let li_mid = ri * d_mid / rs;
-                let v_rel = v_ij - (w[i] * li_mid + w[j] * (d_mid - li_mid)).cross(&n_mid);
-                v_rel - n_mid * n_mid.dot(&v_rel)
+    }
+    for k in 0..lists.len() {
+        let i = lists.order[k] as usize;
+        for e in lists.start[k] as usize..lists.start[k + 1] as usize {
+            let l = lists.list[e] as usize;
+            if l <= k {
+                continue;
             }
-            None => Vector3::zeros(),
-        };
-        let k = key(i, j);
-        let old = take(&mut springs.pairs, k, advance.is_some());
-        let (xi, dq) = c.advance(old, v_t, advance);
-        if dq > 0.0 {
-            u[i] += 0.5 * dq;
-            u[j] += 0.5 * dq;
-            heat += dq;
+            let j = lists.order[l] as usize;
+            let (ri, rj) = (props.radius[i], props.radius[j]);
+            let dx = x[i] - x[j];
+            let d2 = dx.norm_squared();
+            let rs = ri + rj;
+            if d2 >= rs * rs {
+                // Not touching: a spring left from a contact that ended gives its energy up.
+                let old = springs.pair_xi[e];
+                if advance.is_some() && old != Vector3::zeros() {
+                    heat += release(u, i, j, &old);
+                    springs.pair_xi[e] = Vector3::zeros();
+                }
+                continue;
+            }
+            let (mi, mj) = (props.material[i], props.material[j]);
+            let mu = friction.pair_mu(mi, mj);
+            if mu <= 0.0 {
+                continue;
+            }
+            let d = d2.sqrt();
+            let (inv_d, inv_rs) = (1.0 / d, 1.0 / rs);
+            let f_n = 3.0 * d2 * (inv_rs * inv_rs * inv_rs) * (q(i) + q(j));
+            let c = Contact {
+                n: dx * inv_d,
+                k_t: pair_stiffness(friction, props, i, j, inv_rs),
+                cap: mu * f_n.max(0.0),
+            };
+            // Lever arms to the point where the shrunk spheres touch.
+            let li = ri * d * inv_rs;
+            let lj = d - li;
+            // The relative tangential velocity of the contact points in the middle of the drift
+            // (positions h/2 back along the momenta), so that the spring's increment is
+            // time-symmetric; the normal at the end would make it first order.
+            let v_ij = p[i] * props.inv_mass[i] - p[j] * props.inv_mass[j];
+            let v_t = match advance {
+                Some(h) => {
+                    let mid = dx - v_ij * (0.5 * h);
+                    let d_mid = mid.norm();
+                    let n_mid = mid * (1.0 / d_mid);
+                    let li_mid = ri * d_mid * inv_rs;
+                    let v_rel = v_ij - (w[i] * li_mid + w[j] * (d_mid - li_mid)).cross(&n_mid);
+                    v_rel - n_mid * n_mid.dot(&v_rel)
+                }
+                None => Vector3::zeros(),
+            };
+            let old = springs.pair_xi[e];
+            let (xi, dq) = c.advance(old, v_t, advance);
+            if dq > 0.0 {
+                u[i] += 0.5 * dq;
+                u[j] += 0.5 * dq;
+                heat += dq;
+            }
+            let f_t = xi * -c.k_t;
+            out.force[i] += f_t;
+            out.force[j] -= f_t;
+            let arm = c.n.cross(&f_t);
+            out.torque[i] -= arm * li;
+            out.torque[j] -= arm * lj;
+            energy.stored += 0.5 * c.k_t * xi.norm_squared();
+            if advance.is_some() {
+                springs.pair_xi[e] = xi;
+            }
         }
-        let f_t = xi * -c.k_t;
-        out.force[i] += f_t;
-        out.force[j] -= f_t;
-        let arm = c.n.cross(&f_t);
-        out.torque[i] -= arm * li;
-        out.torque[j] -= arm * lj;
-        write(springs, false, k, xi, &c);
     }
     for (wi, wall) in walls.iter().enumerate() {
         let mu = friction.wall_mu(wi);
@@ -210,20 +237,16 @@ pub fn tangential_pass(
             let f_t = xi * -c.k_t;
             out.force[i] += f_t;
             out.torque[i] -= n.cross(&f_t) * h;
-            write(springs, true, k, xi, &c);
+            energy.stored += 0.5 * c.k_t * xi.norm_squared();
+            if advance.is_some() {
+                springs.next_walls.insert(k, xi);
+            }
         }
     }
     if advance.is_some() {
-        // Springs of contacts that no longer touch: their stored energy is released as heat
-        // (the contact unloads to F_n = 0, and with it the Coulomb limit, within the step).
-        for (&k, xi) in &springs.pairs {
-            let (i, j) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
-            let k_t = pair_stiffness(friction, props, i, j);
-            let dq = 0.5 * k_t * xi.norm_squared();
-            u[i] += 0.5 * dq;
-            u[j] += 0.5 * dq;
-            heat += dq;
-        }
+        // Wall springs of contacts that no longer touch: their stored energy is released as
+        // heat (the contact unloads to F_n = 0, and with it the Coulomb limit, within the
+        // step), as for pairs above.
         for (&k, xi) in &springs.walls {
             let i = (k >> 32) as usize;
             let dq = 0.5 * wall_stiffness(friction, props, i) * xi.norm_squared();
@@ -248,16 +271,17 @@ fn take(map: &mut crate::rotation::SpringMap, k: u64, remove: bool) -> Vector3<f
     got.unwrap_or_else(Vector3::zeros)
 }
 
-/// k_t of pair (i, j): (4G*/E*) k_n with k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j).
+/// k_t of pair (i, j): (4G*/E*) k_n with k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j);
+/// `inv_rs` = 1/(r_i + r_j).
 #[inline]
-fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize) -> f64 {
+fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize, inv_rs: f64) -> f64 {
     let (mi, mj) = (props.material[i], props.material[j]);
-    let g0 = 3.0 / (props.radius[i] + props.radius[j]);
+    let g0 = 3.0 * inv_rs;
     let k_n = g0
         * g0
         * (friction.bulk_modulus(mi) * props.rest_volume[i]
             + friction.bulk_modulus(mj) * props.rest_volume[j]);
-    friction.stiffness_ratio(mi, Some(mj)) * k_n
+    friction.pair_ratio(mi, mj) * k_n
 }
 
 /// k_t of particle i at a rigid wall: (4G*/E*) (3/r)² K V0.
@@ -265,5 +289,5 @@ fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize) -
 fn wall_stiffness(friction: &Friction, props: &Properties, i: usize) -> f64 {
     let mi = props.material[i];
     let g0 = 3.0 / props.radius[i];
-    friction.stiffness_ratio(mi, None) * g0 * g0 * friction.bulk_modulus(mi) * props.rest_volume[i]
+    friction.wall_ratio(mi) * g0 * g0 * friction.bulk_modulus(mi) * props.rest_volume[i]
 }

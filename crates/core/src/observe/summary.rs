@@ -48,4 +48,8 @@ pub struct Summary {
     pub wall_time: f64,
     /// Neighbour search used.
     pub neighbour_search: String,
+    /// Largest angular velocity |ω| of any particle over the run [rad/s] (0 without rotation).
+    pub max_angular_velocity: f64,
+    /// Heat made by frictional slip over the run, part of the internal energy [J].
+    pub frictional_heat: f64,
 }

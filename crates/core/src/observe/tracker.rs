@@ -18,6 +18,8 @@ use std::sync::Arc;
 
 /// Per-step tracking of peaks, contact times and conservation errors.
 pub(crate) struct Tracker {
+    /// Largest |ω| so far [rad/s].
+    max_angular_velocity: f64,
     e0: f64,
     /// The energy relative errors are measured against ([`energy_reference`]).
     e_ref: f64,
@@ -199,6 +201,12 @@ impl Tracker {
             max_temperature_rise: f64::NEG_INFINITY,
             max_energy_error: 0.0,
             max_momentum_error: 0.0,
+            max_angular_velocity: st.rotation.as_ref().map_or(0.0, |r| {
+                r.angular_velocity
+                    .iter()
+                    .map(|w| w.norm())
+                    .fold(0.0, f64::max)
+            }),
             last_energy: Energy {
                 relative_error: 0.0,
                 ..e
@@ -343,6 +351,7 @@ impl Tracker {
         self.max_temperature = max_t;
         self.max_temperature_rise = max_rise;
         let (rotational, tangential) = rotation_energies(st);
+        self.note_spin(st);
         let total = kinetic + internal + rotational + tangential;
         let e = Energy {
             kinetic,
@@ -354,6 +363,15 @@ impl Tracker {
         };
         self.note_errors(e, p_sum);
         Ok((e, too_long))
+    }
+
+    /// The largest |ω| so far (a no-op without rotation).
+    fn note_spin(&mut self, st: &State) {
+        if let Some(r) = &st.rotation {
+            for w in &r.angular_velocity {
+                self.max_angular_velocity = self.max_angular_velocity.max(w.norm());
+            }
+        }
     }
 
     /// Contact start and end: the first instant with a contact, and the last instant at which
@@ -392,6 +410,7 @@ impl Tracker {
             self.max_temperature_rise = self.max_temperature_rise.max(temp - props.t0[i]);
         }
         let mut e = energy(st, props);
+        self.note_spin(st);
         e.relative_error = self.energy_error(e.total);
         self.note_errors(e, total_momentum(&st.momentum));
         e
@@ -527,6 +546,8 @@ impl Tracker {
             final_energy: self.last_energy.total,
             wall_time,
             neighbour_search: search.to_string(),
+            max_angular_velocity: self.max_angular_velocity,
+            frictional_heat: st.rotation.as_ref().map_or(0.0, |r| r.heat),
         }
     }
 }

@@ -35,42 +35,138 @@ pub(crate) fn key(i: usize, j: usize) -> u64 {
     ((i as u64) << 32) | j as u64
 }
 
-/// The springs of the pair contacts and of the wall contacts, each keyed by its two indices.
-/// The pass reads last step's springs from `pairs`/`walls` and writes this step's into the
-/// spare maps, then swaps them: a contact that is no longer touching is not written, which
-/// drops it.
+/// The neighbour lists' layout the pair springs are stored in: the lists' build count, and a
+/// copy of their slot order and rows, to carry the springs over to the next layout.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Layout {
+    builds: u64,
+    order: Vec<u32>,
+    start: Vec<u32>,
+    list: Vec<u32>,
+}
+
+/// The springs of the pair contacts and of the wall contacts.
+///
+/// A pair's spring sits beside its entry in the neighbour lists (`pair_xi[e]` for the entry e
+/// of slot k's row that names slot l > k; ξ is the displacement of slot k's particle against
+/// slot l's), so the pass reads and writes it without a lookup; a zero spring is a pair
+/// without contact. When the lists are rebuilt, [`Springs::align`] moves the springs to the
+/// new entries. Wall springs are few (spheres at a wall) and sit in a map keyed by particle
+/// and wall; the pass reads last step's from `walls` and writes this step's into
+/// `next_walls`, so a contact that no longer touches is not written, which drops it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Springs {
-    pub(crate) pairs: Map,
+    pub(crate) pair_xi: Vec<Vector3<f64>>,
+    layout: Layout,
     pub(crate) walls: Map,
-    pub(crate) next_pairs: Map,
     pub(crate) next_walls: Map,
 }
 
 impl Springs {
-    /// Number of contacts with a spring.
+    /// Number of contacts with a non-zero spring.
     pub fn len(&self) -> usize {
-        self.pairs.len() + self.walls.len()
+        self.pair_xi
+            .iter()
+            .filter(|x| **x != Vector3::zeros())
+            .count()
+            + self.walls.len()
     }
     /// True when no contact holds a spring.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
-    /// The spring of pair (i, j) (either order), if the pair is in contact.
+    /// The spring of pair (i, j): the displacement of i's contact point against j's, if the
+    /// pair is in contact.
     pub fn pair(&self, i: usize, j: usize) -> Option<Vector3<f64>> {
-        self.pairs.get(&key(i.min(j), i.max(j))).copied()
+        let l = &self.layout;
+        for k in 0..l.order.len() {
+            for e in l.start[k] as usize..l.start[k + 1] as usize {
+                let m = l.list[e] as usize;
+                if m <= k || self.pair_xi[e] == Vector3::zeros() {
+                    continue;
+                }
+                let (a, b) = (l.order[k] as usize, l.order[m] as usize);
+                if (a, b) == (i, j) {
+                    return Some(self.pair_xi[e]);
+                }
+                if (a, b) == (j, i) {
+                    return Some(-self.pair_xi[e]);
+                }
+            }
+        }
+        None
     }
     /// The spring of particle `i` at wall `w`, if in contact.
     pub fn wall(&self, i: usize, w: usize) -> Option<Vector3<f64>> {
         self.walls.get(&key(i, w)).copied()
     }
 
-    /// Makes this step's springs the current ones (called by the pass when it has written
-    /// them all).
+    /// Moves the pair springs into the layout of `lists` (built `builds` times) if they are
+    /// not in it: returns the springs of pairs that are no longer candidates, as (i, j, ξ),
+    /// for their energy to be released.
+    pub(crate) fn align(
+        &mut self,
+        order: &[u32],
+        start: &[u32],
+        list: &[u32],
+        builds: u64,
+    ) -> Vec<(usize, usize, Vector3<f64>)> {
+        let l = &self.layout;
+        if l.builds == builds && l.list.len() == list.len() && self.pair_xi.len() == list.len() {
+            return Vec::new();
+        }
+        // The old springs by particle pair (i < j, ξ of i against j).
+        let mut old: Map = Map::default();
+        for k in 0..l.order.len() {
+            for e in l.start[k] as usize..l.start[k + 1] as usize {
+                let m = l.list[e] as usize;
+                let xi = self.pair_xi[e];
+                if m <= k || xi == Vector3::zeros() {
+                    continue;
+                }
+                let (a, b) = (l.order[k] as usize, l.order[m] as usize);
+                if a < b {
+                    old.insert(key(a, b), xi);
+                } else {
+                    old.insert(key(b, a), -xi);
+                }
+            }
+        }
+        self.pair_xi.clear();
+        self.pair_xi.resize(list.len(), Vector3::zeros());
+        if !old.is_empty() {
+            for k in 0..order.len() {
+                for e in start[k] as usize..start[k + 1] as usize {
+                    let m = list[e] as usize;
+                    if m <= k {
+                        continue;
+                    }
+                    let (a, b) = (order[k] as usize, order[m] as usize);
+                    if a < b {
+                        if let Some(xi) = old.remove(&key(a, b)) {
+                            self.pair_xi[e] = xi;
+                        }
+                    } else if let Some(xi) = old.remove(&key(b, a)) {
+                        self.pair_xi[e] = -xi;
+                    }
+                }
+            }
+        }
+        self.layout = Layout {
+            builds,
+            order: order.to_vec(),
+            start: start.to_vec(),
+            list: list.to_vec(),
+        };
+        old.into_iter()
+            .map(|(k, xi)| ((k >> 32) as usize, (k & 0xffff_ffff) as usize, xi))
+            .collect()
+    }
+
+    /// Makes this step's wall springs the current ones (called by the pass when it has
+    /// written them all).
     pub(crate) fn commit(&mut self) {
-        std::mem::swap(&mut self.pairs, &mut self.next_pairs);
         std::mem::swap(&mut self.walls, &mut self.next_walls);
-        self.next_pairs.clear();
         self.next_walls.clear();
     }
 
@@ -80,27 +176,17 @@ impl Springs {
         for (k, &old) in order.iter().enumerate() {
             new_of_old[old as usize] = k as u32;
         }
-        let renumber = |m: &Map, pair: bool| -> Map {
-            m.iter()
-                .map(|(&k, &xi)| {
-                    let (a, b) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
-                    let na = new_of_old[a] as usize;
-                    if pair {
-                        let nb = new_of_old[b] as usize;
-                        // ξ is the displacement of the lower-numbered particle's contact point
-                        // relative to the other's: it changes sign when the order flips.
-                        if na < nb {
-                            (key(na, nb), xi)
-                        } else {
-                            (key(nb, na), -xi)
-                        }
-                    } else {
-                        (key(na, b), xi)
-                    }
-                })
-                .collect()
-        };
-        self.pairs = renumber(&self.pairs, true);
-        self.walls = renumber(&self.walls, false);
+        // The pair springs sit by slot: only the layout's particle numbers change.
+        for p in &mut self.layout.order {
+            *p = new_of_old[*p as usize];
+        }
+        self.walls = self
+            .walls
+            .iter()
+            .map(|(&k, &xi)| {
+                let (a, w) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+                (key(new_of_old[a] as usize, w), xi)
+            })
+            .collect();
     }
 }

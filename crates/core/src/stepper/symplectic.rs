@@ -132,6 +132,7 @@ fn tangential(model: &mut Model, st: &mut State, ev: &mut Eval, h: f64, t: f64) 
             pressure: &ev.pressure,
             viscous: &ev.viscous,
             lists: model.search().lists(),
+            builds: model.search().builds(),
             walls: model.walls(),
             props: &model.props,
         };
