@@ -2,6 +2,7 @@
 """thermodem and LAMMPS side by side on the same pre-compressed fcc bed, in one run.
 
     python3 benches/lammps/run_lammps_compare.py [--cells 20] [--steps 1000] [--repeats 3]
+        [--friction MU]
 
 The bed: 4·cells³ steel spheres of radius r = 1 mm on an fcc lattice whose nearest
 neighbours sit at d = 2r(1 - overlap), overlap = 1e-4, so every nearest-neighbour pair is a
@@ -13,7 +14,11 @@ block, surfaces included), at rest, no walls. Both codes step it with the same t
   on 1 and on 2 threads. Its "loop_time_s" covers the stepping loop only.
 * LAMMPS (`/usr/bin/lmp`, Debian's package): `pair_style gran/hertz/history` with
   `fix nve/sphere`, one MPI rank, OMP_NUM_THREADS=1; the input the script writes is
-  `benches/lammps/in.fcc_bed` (checked in). LAMMPS's "Loop time" likewise excludes setup.
+  `benches/lammps/in.fcc_bed` for the default arguments (checked in; other arguments write
+  it to a temporary directory). LAMMPS's "Loop time" likewise excludes setup. LAMMPS's
+  side always has friction (0.5) and its tangential history; `--friction MU` turns on
+  thermodem's (with a 0.1 m/s velocity per sphere, so that its springs load; LAMMPS updates
+  its history for every touching pair either way).
 
 The contact laws differ (Hertz with history and damping vs. thermodem's EOS contact volumes);
 the comparison is of the cost of the same neighbour-pair work on the same geometry. Each code
@@ -30,6 +35,7 @@ import re
 import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -77,11 +83,11 @@ run             {steps}
 """
 
 
-def run_thermodem(cells, steps, threads, radius, overlap):
+def run_thermodem(cells, steps, threads, radius, overlap, friction=0.0):
     target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
     exe = target / "release" / "examples" / "fcc_bed_bench"
     cmd = [str(exe), "--cells", str(cells), "--steps", str(steps), "--threads", str(threads),
-           "--radius", repr(radius), "--overlap", repr(overlap)]
+           "--radius", repr(radius), "--overlap", repr(overlap), "--friction", repr(friction)]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -115,6 +121,7 @@ def main():
     ap.add_argument("--radius", type=float, default=1e-3)
     ap.add_argument("--overlap", type=float, default=1e-4)
     ap.add_argument("--lmp", default="/usr/bin/lmp")
+    ap.add_argument("--friction", type=float, default=0.0, help="thermodem's friction coefficient")
     ap.add_argument("--no-build", action="store_true", help="skip cargo build")
     args = ap.parse_args()
     n = 4 * args.cells**3
@@ -124,7 +131,8 @@ def main():
     probe = run_thermodem(args.cells, 1, 1, args.radius, args.overlap)
     dt = probe["dt"]
     skin = 0.1 * 2.0 * args.radius  # thermodem's DEFAULT_SKIN_FRACTION of 2 r_max
-    inp = HERE / "in.fcc_bed"
+    default = (args.cells, args.steps, args.radius, args.overlap) == (20, 1000, 1e-3, 1e-4)
+    inp = HERE / "in.fcc_bed" if default else Path(tempfile.mkdtemp()) / "in.fcc_bed"
     inp.write_text(lammps_input(args.cells, args.radius, args.overlap, dt, args.steps, skin))
 
     td = {1: [], 2: []}
@@ -133,7 +141,8 @@ def main():
     # Alternating rounds, so that both codes see the same load.
     for _ in range(args.repeats):
         for t in (1, 2):
-            td[t].append(run_thermodem(args.cells, args.steps, t, args.radius, args.overlap))
+            td[t].append(run_thermodem(args.cells, args.steps, t, args.radius, args.overlap,
+                                       args.friction))
         lmp.append(run_lammps(args.lmp, inp, n))
     load1 = os.getloadavg()
     per = lambda t: t / (n * args.steps) * 1e9
@@ -156,8 +165,9 @@ def main():
           f"alternating rounds; load average {load0[0]:.1f} before, {load1[0]:.1f} after, on "
           f"{os.cpu_count()} CPUs")
     print(f"{'code':<36}{'loop [s]':>10}{'wall ns/p-step':>16}{'CPU ns/p-step':>15}    (median; best)")
-    names = {"lammps": "LAMMPS gran/hertz/history, 1 core", "thermodem_1": "thermodem verlet, 1 thread",
-             "thermodem_2": "thermodem verlet, 2 threads"}
+    fr = f", mu {args.friction:g}" if args.friction > 0 else ""
+    names = {"lammps": "LAMMPS gran/hertz/history, 1 core", "thermodem_1": f"thermodem verlet{fr}, 1 thread",
+             "thermodem_2": f"thermodem verlet{fr}, 2 threads"}
     for key, r in rows.items():
         print(f"{names[key]:<36}{med(r['loop_s']):>10.3f}{med(r['wall_ns']):>16.1f}{med(r['cpu_ns']):>15.1f}"
               f"    ({min(r['wall_ns']):.1f}; {min(r['cpu_ns']):.1f})")
