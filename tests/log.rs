@@ -365,3 +365,38 @@ fn logging_a_large_run_holds_a_bounded_number_of_frames() {
         growth as f64 / frame as f64
     );
 }
+
+#[test]
+fn a_second_writer_to_a_log_fails_at_start_and_leaves_the_first_alone() {
+    let scene = Scene::paper();
+    let path = tmp("two-writers.mcap");
+    let first = McapLogger::create(&path, &scene, &scene.run, &LogOptions::default()).unwrap();
+    let size = std::fs::metadata(&path).unwrap().len();
+    assert!(size > 0);
+    // Another thread of this process, as a second run would.
+    let p = path.clone();
+    let second = std::thread::spawn(move || {
+        let scene = Scene::paper();
+        McapLogger::create(&p, &scene, &scene.run, &LogOptions::default()).err()
+    })
+    .join()
+    .unwrap()
+    .expect("the second writer fails");
+    match &second {
+        Error::Io { path: p, message } => {
+            assert_eq!(Path::new(p), path.as_path());
+            assert!(
+                message.contains("another run is writing this log"),
+                "{message}"
+            );
+        }
+        e => panic!("{e}"),
+    }
+    assert_eq!(std::fs::metadata(&path).unwrap().len(), size, "not emptied");
+    drop(first);
+    let back = log::read(&path).unwrap();
+    assert!(back.truncated.is_none() && back.metadata.contains_key("run"));
+    // Closed: the path can be written again.
+    let again = McapLogger::create(&path, &scene, &scene.run, &LogOptions::default());
+    assert!(again.is_ok());
+}

@@ -5,12 +5,41 @@ modules (sweep, stress, bench) use it without importing `cli`."""
 from __future__ import annotations
 
 import argparse
-from typing import Optional
+import contextlib
+import signal
+import threading
+from typing import Iterator, Optional
 
 
 class UserError(Exception):
     """An error of the command line's own (e.g. matplotlib missing for --plot): `thermodem`
     prints it on one line and exits 1."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what `timeout` and batch schedulers send) arrived: it stops a run as Ctrl-C
+    does, at the next batch of steps, and its MCAP log is closed with an `error` record.
+    `thermodem` then exits 143."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated("SIGTERM")
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """While the block runs, SIGTERM raises `Terminated` (a KeyboardInterrupt) in the main
+    thread instead of killing the process, so a logged run closes its file. Only when SIGTERM
+    has its default action and this is the main thread; the default comes back afterwards."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL):
+        yield
+        return
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def one_line(err: BaseException) -> str:

@@ -248,10 +248,14 @@ def run(
 
 def read_mcap(path: str) -> Dict[str, Any]:
     """Reads an MCAP run log: `run`'s dict plus "scene_toml", "metadata", "error",
-    "relative_error", "library", "message_counts". Public: `thermodem.read_mcap`."""
+    "relative_error", "library", "message_counts", "truncated". Public: `thermodem.read_mcap`."""
 
 def inspect_mcap(path: str) -> Dict[str, Any]:
-    """An MCAP run log's header, channels, attachments, metadata and summary."""
+    """An MCAP run log's header, channels, attachments, metadata, summary and "truncated"."""
+
+def recover_mcap(input: str, output: str) -> Dict[str, Any]:
+    """Rewrites a log cut short as a closed one: "frames", "messages", "metadata",
+    "truncated", "bytes". Public: `thermodem.log.recover`, `thermodem recover`."""
 
 def steppers() -> List[str]:
     """Names of the time steppers."""

@@ -12,6 +12,7 @@ from typing import Any, Callable, Dict, Optional, Union
 import numpy as np
 
 from . import _core
+from ._cli_common import sigterm_as_interrupt
 from ._core import RunSettings, Scene, SceneError
 from ._progress import Progress
 
@@ -329,7 +330,9 @@ def simulate(
     channels = None if log_channels is None else list(log_channels)
     with Progress(progress) as callback:
         if mcap:
-            data = _core.run(scene, run_settings, callback, str(log_path), channels)
+            # SIGTERM stops a logged run as Ctrl-C does, so that its file is closed.
+            with sigterm_as_interrupt():
+                data = _core.run(scene, run_settings, callback, str(log_path), channels)
         else:
             data = _core.run(scene, run_settings, callback)
     summary = data.pop("summary")

@@ -3,12 +3,14 @@
     thermodem paper [--stepper S] [--dt DT] [--json] [--plot DIR] [--log FILE]
     thermodem run SCENE.toml [--stepper S] [--dt DT] [--t-end T] [--json] [--log FILE]
     thermodem inspect FILE.mcap
+    thermodem recover IN.mcap OUT.mcap
     thermodem bench work-precision [--out DIR] [--quick] [--peers DIR]
     thermodem sweep SCENE.toml --vary PATH=start:stop:count|a,b,c ... [--scheduler ADDR] [--out DIR]
     thermodem stress [--out FILE] [--img DIR] [--quick] [--long-steps N]
 
 User errors (bad input, missing files, unstable runs, Ctrl-C) print one line on stderr and exit
-non-zero without a traceback: 1 for an error, 2 for a bad command line, 130 for Ctrl-C.
+non-zero without a traceback: 1 for an error, 2 for a bad command line, 130 for Ctrl-C, 143
+for SIGTERM (which stops a run as Ctrl-C does, closing its log).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import sys
 from typing import Any, Dict, List, Optional, Sequence
 
 from . import _core
-from ._cli_common import UserError, dt_arg, one_line, seconds_arg
+from ._cli_common import Terminated, UserError, dt_arg, one_line, seconds_arg, sigterm_as_interrupt
 from ._paper import render as render_paper
 from ._run import SCENE, Run, simulate
 
@@ -103,6 +105,16 @@ def _parser() -> argparse.ArgumentParser:
     )
     inspect.add_argument("file", metavar="FILE.mcap", help="the run log")
     inspect.set_defaults(func=_cmd_inspect)
+    recover = sub.add_parser(
+        "recover",
+        help="rewrite a log cut short (killed run, full disk) as a closed one",
+        description="Rewrites an MCAP run log that was cut short (SIGKILL, a full disk) or "
+        "damaged as a closed log: every complete frame, the metadata and the scene, a summary "
+        "section, and an `error` record saying where the input ends.",
+    )
+    recover.add_argument("input", metavar="IN.mcap", help="the log cut short")
+    recover.add_argument("output", metavar="OUT.mcap", help="the closed log to write")
+    recover.set_defaults(func=_cmd_recover)
     from .bench import add_parser as add_bench_parser  # `thermodem bench work-precision`
 
     add_bench_parser(sub)
@@ -119,6 +131,13 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     from .log import inspect_text
 
     print(inspect_text(args.file))
+    return 0
+
+
+def _cmd_recover(args: argparse.Namespace) -> int:
+    from .log import recover_text
+
+    print(recover_text(args.input, args.output))
     return 0
 
 
@@ -205,7 +224,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        with sigterm_as_interrupt():
+            return int(args.func(args))
+    except Terminated:
+        print("thermodem: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("thermodem: interrupted", file=sys.stderr)
         return 130

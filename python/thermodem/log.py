@@ -1,5 +1,6 @@
-"""MCAP run logs: `read_mcap` (a logged run back as the `Run` that `simulate` returned) and
-`inspect` (what a file holds, for `thermodem inspect FILE`).
+"""MCAP run logs: `read_mcap` (a logged run back as the `Run` that `simulate` returned),
+`inspect` (what a file holds, for `thermodem inspect FILE`) and `recover` (a log cut short by a
+kill or a full disk rewritten as a closed one, for `thermodem recover IN OUT`).
 
 A run is logged with `simulate(scene, log="run.mcap", log_channels=[...])`, `thermodem paper
 --log run.mcap` or `thermodem run SCENE.toml --log run.mcap`. The file layout (channels
@@ -12,6 +13,7 @@ every float comes back bit for bit.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
 
@@ -22,6 +24,11 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 #: Channel names `log_channels` accepts.
 CHANNELS = ("particles", "energy", "scene")
+
+
+class TruncatedLogWarning(UserWarning):
+    """A log was cut short (the run was killed, the disk filled): `read_mcap` read its complete
+    frames; the message says how many and where the file ends."""
 
 
 def _arrays(data: Dict[str, Any]) -> Dict[str, Any]:
@@ -38,12 +45,19 @@ def read_mcap(path: PathLike) -> "Run":  # noqa: F821 (Run is imported lazily)
 
     A run that stopped early (an error, Ctrl-C) reads back with every frame written before it
     stopped; its `summary()` then holds only `stepper`, `dt`, `t_end`, `steps` (the last frame's
-    step) and `error`.
+    step) and `error`. A file cut short (SIGKILL, a full disk) reads back with every complete
+    frame and a `TruncatedLogWarning` saying how many and where the file ends; `run.truncated`
+    then holds the same as a dict ("at", "file_size", "frames", "reason"), else None. A damaged
+    file (a CRC that does not match, a record that does not parse) raises FileError naming the
+    byte offset.
     """
     from ._run import Run
 
     p = os.fspath(path)
     data = _core.read_mcap(p)
+    truncated = data["truncated"]
+    if truncated is not None:
+        warnings.warn(truncated["warning"], TruncatedLogWarning, stacklevel=2)
     scene = Scene.from_toml_str(data["scene_toml"])
     summary = data["summary"]
     error = data["error"]
@@ -53,18 +67,49 @@ def read_mcap(path: PathLike) -> "Run":  # noqa: F821 (Run is imported lazily)
             "stepper": run_md.get("stepper"),
             "dt": run_md.get("dt"),
             "t_end": run_md.get("t_end"),
-            "steps": (error or {}).get("last_step", 0),
+            "steps": (error or {}).get("last_step", int(data["step"][-1]) if len(data["step"]) else 0),
             "error": error,
         }
     run = Run(_arrays(data), summary, scene, data["settings"])
     run.metadata = data["metadata"]
     run.error = error
+    run.truncated = truncated
     return run
+
+
+def recover(input: PathLike, output: PathLike) -> Dict[str, Any]:
+    """Rewrites the log `input`, cut short by a kill or a full disk (or damaged), as a closed
+    log `output`: every complete frame, the metadata records and the scene, a summary section,
+    and an `error` record saying where the input ends when the run never wrote one. Returns
+    "frames", "messages" (per topic), "metadata" (record names), "truncated" (where the input
+    ends, None if it was closed) and "bytes". `output` must differ from `input`; a log that a
+    running process still writes is refused."""
+    return _core.recover_mcap(os.fspath(input), os.fspath(output))
+
+
+def recover_text(input: PathLike, output: PathLike) -> str:
+    """The report `thermodem recover IN OUT` prints."""
+    r = recover(input, output)
+    msgs = ", ".join(f"{t} {n}" for t, n in sorted(r["messages"].items())) or "no messages"
+    t = r["truncated"]
+    if t is None:
+        where = f"{os.fspath(input)} was closed; rewritten whole"
+    else:
+        where = (
+            f"{os.fspath(input)} ends at byte {t['at']} of {t['file_size']} ({t['reason']})"
+        )
+    return "\n".join([
+        where,
+        f"wrote {os.fspath(output)}: {_fmt_bytes(r['bytes'])}, {r['frames']} complete frames "
+        f"({msgs}), metadata: {', '.join(r['metadata']) or 'none'}, with a summary section",
+    ])
 
 
 def inspect(path: PathLike) -> Dict[str, Any]:
     """What an MCAP run log holds, from its summary section (no message is decoded): library,
-    channels with message counts, attachments, metadata records, summary."""
+    channels with message counts, attachments, metadata records, summary, and "truncated"
+    (None, or where a file cut short ends: its counts are then those of the complete frames,
+    read chunk by chunk)."""
     return _core.inspect_mcap(os.fspath(path))
 
 
@@ -110,6 +155,9 @@ def inspect_text(path: PathLike) -> str:
             f"({run.get('dt_source')}), t_end = {run.get('t_end'):g} s, a frame every "
             f"{run.get('record_every')} steps"
         )
+    truncated = info.get("truncated")
+    if truncated is not None:
+        lines.append(f"  warning: {truncated['warning']}")
     summary: Optional[Dict[str, Any]] = info["summary"]
     err = md.get("error")
     if summary is not None:

@@ -39,6 +39,7 @@ import random
 import sys
 import tempfile
 import time
+import uuid
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -908,9 +909,11 @@ def _failing_logs() -> Dict[str, Any]:
 
 def _atomic_write(path: Path, data: bytes) -> None:
     """Writes `path` via a temporary file in the same directory and a rename, so a crash or a
-    full disk never leaves a half-written file in its place."""
+    full disk never leaves a half-written file in its place. The file gets the usual mode
+    (0666 less the umask, as `open` gives), not `mkstemp`'s 0600."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = str(path.parent / f".{path.name}.{uuid.uuid4().hex[:12]}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -1489,11 +1492,20 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=_cmd_stress)
 
 
+#: What `thermodem stress --out` says, before and after the suite, when it cannot draw figures.
+NO_MATPLOTLIB = (
+    "thermodem stress: matplotlib is not installed, so the report is written without its "
+    "figures (pip install 'thermodem[plot]', or --no-plots to silence this)"
+)
+
+
 def _cmd_stress(args: argparse.Namespace) -> int:
     if args.long_steps is not None and args.long_steps < 1:
         raise UserError(f"--long-steps must be >= 1, got {args.long_steps}")
     if args.out is None and args.img is not None:
         raise UserError("--img needs --out FILE (the report links its figures relative to it)")
+    if args.out is not None and not args.no_plots and _pyplot() is None:
+        print(NO_MATPLOTLIB, file=sys.stderr)
     results = run_suite(quick=args.quick, long_steps=args.long_steps)
     if args.out is None:
         sys.stdout.write(render(results, {}))
@@ -1502,4 +1514,6 @@ def _cmd_stress(args: argparse.Namespace) -> int:
     img = Path(args.img) if args.img else out.parent / "img"
     for p in write_report(results, out, img, plots=not args.no_plots):
         print(f"wrote {p}")
+    if not args.no_plots and _pyplot() is None:
+        print(NO_MATPLOTLIB, file=sys.stderr)
     return 0

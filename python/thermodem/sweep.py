@@ -38,7 +38,7 @@ from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Seque
 import numpy as np
 
 from . import _core
-from . import _run
+from . import _partial, _run
 from ._cli_common import one_line
 from ._core import Scene, SceneError
 
@@ -372,6 +372,7 @@ def _mcap_with_metadata(src: Path, dst: Path, name: str, record: Dict[str, str])
     from mcap.writer import CompressionType, Writer
 
     with open(src, "rb") as f, open(dst, "wb") as g:
+        _partial.lock(g)
         reader = make_reader(f)
         header = reader.get_header()
         summary = reader.get_summary()
@@ -456,26 +457,29 @@ def run_point(
     }
     path = None if log_path is None else Path(log_path)
     tmp = None if path is None else _partial(path)
+    # The engine locks an MCAP log itself; an npz one is locked here (see `_partial`).
+    held = _partial.held(tmp) if tmp is not None and tmp.suffix != ".mcap" else contextlib.nullcontext()
     try:
-        try:
-            scene = scene_fn(**point)
-            if not isinstance(scene, Scene):
-                raise TypeError(
-                    f"scene_fn returned a {type(scene).__name__}, expected a thermodem.Scene"
-                )
-            kw = dict(simulate_kwargs)
-            if run_threads is not None:
-                base = kw.get("settings") or scene.run
-                kw["settings"] = base.replace(threads=run_threads)
-            run = _run.simulate(scene, log=tmp, **kw)
-            result["summary"] = run.summary()
-        except (KeyboardInterrupt, SystemExit):
-            raise
-        except BaseException as e:  # noqa: BLE001 - pyo3's PanicException is a BaseException
-            result.update(status="error", error=one_line(e), error_type=type(e).__name__)
-        if tmp is not None and path is not None and tmp.exists():
-            _finish_log(tmp, path, meta or {})
-            result["log"] = path.name
+        with held:
+            try:
+                scene = scene_fn(**point)
+                if not isinstance(scene, Scene):
+                    raise TypeError(
+                        f"scene_fn returned a {type(scene).__name__}, expected a thermodem.Scene"
+                    )
+                kw = dict(simulate_kwargs)
+                if run_threads is not None:
+                    base = kw.get("settings") or scene.run
+                    kw["settings"] = base.replace(threads=run_threads)
+                run = _run.simulate(scene, log=tmp, **kw)
+                result["summary"] = run.summary()
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except BaseException as e:  # noqa: BLE001 - pyo3's PanicException is a BaseException
+                result.update(status="error", error=one_line(e), error_type=type(e).__name__)
+            if tmp is not None and path is not None and tmp.exists() and tmp.stat().st_size > 0:
+                _finish_log(tmp, path, meta or {})
+                result["log"] = path.name
     finally:
         if tmp is not None and tmp.exists():
             tmp.unlink()
@@ -522,8 +526,11 @@ def _read_result(path: Path, point: Mapping[str, Any]) -> Optional[Dict[str, Any
 def _write_json(path: Path, rec: Mapping[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.partial")
     try:
-        tmp.write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
-        os.replace(tmp, path)
+        with open(tmp, "w") as f:
+            _partial.lock(f.buffer)
+            f.write(json.dumps(rec, indent=1, sort_keys=True) + "\n")
+            f.flush()
+            os.replace(tmp, path)
     except OSError as e:
         with contextlib.suppress(OSError):
             tmp.unlink()
@@ -819,6 +826,8 @@ def sweep(
             out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise _run._file_error(out_dir, e) from e
+        # Partials a killed sweep left behind (no process holds their lock: `_partial`).
+        _partial.remove_stale(out_dir)
 
     sim_json = _simulate_json(simulate_kwargs)
     keys = [_key(p, sim_json, base_toml) for p in points]

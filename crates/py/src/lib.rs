@@ -67,6 +67,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(log::read_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(log::inspect_mcap, m)?)?;
+    m.add_function(wrap_pyfunction!(log::recover_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(steppers, m)?)?;
     m.add_function(wrap_pyfunction!(materials, m)?)?;
     m.add_function(wrap_pyfunction!(auto_dt, m)?)?;

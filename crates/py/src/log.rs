@@ -50,6 +50,25 @@ fn records<'py>(
     Ok(d)
 }
 
+/// Where a log cut short ends, as a dict ("at", "file_size", "frames", "reason",
+/// "warning"), or `None`.
+fn truncation<'py>(
+    py: Python<'py>,
+    path: &str,
+    t: &Option<log::Truncation>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let Some(t) = t else {
+        return Ok(py.None().into_bound(py));
+    };
+    let d = PyDict::new(py);
+    d.set_item("at", t.at)?;
+    d.set_item("file_size", t.file_size)?;
+    d.set_item("frames", t.frames)?;
+    d.set_item("reason", &t.reason)?;
+    d.set_item("warning", t.warning(path))?;
+    Ok(d.into_any())
+}
+
 fn bad_file(py: Python<'_>, path: &str, what: String) -> PyErr {
     to_pyerr(
         py,
@@ -63,7 +82,8 @@ fn bad_file(py: Python<'_>, path: &str, what: String) -> PyErr {
 /// Reads a run log into the dict `run` returns (the recorded arrays, "summary" — `None` when
 /// the run stopped early — and "settings"), plus "scene_toml", "metadata" (every metadata
 /// record), "error" (the error record or `None`), "relative_error", "library" and
-/// "message_counts". The GIL is released while reading.
+/// "message_counts", "truncated" (where a file cut short ends, else `None`). The GIL is
+/// released while reading.
 #[pyfunction]
 pub fn read_mcap<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict>> {
     let got = py.detach(|| log::read(path));
@@ -99,6 +119,7 @@ pub fn read_mcap<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyDict
     d.set_item("relative_error", got.relative_error.into_pyarray(py))?;
     d.set_item("library", got.library)?;
     d.set_item("message_counts", got.message_counts)?;
+    d.set_item("truncated", truncation(py, path, &got.truncated)?)?;
     Ok(d)
 }
 
@@ -128,6 +149,7 @@ pub fn inspect_mcap<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyD
     d.set_item("channels", channels)?;
     d.set_item("attachments", info.attachments.clone())?;
     d.set_item("metadata", records(py, &info.metadata)?)?;
+    d.set_item("truncated", truncation(py, path, &info.truncated)?)?;
     d.set_item(
         "summary",
         match &info.summary {
@@ -135,5 +157,25 @@ pub fn inspect_mcap<'py>(py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyD
             None => py.None().into_bound(py),
         },
     )?;
+    Ok(d)
+}
+
+/// Rewrites a log cut short (or damaged) as a closed one (`thermodem recover IN OUT`): a dict
+/// of "frames", "messages" (per topic), "metadata" (names), "truncated" (where the input
+/// ends, `None` if it was closed), "bytes" (the output's size). The GIL is released.
+#[pyfunction]
+pub fn recover_mcap<'py>(
+    py: Python<'py>,
+    input: &str,
+    output: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let r = py.detach(|| log::recover(input, output));
+    let r = r.map_err(|e| to_pyerr(py, e))?;
+    let d = PyDict::new(py);
+    d.set_item("frames", r.frames)?;
+    d.set_item("messages", r.messages)?;
+    d.set_item("metadata", r.metadata)?;
+    d.set_item("truncated", truncation(py, input, &r.truncated)?)?;
+    d.set_item("bytes", r.bytes)?;
     Ok(d)
 }

@@ -18,6 +18,38 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
+/// Creates (or empties) the log file at `path` under an exclusive lock, held until the file
+/// is closed: a second writer to the same path, in this process or another, fails here with
+/// [`Error::Io`] naming the path, before it empties the first one's file.
+pub(super) fn create_locked(path: &Path) -> Result<File> {
+    let name = path.display().to_string();
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .map_err(|e| io_error(&name, e))?;
+    // Devices (/dev/null, /dev/full) are neither locked nor truncated.
+    if !file.metadata().map(|m| m.is_file()).unwrap_or(false) {
+        return Ok(file);
+    }
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            return Err(io_error(
+                &name,
+                "another run is writing this log (the file is locked): give each run its own \
+                 log path",
+            ))
+        }
+        Err(std::fs::TryLockError::Error(e)) => {
+            return Err(io_error(&name, format!("cannot lock the log: {e}")))
+        }
+    }
+    file.set_len(0).map_err(|e| io_error(&name, e))?;
+    Ok(file)
+}
+
 /// An [`Observer`] that streams the run to an MCAP file.
 ///
 /// [`McapLogger::create`] creates the file and writes and flushes its header, so an unwritable
@@ -54,7 +86,7 @@ impl McapLogger {
         let path = path_ref.display().to_string();
         options.validate()?;
         settings.validate()?;
-        let file = File::create(path_ref).map_err(|e| io_error(&path, e))?;
+        let file = create_locked(path_ref)?;
         let level = i32::try_from(options.compression_level).expect("validated: at most 19");
         let mut w = writer::Writer::new(
             BufWriter::with_capacity(1 << 16, file),

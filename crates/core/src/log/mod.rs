@@ -41,22 +41,29 @@ mod capture;
 mod energy;
 mod errors;
 pub mod foxglove;
+#[cfg(test)]
+mod fuzz_tests;
 mod handoff;
+mod inspect;
 mod logger;
 mod metadata;
 mod options;
+mod parse;
 pub mod protobuf;
 mod read;
+mod recover;
 mod writer;
 
 pub use attachment::SCENE_ATTACHMENT;
 pub use batch::BATCH_BYTES;
 pub use energy::ENERGY_SCHEMA;
 pub(crate) use errors::chain;
+pub use inspect::{inspect, ChannelInfo, Inspection};
 pub use logger::McapLogger;
 pub use metadata::FORMAT;
 pub use options::{
     default_temperature_range, log_time, Channels, LogOptions, DEFAULT_CHUNK_SIZE,
     DEFAULT_TIME_SCALE,
 };
-pub use read::{inspect, read, ChannelInfo, Inspection, RunLog};
+pub use read::{read, RunLog, Truncation};
+pub use recover::{recover, Recovery};

@@ -2,16 +2,13 @@
 //! [`Recorder`] and [`Summary`] the run produced in memory); [`inspect`] reads only the header,
 //! the summary section and the metadata records.
 
+use super::parse::{scan, End, Fields, Place, Rec, ScanOptions};
 use super::protobuf::decode_particles;
 use crate::error::{Error, Result};
 use crate::observe::{Recorder, Summary};
-use mcap::records::Record;
-use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
-use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
+use mcap::records::op;
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufReader, Read, Seek};
 use std::path::Path;
 
 /// Metadata records by name; each value is JSON text.
@@ -33,8 +30,36 @@ pub struct RunLog {
     pub metadata: MetadataRecords,
     /// The scene's TOML (the `scene.toml` attachment).
     pub scene_toml: Option<String>,
-    /// Messages per topic.
+    /// Messages per topic (of the complete frames, when the file was cut short).
     pub message_counts: BTreeMap<String, u64>,
+    /// Where the file ends, when it was cut short (a kill, a full disk): every complete frame
+    /// before that point was read.
+    pub truncated: Option<Truncation>,
+}
+
+/// A log that ends early: what was recovered and where the readable part ends.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Truncation {
+    /// Bytes of complete records (the rest of the file was not readable).
+    pub at: u64,
+    /// The file's size.
+    pub file_size: u64,
+    /// Complete frames recovered (frames with a message on every channel).
+    pub frames: u64,
+    /// Why reading stopped at `at`.
+    pub reason: String,
+}
+
+impl Truncation {
+    /// The warning readers print: how many frames were recovered and where the file ends.
+    pub fn warning(&self, path: &str) -> String {
+        format!(
+            "{path} was not closed (the run was killed or the disk filled): recovered {} \
+             complete frames from the first {} of its {} bytes ({}); `thermodem recover` \
+             rewrites it as a closed log",
+            self.frames, self.at, self.file_size, self.reason
+        )
+    }
 }
 
 impl RunLog {
@@ -70,234 +95,231 @@ pub(crate) fn summary_from_record(m: &BTreeMap<String, String>) -> Result<Summar
         .map_err(|e| Error::SceneFile(format!("summary record: {e}")))
 }
 
-/// Reads a whole run log. Streams the file: memory is what the returned [`RunLog`] holds plus
-/// one chunk.
-pub fn read(path: impl AsRef<Path>) -> Result<RunLog> {
-    let path = path.as_ref();
-    let mut file = BufReader::with_capacity(
-        1 << 20,
-        File::open(path).map_err(|e| io(path, super::chain(&e)))?,
-    );
-    let mut reader = LinearReader::new();
-    let mut out = RunLog::default();
-    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
-    let rec = &mut out.recorder;
-    while let Some(event) = reader.next_event() {
-        match event.map_err(|e| io(path, super::chain(&e)))? {
-            LinearReadEvent::ReadRequest(need) => {
-                let got = file
-                    .read(reader.insert(need))
-                    .map_err(|e| io(path, super::chain(&e)))?;
-                reader.notify_read(got);
+/// Messages of a channel so far, and its topic.
+#[derive(Default)]
+struct Topic {
+    name: String,
+    messages: u64,
+}
+
+/// The state of [`read`] between records.
+#[derive(Default)]
+struct Reading {
+    out: RunLog,
+    topics: BTreeMap<u16, Topic>,
+}
+
+impl Reading {
+    fn record(&mut self, r: &Rec<'_>) -> Result<()> {
+        let bad = |what: String| Error::Io {
+            path: String::new(),
+            message: format!(
+                "at byte {}: {} {what}",
+                r.offset,
+                super::parse::op_name(r.op)
+            ),
+        };
+        let mut f = Fields::new(r.body);
+        match (r.op, r.place) {
+            (op::HEADER, _) => {
+                f.str().map_err(bad)?;
+                self.out.library = f.str().map_err(bad)?;
             }
-            LinearReadEvent::Record { data, opcode } => {
-                match mcap::parse_record(opcode, data).map_err(|e| io(path, super::chain(&e)))? {
-                    Record::Header(h) => out.library = h.library,
-                    Record::Channel(c) => {
-                        topics.insert(c.id, c.topic);
-                    }
-                    Record::Message { header, data } => {
-                        let topic = topics.get(&header.channel_id).map(String::as_str);
-                        let Some(topic) = topic else {
-                            return Err(io(path, "message on an unknown channel"));
-                        };
-                        *out.message_counts.entry(topic.to_string()).or_default() += 1;
-                        match topic {
-                            "/particles" => {
-                                let p = decode_particles(&data)
-                                    .map_err(|e| io(path, super::chain(&e)))?;
-                                let n = p.count as usize;
-                                if rec.position.is_empty() {
-                                    rec.n = n;
-                                }
-                                if n != rec.n {
-                                    return Err(io(path, "particle count changes between frames"));
-                                }
-                                rec.position.extend_from_slice(&p.position);
-                                rec.velocity.extend_from_slice(&p.velocity);
-                                rec.density.extend_from_slice(&p.density);
-                                rec.pressure.extend_from_slice(&p.pressure);
-                                rec.internal_energy.extend_from_slice(&p.internal_energy);
-                                rec.temperature.extend_from_slice(&p.temperature);
-                                rec.entropy.extend_from_slice(&p.entropy);
-                                // Times come from /particles when it is logged, else /energy.
-                                rec.time.push(p.time);
-                                rec.step.push(p.step);
-                            }
-                            "/energy" => {
-                                let v: Value = serde_json::from_slice(&data)
-                                    .map_err(|e| io(path, super::chain(&e)))?;
-                                let get = |k: &str| {
-                                    f64_field(&v, k)
-                                        .ok_or_else(|| io(path, format!("/energy lacks {k}")))
-                                };
-                                rec.kinetic_energy.push(get("kinetic")?);
-                                rec.internal_energy_total.push(get("internal")?);
-                                rec.total_energy.push(get("total")?);
-                                out.relative_error.push(get("relative_error")?);
-                                if !topics.values().any(|t| t == "/particles") {
-                                    rec.time.push(get("time")?);
-                                    rec.step.push(
-                                        v.get("step")
-                                            .and_then(Value::as_u64)
-                                            .ok_or_else(|| io(path, "/energy lacks step"))?,
-                                    );
-                                }
-                            }
-                            _ => {}
-                        }
-                    }
-                    Record::Metadata(m) => {
-                        out.metadata.insert(m.name, m.metadata);
-                    }
-                    Record::Attachment { header, data, .. }
-                        if header.name == super::SCENE_ATTACHMENT =>
-                    {
-                        out.scene_toml = Some(
-                            String::from_utf8(data.into_owned())
-                                .map_err(|e| io(path, format!("scene.toml: {e}")))?,
-                        );
-                    }
-                    _ => {}
+            (op::CHANNEL, Place::Chunk(_)) => {
+                let id = f.u16().map_err(bad)?;
+                f.u16().map_err(bad)?;
+                let name = f.str().map_err(bad)?;
+                self.topics.insert(id, Topic { name, messages: 0 });
+            }
+            (op::MESSAGE, Place::Data) => {
+                return Err(bad(
+                    "outside a chunk (thermodem writes every message in one)".into(),
+                ));
+            }
+            (op::MESSAGE, _) => {
+                let id = f.u16().map_err(bad)?;
+                f.take(20).map_err(bad)?;
+                let topic = self
+                    .topics
+                    .get_mut(&id)
+                    .ok_or_else(|| bad(format!("on an unknown channel {id}")))?;
+                topic.messages += 1;
+                let name = topic.name.clone();
+                *self.out.message_counts.entry(name.clone()).or_default() += 1;
+                self.message(&name, f.rest())
+                    .map_err(|e| bad(e.to_string()))?;
+            }
+            (op::METADATA, Place::Data) => {
+                let name = f.str().map_err(bad)?;
+                let m = f.map_str().map_err(bad)?;
+                self.out.metadata.insert(name, m);
+            }
+            (op::ATTACHMENT, Place::Data) => {
+                let (name, data) = attachment(r.body).map_err(bad)?;
+                if name == super::SCENE_ATTACHMENT {
+                    self.out.scene_toml = Some(
+                        String::from_utf8(data.to_vec())
+                            .map_err(|e| bad(format!("scene.toml: {e}")))?,
+                    );
                 }
             }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn message(&mut self, topic: &str, data: &[u8]) -> Result<()> {
+        let rec = &mut self.out.recorder;
+        let fail = |what: String| Error::Io {
+            path: String::new(),
+            message: what,
+        };
+        match topic {
+            "/particles" => {
+                let p = decode_particles(data)?;
+                let n = p.count as usize;
+                if rec.position.is_empty() {
+                    rec.n = n;
+                }
+                if n != rec.n {
+                    return Err(fail("particle count changes between frames".into()));
+                }
+                rec.position.extend_from_slice(&p.position);
+                rec.velocity.extend_from_slice(&p.velocity);
+                rec.density.extend_from_slice(&p.density);
+                rec.pressure.extend_from_slice(&p.pressure);
+                rec.internal_energy.extend_from_slice(&p.internal_energy);
+                rec.temperature.extend_from_slice(&p.temperature);
+                rec.entropy.extend_from_slice(&p.entropy);
+                // Times come from /particles when it is logged, else /energy.
+                rec.time.push(p.time);
+                rec.step.push(p.step);
+            }
+            "/energy" => {
+                let v: Value = serde_json::from_slice(data)
+                    .map_err(|e| fail(format!("/energy: {}", super::chain(&e))))?;
+                let get =
+                    |k: &str| f64_field(&v, k).ok_or_else(|| fail(format!("/energy lacks {k}")));
+                rec.kinetic_energy.push(get("kinetic")?);
+                rec.internal_energy_total.push(get("internal")?);
+                rec.total_energy.push(get("total")?);
+                self.out.relative_error.push(get("relative_error")?);
+                if !self.topics.values().any(|t| t.name == "/particles") {
+                    rec.time.push(get("time")?);
+                    rec.step.push(
+                        v.get("step")
+                            .and_then(Value::as_u64)
+                            .ok_or_else(|| fail("/energy lacks step".into()))?,
+                    );
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Keeps the first `frames` frames (those with a message on every channel).
+    fn keep_frames(&mut self, frames: usize) {
+        let rec = &mut self.out.recorder;
+        let n = rec.n;
+        if frames == 0 {
+            rec.n = 0;
+        }
+        rec.time.truncate(frames);
+        rec.step.truncate(frames);
+        for v in [&mut rec.position, &mut rec.velocity] {
+            v.truncate(3 * n * frames);
+        }
+        for v in [
+            &mut rec.density,
+            &mut rec.pressure,
+            &mut rec.internal_energy,
+            &mut rec.temperature,
+            &mut rec.entropy,
+        ] {
+            v.truncate(n * frames);
+        }
+        for v in [
+            &mut rec.kinetic_energy,
+            &mut rec.internal_energy_total,
+            &mut rec.total_energy,
+            &mut self.out.relative_error,
+        ] {
+            v.truncate(frames);
+        }
+        for c in self.out.message_counts.values_mut() {
+            *c = (*c).min(frames as u64);
         }
     }
-    if let Some(m) = out.metadata.get("summary") {
-        out.summary = Some(summary_from_record(m).map_err(|e| io(path, super::chain(&e)))?);
+}
+
+/// An attachment record's name and data, its CRC checked.
+pub(crate) fn attachment(body: &[u8]) -> std::result::Result<(String, &[u8]), String> {
+    let mut f = Fields::new(body);
+    f.u64()?;
+    f.u64()?;
+    let name = f.str()?;
+    f.str()?;
+    let data = f.bytes64()?;
+    let covered = body.len() - f.rest().len();
+    let mut f = Fields::new(&body[covered..]);
+    let want = f.u32()?;
+    let got = crc32fast::hash(&body[..covered]);
+    if want != 0 && got != want {
+        return Err(format!(
+            "{name:?}: CRC mismatch: its bytes hash to {got:#010x}, the record says {want:#010x}"
+        ));
     }
-    Ok(out)
+    Ok((name, data))
 }
 
-/// One channel of a file.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ChannelInfo {
-    /// Topic, e.g. `/particles`.
-    pub topic: String,
-    /// Message encoding (`protobuf`, `json`).
-    pub message_encoding: String,
-    /// Schema name (e.g. `foxglove.SceneUpdate`).
-    pub schema_name: String,
-    /// Schema encoding (`protobuf`, `jsonschema`).
-    pub schema_encoding: String,
-    /// Messages on the channel.
-    pub message_count: u64,
+/// Frames with a message on every channel: those complete in a file cut short.
+pub(crate) fn complete_frames(counts: impl Iterator<Item = u64>) -> u64 {
+    counts.min().unwrap_or(0)
 }
 
-/// What [`inspect`] finds: the header, channels with their message counts, metadata and
-/// attachments, read from the summary section without decoding any message.
-#[derive(Debug, Clone, Default)]
-pub struct Inspection {
-    /// The header's library string.
-    pub library: String,
-    /// The header's profile.
-    pub profile: String,
-    /// Channels in id order.
-    pub channels: Vec<ChannelInfo>,
-    /// Total messages.
-    pub message_count: u64,
-    /// Chunks.
-    pub chunk_count: u32,
-    /// First and last log time [ns].
-    pub log_time_range: (u64, u64),
-    /// Attachments: name, media type, size [bytes].
-    pub attachments: Vec<(String, String, u64)>,
-    /// Metadata records by name.
-    pub metadata: MetadataRecords,
-    /// The run's summary, when it finished.
-    pub summary: Option<Summary>,
-    /// File size [bytes].
-    pub file_size: u64,
+/// Names the file in an error from the scan's visitor (which does not know the path).
+fn on_path(path: &Path, e: Error) -> Error {
+    match e {
+        Error::Io { path: p, message }
+            if p.is_empty() || p == super::protobuf::PARTICLES_SCHEMA_NAME =>
+        {
+            Error::Io {
+                path: path.display().to_string(),
+                message: if p.is_empty() {
+                    message
+                } else {
+                    format!("{p}: {message}")
+                },
+            }
+        }
+        e => e,
+    }
 }
 
-fn read_record_at(file: &mut File, offset: u64, path: &Path) -> Result<(u8, Vec<u8>)> {
-    file.seek(std::io::SeekFrom::Start(offset))
-        .map_err(|e| io(path, super::chain(&e)))?;
-    let mut head = [0u8; 9];
-    file.read_exact(&mut head)
-        .map_err(|e| io(path, super::chain(&e)))?;
-    let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
-    let mut body = vec![0u8; len as usize];
-    file.read_exact(&mut body)
-        .map_err(|e| io(path, super::chain(&e)))?;
-    Ok((head[0], body))
-}
-
-/// Reads a file's header, summary section and metadata records.
-pub fn inspect(path: impl AsRef<Path>) -> Result<Inspection> {
+/// Reads a whole run log. Streams the file: memory is what the returned [`RunLog`] holds plus
+/// one chunk. Every CRC is checked; damage is an [`Error::Io`] naming the byte offset. A file
+/// that was cut short (no closing magic) reads back with every complete frame, and
+/// [`RunLog::truncated`] says so.
+pub fn read(path: impl AsRef<Path>) -> Result<RunLog> {
     let path = path.as_ref();
-    let mut file = File::open(path).map_err(|e| io(path, super::chain(&e)))?;
-    let file_size = file
-        .metadata()
-        .map_err(|e| io(path, super::chain(&e)))?
-        .len();
-    let mut out = Inspection {
-        file_size,
-        ..Default::default()
+    let mut st = Reading::default();
+    let options = ScanOptions {
+        decode_chunks: true,
+        salvage: false,
     };
-    // The header is the first record after the 8-byte magic.
-    let (op, body) = read_record_at(&mut file, mcap::MAGIC.len() as u64, path)?;
-    match mcap::parse_record(op, &body).map_err(|e| io(path, super::chain(&e)))? {
-        Record::Header(h) => {
-            out.library = h.library;
-            out.profile = h.profile;
-        }
-        _ => return Err(io(path, "the first record is not a header")),
-    }
-    let mut reader = SummaryReader::new();
-    while let Some(event) = reader.next_event() {
-        match event.map_err(|e| io(path, super::chain(&e)))? {
-            SummaryReadEvent::ReadRequest(need) => {
-                let got = file
-                    .read(reader.insert(need))
-                    .map_err(|e| io(path, super::chain(&e)))?;
-                reader.notify_read(got);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let pos = file.seek(to).map_err(|e| io(path, super::chain(&e)))?;
-                reader.notify_seeked(pos);
-            }
-        }
-    }
-    let summary = reader
-        .finish()
-        .ok_or_else(|| io(path, "no summary section (the file was not closed)"))?;
-    let stats = summary.stats.clone().unwrap_or_default();
-    out.message_count = stats.message_count;
-    out.chunk_count = stats.chunk_count;
-    out.log_time_range = (stats.message_start_time, stats.message_end_time);
-    let mut ids: Vec<_> = summary.channels.keys().copied().collect();
-    ids.sort_unstable();
-    for id in ids {
-        let c = &summary.channels[&id];
-        out.channels.push(ChannelInfo {
-            topic: c.topic.clone(),
-            message_encoding: c.message_encoding.clone(),
-            schema_name: c
-                .schema
-                .as_ref()
-                .map(|s| s.name.clone())
-                .unwrap_or_default(),
-            schema_encoding: c
-                .schema
-                .as_ref()
-                .map(|s| s.encoding.clone())
-                .unwrap_or_default(),
-            message_count: stats.channel_message_counts.get(&id).copied().unwrap_or(0),
+    let end = scan(path, options, &mut |r| st.record(r)).map_err(|e| on_path(path, e))?;
+    if let End::Truncated { at, reason } = end {
+        let frames = complete_frames(st.topics.values().map(|t| t.messages));
+        st.keep_frames(frames as usize);
+        st.out.truncated = Some(Truncation {
+            at,
+            file_size: std::fs::metadata(path).map(|m| m.len()).unwrap_or(at),
+            frames,
+            reason,
         });
     }
-    for a in &summary.attachment_indexes {
-        out.attachments
-            .push((a.name.clone(), a.media_type.clone(), a.data_size));
-    }
-    for mi in &summary.metadata_indexes {
-        let (op, body) = read_record_at(&mut file, mi.offset, path)?;
-        if let Record::Metadata(m) =
-            mcap::parse_record(op, &body).map_err(|e| io(path, super::chain(&e)))?
-        {
-            out.metadata.insert(m.name, m.metadata);
-        }
-    }
+    let mut out = st.out;
     if let Some(m) = out.metadata.get("summary") {
         out.summary = Some(summary_from_record(m).map_err(|e| io(path, super::chain(&e)))?);
     }
