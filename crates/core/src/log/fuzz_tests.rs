@@ -149,9 +149,11 @@ fn mutate(rng: &mut Rng, bytes: &[u8], starts: &[u64]) -> Vec<u8> {
         0 => b[at] ^= 1 << rng.below(8),
         1 => b[at] = rng.next() as u8,
         2 => {
-            // A length field: a record's, or any 8 bytes, set to a huge or a random value.
+            // A length field: a record's (or a field in a record's first 48 bytes: a chunk's
+            // sizes, a string's length), or any 8 bytes, set to a huge or a random value.
             let at = if rng.below(2) == 0 {
-                starts[rng.below(starts.len())] as usize + 1
+                let field = [1, 1 + 8 * rng.below(6), 1 + rng.below(48)][rng.below(3)];
+                (starts[rng.below(starts.len())] as usize + field).min(b.len() - 1)
             } else {
                 at
             };

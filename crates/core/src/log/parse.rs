@@ -206,8 +206,9 @@ fn decompress(compression: &str, data: &[u8], size: u64) -> std::result::Result<
                 .map_err(|e| format!("the chunk's zstd data is damaged: {e}"))?;
             if out.len() as u64 != size {
                 return Err(format!(
-                    "the chunk decompresses to {} bytes, its header says {size}",
-                    out.len().min(size as usize + 1)
+                    "the chunk decompresses to {}{} bytes, its header says {size}",
+                    if out.len() as u64 > size { "more than " } else { "" },
+                    out.len().min(usize::try_from(size).unwrap_or(usize::MAX))
                 ));
             }
             Ok(out)
