@@ -38,7 +38,7 @@ from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Seque
 import numpy as np
 
 from . import _core
-from . import _partial, _run
+from . import _partials, _run
 from ._cli_common import one_line
 from ._core import Scene, SceneError
 
@@ -372,7 +372,7 @@ def _mcap_with_metadata(src: Path, dst: Path, name: str, record: Dict[str, str])
     from mcap.writer import CompressionType, Writer
 
     with open(src, "rb") as f, open(dst, "wb") as g:
-        _partial.lock(g)
+        _partials.lock(g)
         reader = make_reader(f)
         header = reader.get_header()
         summary = reader.get_summary()
@@ -457,8 +457,8 @@ def run_point(
     }
     path = None if log_path is None else Path(log_path)
     tmp = None if path is None else _partial(path)
-    # The engine locks an MCAP log itself; an npz one is locked here (see `_partial`).
-    held = _partial.held(tmp) if tmp is not None and tmp.suffix != ".mcap" else contextlib.nullcontext()
+    # The engine locks an MCAP log itself; an npz one is locked here (see `_partials`).
+    held = _partials.held(tmp) if tmp is not None and tmp.suffix != ".mcap" else contextlib.nullcontext()
     try:
         with held:
             try:
@@ -527,7 +527,7 @@ def _write_json(path: Path, rec: Mapping[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.partial")
     try:
         with open(tmp, "w") as f:
-            _partial.lock(f.buffer)
+            _partials.lock(f.buffer)
             f.write(json.dumps(rec, indent=1, sort_keys=True) + "\n")
             f.flush()
             os.replace(tmp, path)
@@ -826,8 +826,8 @@ def sweep(
             out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise _run._file_error(out_dir, e) from e
-        # Partials a killed sweep left behind (no process holds their lock: `_partial`).
-        _partial.remove_stale(out_dir)
+        # Partials a killed sweep left behind (no process holds their lock: `_partials`).
+        _partials.remove_stale(out_dir)
 
     sim_json = _simulate_json(simulate_kwargs)
     keys = [_key(p, sim_json, base_toml) for p in points]

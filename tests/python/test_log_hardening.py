@@ -308,6 +308,7 @@ def test_a_second_writer_to_a_log_fails_at_start_naming_the_path(tmp_path: Path)
 # -- 5. sweep partials and the stress command's files ----------------------------------------
 
 
+@pytest.mark.slow
 def test_a_sweep_rerun_removes_stale_partials_and_keeps_locked_ones(tmp_path: Path) -> None:
     pytest.importorskip("dask.distributed")
     out = tmp_path / "sweep"
@@ -326,6 +327,7 @@ def test_a_sweep_rerun_removes_stale_partials_and_keeps_locked_ones(tmp_path: Pa
             log=True,
             workers=1,
             processes=False,
+            progress=False,
         )
         assert not stale.exists() and not stale_json.exists()
         assert live.exists(), "a partial that a live process holds is kept"
