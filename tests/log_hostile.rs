@@ -1,8 +1,8 @@
 //! The log reader and writer against a hostile user (issue 17, classes 1-4), through the
 //! public API only: files that are not MCAP, damaged logs, logs cut short, two writers on one
 //! path. `crates/core/src/log/fuzz_tests.rs` fuzzes the same reader harder.
-use std::path::{Path, PathBuf};
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
 use thermodem::log::{self, LogOptions, McapLogger};
 use thermodem::{simulate, Error, RunSettings, Scene};
 
@@ -34,10 +34,19 @@ fn files_that_are_not_mcap_are_io_errors_not_aborts() {
     let toml = tmp("scene.toml");
     std::fs::write(&toml, Scene::paper().to_toml_string()).unwrap();
     let png = tmp("x.png");
-    std::fs::write(&png, b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0\0\x10\0\0\0\x10\x08\x06").unwrap();
+    std::fs::write(
+        &png,
+        b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0\0\x10\0\0\0\x10\x08\x06",
+    )
+    .unwrap();
     let zip = tmp("run.npz");
     std::fs::write(&zip, b"PK\x03\x04\x14\0\0\0\x08\0".repeat(40)).unwrap();
-    for p in [toml.as_path(), png.as_path(), zip.as_path(), Path::new("/etc/passwd")] {
+    for p in [
+        toml.as_path(),
+        png.as_path(),
+        zip.as_path(),
+        Path::new("/etc/passwd"),
+    ] {
         if !p.exists() {
             continue;
         }

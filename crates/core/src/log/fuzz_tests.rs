@@ -4,7 +4,7 @@
 //! or, for a file cut short, exactly its complete frames; never a panic or different data.
 //!
 //! `THERMODEM_FUZZ_MUTATIONS` sets the number of mutations (default 600); the counts are
-//! printed (`cargo test --release -p thermodem-core --lib fuzz -- --nocapture`).
+//! printed (`cargo test -p thermodem-core --lib fuzz -- --nocapture`).
 
 use super::parse::{scan, End, Place, ScanOptions};
 use super::{inspect, read, recover, LogOptions, McapLogger, RunLog};

@@ -33,7 +33,9 @@
 //! the threads), `capture` (the thread that encodes and writes them), `metadata` (the `run`,
 //! `summary` and `error` records), `attachment` (the scene's TOML), the channel encoders
 //! [`protobuf`] (`/particles`), `energy` (`/energy`) and [`foxglove`] (`/scene`), `writer/`
-//! (MCAP records, chunks, summary section) and `read` (reading files back).
+//! (MCAP records, chunks, summary section), `parse` (the bounded, CRC-checking record scan
+//! that reads files back), `read` ([`read`]), `inspect` ([`inspect`]) and `recover`
+//! ([`recover`]: a log cut short rewritten as a closed one).
 
 mod attachment;
 mod batch;

@@ -207,7 +207,11 @@ fn decompress(compression: &str, data: &[u8], size: u64) -> std::result::Result<
             if out.len() as u64 != size {
                 return Err(format!(
                     "the chunk decompresses to {}{} bytes, its header says {size}",
-                    if out.len() as u64 > size { "more than " } else { "" },
+                    if out.len() as u64 > size {
+                        "more than "
+                    } else {
+                        ""
+                    },
                     out.len().min(usize::try_from(size).unwrap_or(usize::MAX))
                 ));
             }
