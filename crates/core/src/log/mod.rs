@@ -33,7 +33,9 @@
 //! the threads), `capture` (the thread that encodes and writes them), `metadata` (the `run`,
 //! `summary` and `error` records), `attachment` (the scene's TOML), the channel encoders
 //! [`protobuf`] (`/particles`), `energy` (`/energy`) and [`foxglove`] (`/scene`), `writer/`
-//! (MCAP records, chunks, summary section) and `read` (reading files back).
+//! (MCAP records, chunks, summary section), `parse` (the bounded, CRC-checking record scan
+//! that reads files back), `read` ([`read`]), `inspect` ([`inspect`]) and `recover`
+//! ([`recover`]: a log cut short rewritten as a closed one).
 
 mod attachment;
 mod batch;
@@ -41,22 +43,29 @@ mod capture;
 mod energy;
 mod errors;
 pub mod foxglove;
+#[cfg(test)]
+mod fuzz_tests;
 mod handoff;
+mod inspect;
 mod logger;
 mod metadata;
 mod options;
+mod parse;
 pub mod protobuf;
 mod read;
+mod recover;
 mod writer;
 
 pub use attachment::SCENE_ATTACHMENT;
 pub use batch::BATCH_BYTES;
 pub use energy::ENERGY_SCHEMA;
 pub(crate) use errors::chain;
+pub use inspect::{inspect, ChannelInfo, Inspection};
 pub use logger::McapLogger;
 pub use metadata::FORMAT;
 pub use options::{
     default_temperature_range, log_time, Channels, LogOptions, DEFAULT_CHUNK_SIZE,
     DEFAULT_TIME_SCALE,
 };
-pub use read::{inspect, read, ChannelInfo, Inspection, RunLog};
+pub use read::{read, RunLog, Truncation};
+pub use recover::{recover, Recovery};
