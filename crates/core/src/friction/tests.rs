@@ -20,15 +20,18 @@ fn steel(mu: f64) -> Material {
     }
 }
 
-/// Keeps every frame's state and energy.
+/// Keeps every frame's state, energy and particle entropies.
 #[derive(Default)]
 struct Frames {
     states: Vec<(f64, State, crate::observe::Energy)>,
+    entropy: Vec<Vec<f64>>,
 }
 
 impl Observer for Frames {
     fn frame(&mut self, f: &Frame<'_>) -> Result<()> {
         self.states.push((f.time, f.state.clone(), f.energy));
+        self.entropy
+            .push((0..f.state.len()).map(|i| f.entropy(i)).collect());
         Ok(())
     }
 }
@@ -206,6 +209,19 @@ fn frictional_impact_keeps_the_energy_budget_and_angular_momentum() {
                 rot.heat, e0.total, e_end.rotational, e_end.relative_error
             );
             assert!(rot.heat > 0.0, "the impact must slide");
+            // Heat only enters U: each particle's entropy never falls (beyond the isentrope's
+            // round-off), and it has risen by the end.
+            for k in 1..f.entropy.len() {
+                for (i, (now, before)) in f.entropy[k].iter().zip(&f.entropy[k - 1]).enumerate() {
+                    assert!(
+                        now - before >= -1e-12,
+                        "particle {i}, frame {k}: {before} -> {now}"
+                    );
+                }
+            }
+            let s_end = f.entropy.last().unwrap();
+            assert!(s_end.iter().all(|&s| s > 0.0), "{s_end:?}");
+            println!("{stepper} dt = {dt:e}: entropy rise {s_end:?} J/K");
             assert!(e_end.rotational > 0.0, "the impact must spin the spheres");
             assert!(max_l < 1e-11, "{stepper}: angular momentum error {max_l:e}");
             errors.push(max_err);
