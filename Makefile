@@ -11,7 +11,7 @@ VENV ?= .venv-test
 VPY := $(VENV)/bin/python
 
 .PHONY: test quick toolchain deps install cargo-test cargo-unit clippy fmt layout pytest pytest-quick \
-	bench bench-work-precision docs-stability clean
+	bench bench-abi3 bench-work-precision docs-stability wheel wheel-check sdist-check clean
 
 test: toolchain fmt layout cargo-test clippy pytest
 	@echo "make test: rustfmt, the layout checks, cargo test, clippy and pytest all passed"
@@ -84,6 +84,34 @@ pytest-quick: install
 bench: install
 	$(VPY) benches/python_overhead.py
 
+# Per-call overhead of the abi3 extension against one built for this interpreter only
+# (both built into target/bench-abi3, each installed into its own venv; a few minutes).
+bench-abi3: deps
+	$(VPY) benches/python_overhead.py --abi3
+
+# The wheel and the sdist, into dist/: one `cp39-abi3-manylinux_2_34_x86_64` wheel for CPython
+# >= 3.9, checked by maturin's own manylinux audit (WHEEL_TAG: the glibc 2.34 symbols a build
+# against this machine's glibc uses; README "From a wheel"). Release build, a few minutes.
+DIST ?= dist
+WHEEL_TAG ?= manylinux_2_34
+wheel: deps
+	rm -rf $(DIST)
+	$(VENV)/bin/maturin build --release --compatibility $(WHEEL_TAG) --interpreter $(VPY) --out $(DIST)
+	$(VENV)/bin/maturin sdist --out $(DIST)
+	@ls -l $(DIST)
+
+# The wheel of dist/ installed into fresh venvs of CPython 3.9 and 3.13 (pyenv) with no cargo or
+# rustc on PATH: `thermodem paper` and a pytest subset against the installed package
+# (tools/wheel_check.py; about 2 minutes). Not part of `test`: it fetches wheels from PyPI.
+WHEEL_PYTHONS ?= 3.9 3.13
+wheel-check:
+	$(PYTHON) tools/wheel_check.py --dist $(DIST) $(foreach v,$(WHEEL_PYTHONS),--python $(v))
+
+# The sdist of dist/ built from scratch by pip in a fresh venv, outside the repository, then
+# `thermodem paper` (a release build from nothing: about 10 minutes on 2 cores).
+sdist-check:
+	$(PYTHON) tools/wheel_check.py --sdist --dist $(DIST)
+
 # The work-precision benchmark with the peers (benches/peers; numba and scipy: pip install
 # '.[bench]' into the venv), written into docs/img.
 bench-work-precision: install
@@ -95,4 +123,4 @@ docs-stability: install
 	$(VPY) tools/regen_stability.py
 
 clean:
-	rm -rf $(VENV)
+	rm -rf $(VENV) $(DIST)

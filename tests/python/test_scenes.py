@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import warnings
 from typing import Any, Callable, Dict
 
 import numpy as np
@@ -167,8 +168,13 @@ def test_bad_arguments_name_the_argument(
     ],
 )
 def test_wrong_python_types_are_type_errors(name: str, kwargs: Dict[str, Any]) -> None:
-    with pytest.raises(TypeError):
-        SCENES[name](**kwargs)
+    # and no warning on the way (CPython 3.9 under abi3 would truncate a float with a
+    # DeprecationWarning if the count were extracted before checking `__index__`)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(TypeError):
+            SCENES[name](**kwargs)
+    assert not caught, [str(w.message) for w in caught]
 
 
 # -- short runs ----------------------------------------------------------------------------------

@@ -30,8 +30,9 @@ pub(crate) fn material_arg(
         return Ok(m.get().inner.clone());
     }
     if let Ok(s) = obj.cast::<PyString>() {
-        let name = s.to_str()?;
-        return Material::named(name).map_err(|e| match e {
+        // `to_cow`, not `to_str`: the limited API (abi3) before 3.10 has no borrowed UTF-8 view.
+        let name = s.to_cow()?;
+        return Material::named(&name).map_err(|e| match e {
             Error::UnknownMaterial { name, known } => to_pyerr(
                 py,
                 Error::invalid(

@@ -27,18 +27,19 @@ fn count(py: Python<'_>, obj: &Bound<'_, PyAny>, field: &str, min: u64) -> PyRes
             "must be an integer, not a bool",
         ));
     }
+    // `__index__` first: under the limited API (abi3) pyo3 extracts an i128 through
+    // `PyLong_AsUnsignedLongLongMask`, which on CPython 3.9 still truncates a float (with a
+    // DeprecationWarning) instead of refusing it.
+    if !obj.hasattr("__index__")? {
+        return Err(PyTypeError::new_err(format!(
+            "{field}: expected an integer, got {}",
+            type_name(obj)
+        )));
+    }
     let v: i128 = match obj.extract() {
         Ok(v) => v,
         // An integer beyond i128 (it has __index__ but does not fit).
-        Err(_) if obj.hasattr("__index__")? => {
-            return Err(scene_error(py, field, obj.repr()?, "is out of range"))
-        }
-        Err(_) => {
-            return Err(PyTypeError::new_err(format!(
-                "{field}: expected an integer, got {}",
-                type_name(obj)
-            )))
-        }
+        Err(_) => return Err(scene_error(py, field, obj.repr()?, "is out of range")),
     };
     if v < i128::from(min) {
         return Err(scene_error(py, field, v, &format!("must be >= {min}")));
