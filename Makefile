@@ -92,23 +92,25 @@ bench-abi3: deps
 # The wheel and the sdist, into dist/: one `cp39-abi3-manylinux_2_34_x86_64` wheel for CPython
 # >= 3.9, checked by maturin's own manylinux audit (WHEEL_TAG: the glibc 2.34 symbols a build
 # against this machine's glibc uses; README "From a wheel"). Release build, a few minutes.
+# WHEEL_ARGS=--no-default-features builds a wheel for $(PYTHON)'s version only instead (no abi3).
 DIST ?= dist
 WHEEL_TAG ?= manylinux_2_34
+WHEEL_ARGS ?=
 wheel: deps
 	rm -rf $(DIST)
-	$(VENV)/bin/maturin build --release --compatibility $(WHEEL_TAG) --interpreter $(VPY) --out $(DIST)
+	$(VENV)/bin/maturin build --release --compatibility $(WHEEL_TAG) --interpreter $(VPY) --out $(DIST) $(WHEEL_ARGS)
 	$(VENV)/bin/maturin sdist --out $(DIST)
 	@ls -l $(DIST)
 
 # The wheel of dist/ installed into fresh venvs of CPython 3.9 and 3.13 (pyenv) with no cargo or
 # rustc on PATH: `thermodem paper` and a pytest subset against the installed package
-# (tools/wheel_check.py; about 2 minutes). Not part of `test`: it fetches wheels from PyPI.
+# (tools/wheel_check.py; about a minute). Not part of `test`: it fetches wheels from PyPI.
 WHEEL_PYTHONS ?= 3.9 3.13
 wheel-check:
 	$(PYTHON) tools/wheel_check.py --dist $(DIST) $(foreach v,$(WHEEL_PYTHONS),--python $(v))
 
 # The sdist of dist/ built from scratch by pip in a fresh venv, outside the repository, then
-# `thermodem paper` (a release build from nothing: about 10 minutes on 2 cores).
+# `thermodem paper` (a release build from nothing: about 5 minutes on 2 cores).
 sdist-check:
 	$(PYTHON) tools/wheel_check.py --sdist --dist $(DIST)
 

@@ -10,19 +10,32 @@ arrays returned as numpy), wall time around the call. Rust: `benches/bin/paper_t
 with `cargo build --release` (the profile the extension is built with). The two alternate in
 rounds so that both see the same machine load; each side's median over all its runs is
 reported with the ratio, and the script exits 1 when the ratio exceeds --max-ratio.
+
+    python benches/python_overhead.py --abi3 [--rounds 5] [--samples 7]     # make bench-abi3
+
+What the stable ABI costs per call: the extension is built twice with maturin in release, as the
+`cp39-abi3` wheel (pyo3's `abi3-py39`, the default) and for this interpreter only
+(`--no-default-features`), each installed with the same numpy into its own venv under
+target/bench-abi3/. A worker in each venv times OPS (small calls that cross the boundary:
+strings, pyclass getters and constructors, keyword parsing, numpy arrays out and in, a short
+run), each as the median of --samples timeit samples of about 20 ms; the two workers alternate
+over --rounds rounds (the order swapped each round) so that both see the same load. Reported
+per call: the median over all samples of each build, and abi3/version-specific.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import statistics
 import subprocess
 import sys
 import time
+import timeit
 from pathlib import Path
-
-import thermodem as td
+from typing import Callable, Dict, List
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,6 +66,8 @@ def rust_times(binary: Path, repeats: int) -> list:
 
 
 def python_times(repeats: int) -> list:
+    import thermodem as td
+
     scene = td.Scene.paper()
     td.simulate(scene)  # warm-up, as the Rust side does
     times = []
@@ -64,12 +79,120 @@ def python_times(repeats: int) -> list:
     return times
 
 
+def ops() -> Dict[str, Callable[[], object]]:
+    """The calls timed by --abi3, each crossing the Python/Rust boundary in its own way."""
+    import numpy as np
+
+    import thermodem as td
+
+    steel = td.Material.named("steel-4340")
+    paper = td.Scene.paper()
+    pos = np.arange(300, dtype=float).reshape(100, 3) * 1e-2
+    short = td.Scene.paper()
+    dt = 1e-9
+
+    def add_100() -> object:
+        s = td.Scene()
+        return s.add_particles(pos, radii=1e-3, material=steel)
+
+    return {
+        "Material.named(str)": lambda: td.Material.named("steel-4340"),
+        "Material.density (getter)": lambda: steel.density,
+        "Scene.paper()": td.Scene.paper,
+        "Scene.positions (numpy out)": lambda: paper.positions,
+        "RunSettings(**kw)": lambda: td.RunSettings(stepper="verlet", dt=dt, t_end=1e-6),
+        "td.materials() (list of str)": td.materials,
+        "Scene + add_particles(100) (numpy in)": add_100,
+        "simulate(paper, 10 steps)": lambda: td.simulate(short, t_end=10 * dt, dt=dt),
+    }
+
+
+def worker(samples: int) -> int:
+    """Per-call seconds of each of OPS: `samples` samples of about 20 ms each."""
+    import thermodem as td
+
+    out: Dict[str, List[float]] = {}
+    for name, f in ops().items():
+        timer = timeit.Timer(f)
+        number, t = timer.autorange()  # also the warm-up
+        number = max(1, int(number * 0.02 / max(t, 1e-9)))
+        out[name] = [t / number for t in timer.repeat(repeat=samples, number=number)]
+    print(json.dumps({"core": td._core.__file__, "per_call_s": out}))
+    return 0
+
+
+def build_pair(base: Path) -> Dict[str, Path]:
+    """The two builds, each installed into its own venv; returns their interpreters."""
+    import importlib.metadata
+
+    numpy = importlib.metadata.version("numpy")
+    pythons = {}
+    for kind, extra in (("abi3", []), ("version-specific", ["--no-default-features"])):
+        venv, wheels = base / f"venv-{kind}", base / f"wheels-{kind}"
+        if not (venv / "bin" / "python").exists():
+            subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+        py = venv / "bin" / "python"
+        shutil.rmtree(wheels, ignore_errors=True)
+        cmd = [sys.executable, "-m", "maturin", "build", "--release", "--interpreter", str(py)]
+        subprocess.run(cmd + ["--out", str(wheels)] + extra, cwd=ROOT, check=True)
+        (wheel,) = wheels.glob("*.whl")
+        pip = [str(py), "-m", "pip", "install", "--quiet", "--disable-pip-version-check"]
+        subprocess.run(pip + [f"numpy=={numpy}"], check=True)
+        subprocess.run(pip + ["--force-reinstall", "--no-deps", str(wheel)], check=True)
+        print(f"{kind}: {wheel.name}", flush=True)
+        pythons[kind] = py
+    return pythons
+
+
+def abi3_main(rounds: int, samples: int) -> int:
+    pythons = build_pair(ROOT / "target" / "bench-abi3")
+    pooled: Dict[str, Dict[str, List[float]]] = {k: {} for k in pythons}
+    cores = {}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    for r in range(rounds):
+        order = list(pythons) if r % 2 == 0 else list(reversed(list(pythons)))
+        for kind in order:
+            cmd = [str(pythons[kind]), __file__, "--worker", "--samples", str(samples)]
+            got = json.loads(
+                subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
+            )
+            cores[kind] = Path(got["core"]).name
+            for name, ts in got["per_call_s"].items():
+                pooled[kind].setdefault(name, []).extend(ts)
+    a, v = pooled["abi3"], pooled["version-specific"]
+    n = len(next(iter(a.values())))
+    print(
+        f"\nper-call time, median of {n} samples per build ({rounds} alternating rounds), "
+        f"{sys.version.split()[0]}: abi3 = {cores['abi3']}, "
+        f"version-specific = {cores['version-specific']}\n"
+    )
+    print("| call | abi3 | version-specific | abi3 / version-specific |")
+    print("| --- | ---: | ---: | ---: |")
+    ratios = {}
+    for name in a:
+        ma, mv = statistics.median(a[name]), statistics.median(v[name])
+        ratios[name] = ma / mv
+        print(f"| {name} | {ma * 1e6:.3f} μs | {mv * 1e6:.3f} μs | {ma / mv:.3f} |")
+    geo = statistics.geometric_mean(ratios.values())
+    worst = max(ratios, key=ratios.__getitem__)
+    print(f"\ngeometric mean of the ratios: {geo:.3f}; largest: {ratios[worst]:.3f} ({worst})")
+    print(json.dumps({"ratios": ratios, "geometric_mean": geo}))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=21, help="runs per side per round")
     ap.add_argument("--rounds", type=int, default=5, help="alternating rounds")
     ap.add_argument("--max-ratio", type=float, default=1.2)
+    ap.add_argument("--abi3", action="store_true", help="abi3 against a version-specific build")
+    ap.add_argument("--samples", type=int, default=7, help="--abi3: samples per call per round")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        return worker(args.samples)
+    if args.abi3:
+        return abi3_main(args.rounds, args.samples)
     binary = rust_binary()
     rust, py = [], []
     for _ in range(args.rounds):
