@@ -31,8 +31,9 @@ pub enum Error {
         value: String,
         reason: String,
     },
-    /// A material name that is neither in the library nor defined in the scene.
-    #[error("unknown material {name:?} (known: {known})")]
+    /// A material name that is neither in the library nor defined in the scene; `known` holds
+    /// the nearest names.
+    #[error("unknown material {name:?} (nearest library names: {known}; `thermodem materials` lists them all)")]
     UnknownMaterial { name: String, known: String },
     /// Two particles (or a particle and a wall) overlap at t = 0 without permission.
     #[error("initial overlap: {what} overlap by {overlap:e} m (set allow_initial_overlap = true to start pre-compressed)")]

@@ -1,11 +1,20 @@
 //! Materials: EOS coefficients plus heat capacity, as serde data.
 //!
 //! The library ships as `data/materials.toml`, compiled into the crate, one entry per material
-//! with a cited source for every number.
+//! with a cited source for every number, under the naming rule in its header ([`library`]);
+//! `hugoniot.rs` holds the shock checks of each entry.
 
 use crate::eos::MieGruneisen;
 use crate::error::{require_finite, require_non_negative, require_positive, Error, Result};
 use serde::{Deserialize, Serialize};
+
+mod hugoniot;
+mod library;
+
+pub use hugoniot::{acoustic_match, impedance_match, HugoniotPoint};
+pub use library::{
+    library, library_entries, names, nearest_names, normalise_name, resolve, LibraryEntry,
+};
 
 /// A material: the Mie–Grüneisen coefficients and the specific heat, in SI units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -95,41 +104,22 @@ impl Dissipation {
     }
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Library {
-    material: Vec<Material>,
-}
-
-const LIBRARY_TOML: &str = include_str!("../data/materials.toml");
-
-/// Every material in the shipped library, in file order.
-pub fn library() -> Vec<Material> {
-    // The library is compiled in and covered by tests, so parsing cannot fail at run time.
-    let lib: Library = toml::from_str(LIBRARY_TOML).expect("shipped materials.toml is valid");
-    lib.material
-}
-
-/// Names of the shipped materials.
-pub fn names() -> Vec<String> {
-    library().into_iter().map(|m| m.name).collect()
-}
-
 impl Material {
-    /// Looks a material up in the shipped library.
+    /// Looks a material up in the shipped library by name or alias ([`normalise_name`]). An
+    /// unknown name is an [`Error::UnknownMaterial`] listing the nearest library names (all
+    /// of them when none is near).
     pub fn named(name: &str) -> Result<Material> {
-        let lib = library();
-        lib.iter()
-            .find(|m| m.name == name)
-            .cloned()
-            .ok_or_else(|| Error::UnknownMaterial {
-                name: name.to_string(),
-                known: lib
-                    .iter()
-                    .map(|m| m.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })
+        if let Some(e) = resolve(name) {
+            return Ok(e.material.clone());
+        }
+        let mut near = nearest_names(name);
+        if near.is_empty() {
+            near = names();
+        }
+        Err(Error::UnknownMaterial {
+            name: name.to_string(),
+            known: near.join(", "),
+        })
     }
 
     /// The paper's 4340 steel (Table I, with c_s0 = 4578 m/s).
@@ -367,8 +357,89 @@ mod tests {
 
     #[test]
     fn unknown_material_names_it() {
-        let e = Material::named("unobtainium").unwrap_err();
-        assert!(e.to_string().contains("unobtainium"));
-        assert!(e.to_string().contains("steel-4340"));
+        let e = Material::named("unobtainium").unwrap_err().to_string();
+        assert!(
+            e.contains("unobtainium") && e.contains("thermodem materials"),
+            "{e}"
+        );
+        // The nearest names, not the whole library.
+        let e = Material::named("titanum").unwrap_err().to_string();
+        assert!(e.contains("\"titanum\"") && e.contains("titanium"), "{e}");
+        assert!(!e.contains("lithium-fluoride"), "{e}");
+        let e = Material::named("aluminum-6061").unwrap_err().to_string();
+        assert!(e.contains("names: aluminium-6061-t6"), "{e}");
+        // A name with nothing near lists the library.
+        let e = Material::named("zzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzz")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("steel-4340") && e.contains("tungsten"), "{e}");
+    }
+
+    #[test]
+    fn names_and_aliases_resolve() {
+        for (alias, name) in [
+            ("aluminum-6061-t6", "aluminium-6061-t6"),
+            ("al-6061-t6", "aluminium-6061-t6"),
+            ("Aluminium_2024_T4", "aluminium-2024-t4"),
+            ("AL 7075-T6", "aluminium-7075-t6"),
+            ("copper", "copper-ofhc"),
+            ("Ti6Al4V", "ti-6al-4v"),
+            ("ti-64", "ti-6al-4v"),
+            ("W", "tungsten"),
+            ("steel-4340", "steel-4340"),
+        ] {
+            assert_eq!(Material::named(alias).unwrap().name, name, "{alias}");
+        }
+        // Every alias resolves to its own entry, and no name or alias is claimed twice.
+        let mut seen = std::collections::HashMap::new();
+        for e in library_entries() {
+            for a in std::iter::once(&e.material.name).chain(&e.aliases) {
+                assert_eq!(Material::named(a).unwrap().name, e.material.name, "{a}");
+                let prev = seen.insert(normalise_name(a), e.material.name.clone());
+                assert!(
+                    prev.is_none(),
+                    "{a} is claimed by {prev:?} and {}",
+                    e.material.name
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn library_entries_carry_source_and_transcription() {
+        // The whole library, so that a new entry is checked too.
+        assert_eq!(library().len(), 23);
+        for m in library() {
+            let s = m.source.as_deref().unwrap_or("");
+            assert!(s.contains("UCRL-MA-106439"), "{}: {s}", m.name);
+            assert!(s.contains("transcribed in F"), "{}: {s}", m.name);
+            if m.shear_modulus.is_some() || m.melt_temperature.is_some() {
+                assert!(s.contains(" from U SCG_"), "{}: {s}", m.name);
+            }
+            assert_eq!(
+                (m.poisson_ratio, m.thermal_conductivity),
+                (None, None),
+                "{}",
+                m.name
+            );
+            assert_eq!(m.dissipation, None);
+            assert_eq!(m.friction, 0.0);
+        }
+        // The paper's steel keeps the paper's numbers.
+        let s = Material::steel_4340();
+        assert_eq!(
+            (
+                s.density,
+                s.sound_speed,
+                s.gamma0,
+                s.b,
+                s.s1,
+                s.s2,
+                s.s3,
+                s.specific_heat
+            ),
+            (7810.0, 4578.0, 1.67, 0.43, 1.33, 0.0, 0.0, 448.0)
+        );
+        assert_eq!(s.shear_modulus, None);
     }
 }
