@@ -124,6 +124,15 @@ class Material:
     @property
     def mu_max(self) -> float:
         """Largest compression mu = rho/rho0 - 1 at which the EOS is physical [-]."""
+    @property
+    def aliases(self) -> List[str]:
+        """Other names the shipped library accepts for this material ([] if not in it)."""
+    @property
+    def hugoniot_up_max(self) -> float:
+        """Particle velocity [m/s] at which Steinberg's Us-up fit reaches mu_max."""
+    def hugoniot(self, up: float) -> Dict[str, float]:
+        """The principal Hugoniot at particle velocity up [m/s]: Steinberg's fit (up, us,
+        pressure, compression) and the EOS's pressure there (eos_pressure)."""
     def __eq__(self, other: object) -> bool: ...
     def __getnewargs_ex__(self) -> Tuple[Tuple[()], Dict[str, Any]]: ...
 

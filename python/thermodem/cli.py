@@ -112,6 +112,9 @@ def _parser() -> argparse.ArgumentParser:
     from .stress import add_parser as add_stress_parser  # `thermodem stress`
 
     add_stress_parser(sub)
+    from ._materials_cli import add_parser as add_materials_parser  # `thermodem materials`
+
+    add_materials_parser(sub)
     return parser
 
 

@@ -130,7 +130,10 @@ def test_other_bad_settings_name_the_setting() -> None:
 def test_unknown_material() -> None:
     with pytest.raises(td.SceneError) as e:
         td.Material.named("unobtainium")
-    assert "unobtainium" in str(e.value) and STEEL in str(e.value)
+    assert "unobtainium" in str(e.value) and "thermodem materials" in str(e.value)
+    with pytest.raises(td.SceneError, match="nearest library names: titanium") as e:
+        td.Material.named("titanum")
+    assert e.value.field == "material" and e.value.value == "titanum"
     with pytest.raises(td.SceneError) as e:
         td.Scene().add_particle((0, 0, 0), (0, 0, 0), 0.01, "unobtainium")
     assert e.value.field == "particles[0].material" and e.value.value == '"unobtainium"'

@@ -5,7 +5,7 @@ use crate::errors::to_pyerr;
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
-use thermodem_core::material::Dissipation;
+use thermodem_core::material::{library_entries, Dissipation};
 use thermodem_core::Material;
 
 /// A material: Steinberg's Mie–Grüneisen coefficients and the specific heat, in SI units.
@@ -299,6 +299,49 @@ impl PyMaterial {
     #[getter]
     fn mu_max(&self) -> f64 {
         self.inner.eos().mu_max()
+    }
+
+    /// Other names the shipped library accepts for this material (empty for one not in it).
+    #[getter]
+    fn aliases(&self) -> Vec<String> {
+        library_entries()
+            .iter()
+            .find(|e| e.material.name == self.inner.name)
+            .map(|e| e.aliases.clone())
+            .unwrap_or_default()
+    }
+    /// The particle velocity [m/s] at which Steinberg's Us–up fit reaches the EOS's last
+    /// physical compression `mu_max`.
+    #[getter]
+    fn hugoniot_up_max(&self) -> f64 {
+        self.inner.hugoniot_up_max()
+    }
+    /// The principal Hugoniot at particle velocity `up` [m/s]: Steinberg's fit (`up`, `us`,
+    /// `pressure` = rho0 Us up, `compression` = rho/rho0 = Us/(Us - up)) and the EOS's
+    /// pressure at that compression (`eos_pressure`). SceneError outside [0, hugoniot_up_max].
+    fn hugoniot<'py>(&self, py: Python<'py>, up: f64) -> PyResult<Bound<'py, PyDict>> {
+        let m = &self.inner;
+        let h = m.hugoniot_fit(up).ok_or_else(|| {
+            to_pyerr(
+                py,
+                thermodem_core::Error::invalid(
+                    "up",
+                    up,
+                    format!(
+                        "outside material {:?}'s Hugoniot range [0, {}] m/s",
+                        m.name,
+                        m.hugoniot_up_max()
+                    ),
+                ),
+            )
+        })?;
+        let d = PyDict::new(py);
+        d.set_item("up", h.up)?;
+        d.set_item("us", h.us)?;
+        d.set_item("pressure", h.pressure)?;
+        d.set_item("compression", h.compression)?;
+        d.set_item("eos_pressure", m.eos_hugoniot_pressure(h.compression - 1.0))?;
+        Ok(d)
     }
 
     fn __repr__(&self) -> String {

@@ -37,7 +37,7 @@ pub(crate) fn material_arg(
                 Error::invalid(
                     field,
                     format!("{name:?}"),
-                    format!("unknown material (known: {known})"),
+                    format!("unknown material (nearest library names: {known})"),
                 ),
             ),
             other => to_pyerr(py, other),
