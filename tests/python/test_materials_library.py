@@ -118,3 +118,34 @@ def test_cli_unknown_material_is_one_line() -> None:
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("thermodem: error: ")
     assert "coper" in lines[0] and "copper-ofhc" in lines[0]
+
+
+INLINE = """
+[[materials]]
+name = "mine"
+density = 8930.0
+sound_speed = 3940.0
+gamma0 = 2.02
+b = 0.47
+s1 = {s1}
+specific_heat = {cp}
+
+[[particles]]
+position = [0.0, 0.0, 0.0]
+radius = 0.01
+material = "mine"
+"""
+
+
+@pytest.mark.parametrize(
+    "s1,cp,field",
+    [(1.489, -383.0, "specific_heat"), (1.489, 0.0, "specific_heat"),
+     (2000.0, 383.0, "s1")],
+)
+def test_bad_inline_material_names_the_field(s1: float, cp: float, field: str) -> None:
+    # A negative or zero c_p, and an S1 whose Hugoniot is singular at once (the cold curve's
+    # denominator 1 - (S1 - 1) mu reaches zero at mu = 1/1999, below the 1e-3 a material must
+    # reach), are SceneErrors naming the material and the field.
+    with pytest.raises(td.SceneError, match=field) as e:
+        td.Scene.from_toml_str(INLINE.format(s1=s1, cp=cp))
+    assert '"mine"' in str(e.value)
