@@ -100,7 +100,7 @@ pub fn tangential_pass(
     input: &PassInput,
     advance: Option<f64>,
     u: &mut [f64],
-    out: PassOutput,
+    mut out: PassOutput,
 ) -> TangentialEnergy {
     let PassInput {
         position: x,
@@ -110,8 +110,8 @@ pub fn tangential_pass(
         viscous,
         lists,
         builds,
-        walls,
         props,
+        ..
     } = *input;
     out.force.fill(Vector3::zeros());
     out.torque.fill(Vector3::zeros());
@@ -205,6 +205,72 @@ pub fn tangential_pass(
             }
         }
     }
+    let walls_energy = wall_pass(friction, springs, input, advance, u, &mut out);
+    energy.stored += walls_energy.stored;
+    heat += walls_energy.heat;
+    energy.heat = heat;
+    energy
+}
+
+/// The spring of key `k` from `map` (zero for a new contact), taken out of it when `remove`
+/// so that what is left after the pass are the contacts that ended.
+#[inline]
+fn take(map: &mut crate::rotation::SpringMap, k: u64, remove: bool) -> Vector3<f64> {
+    let got = if remove {
+        map.remove(&k)
+    } else {
+        map.get(&k).copied()
+    };
+    got.unwrap_or_else(Vector3::zeros)
+}
+
+/// k_t of pair (i, j): (4G*/E*) k_n with k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j);
+/// `inv_rs` = 1/(r_i + r_j).
+#[inline]
+fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize, inv_rs: f64) -> f64 {
+    let (mi, mj) = (props.material[i], props.material[j]);
+    let g0 = 3.0 * inv_rs;
+    let k_n = g0
+        * g0
+        * (friction.bulk_modulus(mi) * props.rest_volume[i]
+            + friction.bulk_modulus(mj) * props.rest_volume[j]);
+    friction.pair_ratio(mi, mj) * k_n
+}
+
+/// k_t of particle i at a rigid wall: (4G*/E*) (3/r)² K V0.
+#[inline]
+fn wall_stiffness(friction: &Friction, props: &Properties, i: usize) -> f64 {
+    let mi = props.material[i];
+    let g0 = 3.0 / props.radius[i];
+    friction.wall_ratio(mi) * g0 * g0 * friction.bulk_modulus(mi) * props.rest_volume[i]
+}
+
+/// The wall contacts of [`tangential_pass`]: the same law against a rigid wall (lever arm h,
+/// the wall at rest), all the heat to the sphere.
+fn wall_pass(
+    friction: &Friction,
+    springs: &mut Springs,
+    input: &PassInput,
+    advance: Option<f64>,
+    u: &mut [f64],
+    out: &mut PassOutput,
+) -> TangentialEnergy {
+    let PassInput {
+        position: x,
+        momentum: p,
+        angular_velocity: w,
+        pressure,
+        viscous,
+        walls,
+        props,
+        ..
+    } = *input;
+    let q = |i: usize| {
+        let visc = viscous.get(i).copied().unwrap_or(0.0);
+        (pressure[i] + visc) * props.rest_volume[i]
+    };
+    let mut energy = TangentialEnergy::default();
+    let mut heat = 0.0;
     for (wi, wall) in walls.iter().enumerate() {
         let mu = friction.wall_mu(wi);
         if mu <= 0.0 {
@@ -257,37 +323,4 @@ pub fn tangential_pass(
     }
     energy.heat = heat;
     energy
-}
-
-/// The spring of key `k` from `map` (zero for a new contact), taken out of it when `remove`
-/// so that what is left after the pass are the contacts that ended.
-#[inline]
-fn take(map: &mut crate::rotation::SpringMap, k: u64, remove: bool) -> Vector3<f64> {
-    let got = if remove {
-        map.remove(&k)
-    } else {
-        map.get(&k).copied()
-    };
-    got.unwrap_or_else(Vector3::zeros)
-}
-
-/// k_t of pair (i, j): (4G*/E*) k_n with k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j);
-/// `inv_rs` = 1/(r_i + r_j).
-#[inline]
-fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize, inv_rs: f64) -> f64 {
-    let (mi, mj) = (props.material[i], props.material[j]);
-    let g0 = 3.0 * inv_rs;
-    let k_n = g0
-        * g0
-        * (friction.bulk_modulus(mi) * props.rest_volume[i]
-            + friction.bulk_modulus(mj) * props.rest_volume[j]);
-    friction.pair_ratio(mi, mj) * k_n
-}
-
-/// k_t of particle i at a rigid wall: (4G*/E*) (3/r)² K V0.
-#[inline]
-fn wall_stiffness(friction: &Friction, props: &Properties, i: usize) -> f64 {
-    let mi = props.material[i];
-    let g0 = 3.0 / props.radius[i];
-    friction.wall_ratio(mi) * g0 * g0 * friction.bulk_modulus(mi) * props.rest_volume[i]
 }
