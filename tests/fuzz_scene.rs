@@ -440,8 +440,8 @@ proptest! {
                 }
             }
             Err(e) => {
-                // A NaN's Display is "NaN"; everything else as Rust prints it.
-                let shown = x.to_string();
+                // As error messages echo a float: shortest round-trip (NaN as "NaN").
+                let shown = thermodem::error::echo_f64(x);
                 match &e {
                     Error::Invalid { .. } => assert_names(&e, s.key, &shown),
                     // Out-of-domain values that pass the per-field checks are caught by the

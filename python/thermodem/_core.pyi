@@ -113,6 +113,7 @@ class RunSettings:
         events: bool = False,
         rtol: Optional[float] = None,
         threads: Optional[int] = None,
+        max_steps: Optional[int] = None,
     ) -> None: ...
     def replace(
         self,
@@ -125,6 +126,7 @@ class RunSettings:
         events: bool = ...,
         rtol: Optional[float] = ...,
         threads: Optional[int] = ...,
+        max_steps: Optional[int] = ...,
     ) -> RunSettings: ...
     @property
     def events(self) -> bool:
@@ -148,7 +150,10 @@ class RunSettings:
         """NumericalError once |E - E0|/E0 exceeds this; None disables the check."""
     @property
     def threads(self) -> Optional[int]:
-        """Threads of the pair loop; None = RAYON_NUM_THREADS, else one per logical CPU."""
+        """Threads of the pair loop (at most 256); None = RAYON_NUM_THREADS, else one per logical CPU."""
+    @property
+    def max_steps(self) -> Optional[int]:
+        """Step budget; an event-driven run that reaches it stops with NumericalError (None = 1e8 there)."""
     def to_dict(self) -> Dict[str, Any]: ...
     def __eq__(self, other: object) -> bool: ...
     def __getnewargs_ex__(self) -> Tuple[Tuple[()], Dict[str, Any]]: ...

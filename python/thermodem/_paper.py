@@ -47,11 +47,39 @@ def table(summary: Dict[str, Any]) -> List[Tuple[str, str, str, str]]:
     ]
 
 
+def holds(summary: Dict[str, Any]) -> List[bool]:
+    """Whether each row's requirement (`table`'s last column) holds for `summary`: the
+    assertions of tests/paper.rs on the paper's RK4 run at dt = 1 ns."""
+
+    def rel(x: Any, ref: float, tol: float) -> bool:
+        return x is not None and abs(x / ref - 1.0) <= tol
+
+    start, dur = summary["contact_start"], summary["contact_duration"]
+    rise = summary["max_temperature_rise"]
+    v = summary["final_velocities"]
+    return [
+        start is not None and abs(start - 10e-6) <= 1e-9,
+        dur is not None and abs(dur - 4.407e-6) <= 0.005e-6,
+        rel(summary["peak_pressure"] / 1e8, 98.2, 0.006),
+        rel(summary["peak_density"], 8239.0, 5e-4),
+        rel(rise, TEMPERATURE_RISE, 1e-6),
+        abs(summary["max_temperature"] - (298.15 + rise)) <= 1e-6 * (298.15 + abs(rise)),
+        len(v) == 2 and rel(v[0][0], -V0, 1e-6) and rel(v[1][0], V0, 1e-6),
+        summary["max_energy_error"] <= 1e-12,
+    ]
+
+
+def failed(summary: Dict[str, Any]) -> List[str]:
+    """The quantities whose requirement does not hold."""
+    return [r[0] for r, ok in zip(table(summary), holds(summary)) if not ok]
+
+
 def render(summary: Dict[str, Any], version: str) -> str:
-    """The table as Markdown, with a header line naming the run."""
-    rows = table(summary)
-    head = ("quantity", "paper", "thermodem", "required")
-    widths = [max(len(r[i]) for r in rows + [head]) for i in range(4)]
+    """The table as Markdown, with a header line naming the run. The last column says whether
+    each requirement holds (✓) or not (✗)."""
+    rows = [r + ("✓" if ok else "✗",) for r, ok in zip(table(summary), holds(summary))]
+    head = ("quantity", "paper", "thermodem", "required", "holds")
+    widths = [max(len(r[i]) for r in rows + [head]) for i in range(5)]
 
     def line(cells: Tuple[str, ...]) -> str:
         return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths)) + " |"
@@ -65,8 +93,14 @@ def render(summary: Dict[str, Any], version: str) -> str:
         "| " + " | ".join("-" * w for w in widths) + " |",
     ]
     out += [line(r) for r in rows]
+    bad = failed(summary)
+    out += [""]
+    if bad:
+        out += [
+            f"✗ {len(bad)} of {len(rows)} requirements do not hold ({', '.join(bad)}): they are "
+            "set for RK4 at dt = 1 ns, the paper's run.",
+        ]
     out += [
-        "",
         "c_s0 = 4578 m/s (the paper prints 457.8 m/s, a unit slip). Discrepancies with the paper",
         "are explained in docs/PAPER.md and docs/MODEL.md.",
     ]

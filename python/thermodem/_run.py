@@ -7,7 +7,7 @@ import io
 import json
 import os
 from pathlib import Path
-from typing import Any, Callable, Dict, Optional, Union
+from typing import Any, Callable, Dict, List, Optional, Union
 
 import numpy as np
 
@@ -131,7 +131,7 @@ class Run:
                 raise _file_error(Path(path), e) from None
             if stamp != self._metadata_stamp:
                 raise _core.FileError(
-                    0, "the log file has changed since this run wrote it "
+                    None, "the log file has changed since this run wrote it "
                     "(read the new one with thermodem.read_mcap)", path)
             self._metadata = _core.inspect_mcap(path)["metadata"]
             self._metadata_file = None
@@ -237,6 +237,20 @@ def load_run(path: PathLike) -> Run:
     """Reads a run written by `Run.save` or `simulate(..., log=PATH)`."""
     p = Path(os.fspath(path))
     try:
+        with open(p, "rb") as f:
+            head = f.read(8)
+    except OSError as e:
+        raise _file_error(p, e) from e
+    if not head.startswith(b"PK\x03\x04"):
+        # np.load would take any other file for pickled data and say so.
+        if head.startswith(b"\x89MCAP"):
+            hint = "it is an MCAP log: read it with thermodem.read_mcap"
+        elif p.suffix == ".toml":
+            hint = "it looks like a scene file: read it with thermodem.Scene.from_toml"
+        else:
+            hint = "it is not an .npz archive"
+        raise SceneError(f"{p}: not a thermodem run log (the .npz of Run.save or simulate(log=...)); {hint}")
+    try:
         with np.load(p, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
     except OSError as e:
@@ -326,7 +340,12 @@ def simulate(
     mcap = log_path is not None and log_path.suffix.lower() == ".mcap"
     if log_channels is not None and not mcap:
         raise TypeError("log_channels: only for an .mcap log")
-    channels = None if log_channels is None else list(log_channels)
+    if isinstance(log_channels, str):
+        # One name, or several separated by commas, as on the command line: a string is not
+        # a list of one-letter channels.
+        channels: Optional[List[str]] = [c.strip() for c in log_channels.split(",") if c.strip()]
+    else:
+        channels = None if log_channels is None else list(log_channels)
     with Progress(progress) as callback:
         if mcap:
             data = _core.run(scene, run_settings, callback, str(log_path), channels)

@@ -21,6 +21,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 from . import _core
 from ._cli_common import UserError, dt_arg, one_line, seconds_arg
+from ._paper import failed as paper_failed
 from ._paper import render as render_paper
 from ._run import SCENE, Run, simulate
 
@@ -123,6 +124,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _simulate(scene: _core.Scene, args: argparse.Namespace) -> Run:
+    _check_log_options(args)
     return simulate(
         scene,
         stepper=args.stepper,
@@ -159,6 +161,12 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             print(f"wrote {p}", file=sys.stderr if args.json else sys.stdout)
     if args.log is not None and not args.json:
         print(f"wrote {args.log}")
+    bad = [] if args.json else paper_failed(summary)
+    if bad:
+        # The table is the point of the command: a requirement that does not hold fails it.
+        print(f"thermodem: error: the paper's requirements do not hold for {', '.join(bad)} "
+              "(marked ✗; they are set for RK4 at dt = 1 ns)", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -168,6 +176,38 @@ def _fmt(x: Any, scale: float = 1.0, unit: str = "", digits: int = 6) -> str:
     if isinstance(x, float) and not math.isfinite(x):
         return str(x)
     return f"{x * scale:.{digits}g} {unit}".rstrip()
+
+
+#: `thermodem run` lists every final velocity up to this many particles; a larger scene gets
+#: the first and last few and the range of speeds (`--json` has them all).
+LIST_PARTICLES_UP_TO = 20
+
+
+def _print_velocities(vel: List[List[float]]) -> None:
+    def row(i: int) -> str:
+        v = vel[i]
+        return f"    {i}: ({v[0]:.6g}, {v[1]:.6g}, {v[2]:.6g})"
+
+    n = len(vel)
+    if n <= LIST_PARTICLES_UP_TO:
+        print("  final velocities [m/s]:")
+        for i in range(n):
+            print(row(i))
+        return
+    speeds = [math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) for v in vel]
+    print(f"  final speeds [m/s]: min {min(speeds):.6g}, max {max(speeds):.6g}, "
+          f"mean {math.fsum(speeds) / n:.6g} over {n} particles")
+    print("  final velocities [m/s] (first and last 5; --json prints all):")
+    for i in range(5):
+        print(row(i))
+    print(f"    ... {n - 10} more ...")
+    for i in range(n - 5, n):
+        print(row(i))
+
+
+def _check_log_options(args: argparse.Namespace) -> None:
+    if args.log_channels is not None and (args.log is None or not args.log.lower().endswith(".mcap")):
+        raise UserError("--log-channels: only for an .mcap log (--log FILE.mcap)")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -194,9 +234,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"{args.scene}:")
     for k, v in rows:
         print(f"  {k.ljust(w)}  {v}")
-    print("  final velocities [m/s]:")
-    for i, v in enumerate(s["final_velocities"]):
-        print(f"    {i}: ({v[0]:.6g}, {v[1]:.6g}, {v[2]:.6g})")
+    _print_velocities(s["final_velocities"])
     if args.log is not None:
         print(f"wrote {args.log}")
     return 0

@@ -542,6 +542,11 @@ def machine_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def max_embedded_workers() -> int:
+    """The most workers the embedded cluster starts: 4 per core, at least 8."""
+    return max(8, 4 * machine_cores())
+
+
 def embedded_cluster_options(workers: int, processes: bool) -> Dict[str, Any]:
     """`LocalCluster` keywords of the embedded cluster: `workers` single-threaded workers, as
     processes or as threads of this process; everything on the loopback (threads talk
@@ -571,6 +576,13 @@ def _connect(client: Any, workers: Optional[int], processes: Optional[bool]) -> 
         n = machine_cores() if workers is None else int(workers)
         if n < 1:
             raise _scene_error(f"invalid workers = {workers}: must be >= 1", "workers", workers)
+        most = max_embedded_workers()
+        if n > most:
+            raise _scene_error(
+                f"invalid workers = {workers}: the embedded cluster runs on this machine's "
+                f"{machine_cores()} cores, and more than {most} workers only queue for them "
+                "(dask's start of 200 took minutes); pass client= a scheduler address for a "
+                "bigger cluster", "workers", workers)
         procs = DEFAULT_PROCESSES if processes is None else bool(processes)
         cluster = LocalCluster(**embedded_cluster_options(n, procs))
         try:

@@ -135,7 +135,8 @@ def test_run_settings(x: float, field: str) -> None:
         "dt": positive_normal(x),
         "t_end": math.isfinite(x) and x >= 0,
         "energy_tolerance": positive_normal(x),
-        "rtol": math.isfinite(x) and 0 < x < 1,
+        # At least 100 ulps of 1 (settings.rs RTOL_MIN): below that no step meets it.
+        "rtol": math.isfinite(x) and 100 * sys.float_info.epsilon <= x < 1,
     }[field]
     if ok:
         assert getattr(td.RunSettings(**{field: x}), field) == x

@@ -87,6 +87,28 @@ pub enum Error {
         distance: f64,
         radius: f64,
     },
+    /// A temperature below 0 K or an entropy with no value: the particle's heat capacity
+    /// m c_p is so small that the run's error in its internal energy, divided by it, moves
+    /// T = T0 + U/(m c_p) past absolute zero.
+    #[error("particle {particle} at t = {time:e} s: {quantity} = {value:e} is unphysical: its heat capacity m c_p = {heat_capacity:e} J/K is so small that the run's error in its internal energy (U = {internal_energy:e} J, T0 m c_p = {reserve:e} J) takes T = T0 + U/(m c_p) below 0 K (check the material's specific_heat)")]
+    HeatCapacityTooSmall {
+        particle: usize,
+        time: f64,
+        quantity: &'static str,
+        value: f64,
+        heat_capacity: f64,
+        internal_energy: f64,
+        reserve: f64,
+    },
+    /// An event-driven run used up its step budget (`max_steps`) before t_end: its step
+    /// size collapsed.
+    #[error("at t = {time:e} s of t_end = {t_end:e} s: the run reached its step budget max_steps = {budget} (the step size collapsed to {dt:e} s; raise rtol, or max_steps if the run needs that many)")]
+    StepBudget {
+        time: f64,
+        t_end: f64,
+        budget: u64,
+        dt: f64,
+    },
     /// The run was interrupted by the caller.
     #[error("interrupted at t = {time:e} s after {steps} steps")]
     Interrupted { time: f64, steps: u64 },
@@ -104,11 +126,13 @@ impl Error {
             | Error::VolumeCollapse { particle, .. }
             | Error::NonFinite { particle, .. }
             | Error::EnergyDrift { particle, .. }
-            | Error::StepTooLong { particle, .. } => *particle = f(*particle),
+            | Error::StepTooLong { particle, .. }
+            | Error::HeatCapacityTooSmall { particle, .. } => *particle = f(*particle),
             Error::Invalid { .. }
             | Error::UnknownMaterial { .. }
             | Error::InitialOverlap { .. }
             | Error::SceneFile(_)
+            | Error::StepBudget { .. }
             | Error::Interrupted { .. }
             | Error::Io { .. } => {}
         }
@@ -123,25 +147,91 @@ impl Error {
             | Error::InitialOverlap { .. }
             | Error::SceneFile(_) => ErrorKind::Scene,
             Error::EosRange { .. } | Error::VolumeCollapse { .. } => ErrorKind::EosRange,
-            Error::NonFinite { .. } | Error::EnergyDrift { .. } | Error::StepTooLong { .. } => {
-                ErrorKind::Numerical
-            }
+            Error::NonFinite { .. }
+            | Error::EnergyDrift { .. }
+            | Error::StepTooLong { .. }
+            | Error::HeatCapacityTooSmall { .. }
+            | Error::StepBudget { .. } => ErrorKind::Numerical,
             Error::Interrupted { .. } => ErrorKind::Interrupted,
             Error::Io { .. } => ErrorKind::Io,
         }
     }
 
-    /// Shorthand for [`Error::Invalid`].
-    pub fn invalid(
-        field: impl Into<String>,
-        value: impl std::fmt::Display,
-        reason: impl Into<String>,
-    ) -> Self {
+    /// Shorthand for [`Error::Invalid`]. The value is echoed as [`Echo`] shows it: floats in
+    /// their shortest round-trip form, text capped at [`ECHO_MAX_CHARS`].
+    pub fn invalid(field: impl Into<String>, value: impl Echo, reason: impl Into<String>) -> Self {
         Error::Invalid {
             field: field.into(),
-            value: value.to_string(),
+            value: value.echo(),
             reason: reason.into(),
         }
+    }
+}
+
+/// The longest text an error message echoes back: a longer value is cut there, and the
+/// message says how long it was.
+pub const ECHO_MAX_CHARS: usize = 200;
+
+/// How an error message shows a value the user gave: short enough to read, exact enough to
+/// find. Floats print in the shortest form that reads back to the same bits (plain decimal up
+/// to 24 characters, else scientific: 1e300, not 301 digits); text is capped at
+/// [`ECHO_MAX_CHARS`] characters.
+pub trait Echo {
+    /// The value as an error message shows it.
+    fn echo(&self) -> String;
+}
+
+impl Echo for f64 {
+    fn echo(&self) -> String {
+        echo_f64(*self)
+    }
+}
+
+impl Echo for str {
+    fn echo(&self) -> String {
+        echo_str(self)
+    }
+}
+
+impl Echo for String {
+    fn echo(&self) -> String {
+        echo_str(self)
+    }
+}
+
+impl<T: Echo + ?Sized> Echo for &T {
+    fn echo(&self) -> String {
+        (**self).echo()
+    }
+}
+
+macro_rules! echo_integers {
+    ($($t:ty),*) => {$(
+        impl Echo for $t {
+            fn echo(&self) -> String {
+                self.to_string()
+            }
+        }
+    )*};
+}
+echo_integers!(i32, i64, i128, u32, u64, usize);
+
+/// `v` in its shortest round-trip form: Rust's plain decimal when that is at most 24
+/// characters long, else scientific (`{:e}`, also shortest round-trip).
+pub fn echo_f64(v: f64) -> String {
+    let plain = v.to_string();
+    if plain.len() <= 24 {
+        plain
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// `s`, or its first [`ECHO_MAX_CHARS`] characters and how long it was.
+pub fn echo_str(s: &str) -> String {
+    match s.char_indices().nth(ECHO_MAX_CHARS) {
+        None => s.to_string(),
+        Some((cut, _)) => format!("{}... ({} characters in all)", &s[..cut], s.chars().count()),
     }
 }
 

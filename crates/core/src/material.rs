@@ -101,7 +101,7 @@ impl Material {
             .find(|m| m.name == name)
             .cloned()
             .ok_or_else(|| Error::UnknownMaterial {
-                name: name.to_string(),
+                name: crate::error::echo_str(name),
                 known: lib
                     .iter()
                     .map(|m| m.name.as_str())

@@ -243,3 +243,36 @@ pub fn auto(radius: &[f64]) -> Box<dyn NeighbourSearch> {
         Box::new(CellList::for_radii(radius))
     }
 }
+
+/// Two particles that surely overlap in a crowded scene, found in O(N log N) without any
+/// pair list: the centres are binned into cubes of edge 2 r_min / √3 (slightly less), whose
+/// diagonal is below r_i + r_j for every pair, so any two centres in one cube overlap. Of
+/// the cubes holding two or more, the pair returned is the lowest (i, j) of the first two
+/// indices in each. Scenes whose overlaps are sparse may give `None` and still overlap (the
+/// candidate lists then stay short, and the full check finds them); a pile of coincident or
+/// deeply interpenetrating particles, whose lists would grow as N², never does.
+pub fn crowded_pair(position: &[Vector3<f64>], radius: &[f64]) -> Option<(usize, usize)> {
+    let r_min = radius.iter().copied().fold(f64::INFINITY, f64::min);
+    let h = 2.0 * r_min / 3f64.sqrt() * (1.0 - 1e-9);
+    if !(h.is_normal() && h > 0.0) {
+        return None;
+    }
+    // Cube coordinates well inside i64 and exact: |x / h| below 2^52.
+    let limit = (1u64 << 52) as f64;
+    let mut keys: Vec<([i64; 3], u32)> = position
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            let c = [p.x / h, p.y / h, p.z / h];
+            c.iter()
+                .all(|x| x.abs() < limit)
+                .then(|| (c.map(|x| x.floor() as i64), i as u32))
+        })
+        .collect();
+    keys.sort_unstable();
+    keys.windows(2)
+        .filter(|w| w[0].0 == w[1].0)
+        .map(|w| (w[0].1 as usize, w[1].1 as usize))
+        .filter(|&(i, j)| (position[i] - position[j]).norm() < radius[i] + radius[j])
+        .min()
+}

@@ -10,6 +10,16 @@ use serde::{Deserialize, Serialize};
 /// Default relative tolerance of event-driven runs when none is given.
 pub const DEFAULT_RTOL: f64 = 1e-9;
 
+/// The smallest `rtol` a run accepts: 100 ulps of 1 (2.2e-14), the floor scipy's `solve_ivp`
+/// clips to. A state in f64 carries 16 digits; an error target below a few ulps of it is
+/// below the rounding of one step, so no step size meets it and the steps shrink without end.
+pub const RTOL_MIN: f64 = 100.0 * f64::EPSILON;
+
+/// The step budget of an event-driven run when `max_steps` is not set: 10⁸ steps. The paper's
+/// example takes 10³–10⁴ at the default tolerance, and a 256-sphere bed at rtol = 1e-9 well
+/// under 10⁶; a run that needs 10⁸ has a step size that collapsed.
+pub const DEFAULT_MAX_STEPS: u64 = 100_000_000;
+
 /// The steppers by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -161,7 +171,17 @@ pub struct RunSettings {
     /// one per logical CPU. Results are bitwise the same for any count (`model.rs`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub threads: Option<usize>,
+    /// The step budget. An event-driven run that reaches it stops with
+    /// [`Error::StepBudget`]; `None` is [`DEFAULT_MAX_STEPS`] there. A fixed-step run whose
+    /// t_end/dt is over it is refused before its first step; `None` sets no limit there.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_steps: Option<u64>,
 }
+
+/// The most threads a run accepts. A pass is handed to every thread of the pool; past the
+/// machine's cores (and 256 is more than any machine this runs on has per process) threads
+/// only wait for each other: 1000 threads on 2 cores took over 60 s where 2 took 1 s.
+pub const MAX_THREADS: usize = 256;
 
 /// Default energy tolerance: far above any converged run, far below a visibly wrong one.
 pub const DEFAULT_ENERGY_TOLERANCE: f64 = 1e-3;
@@ -177,6 +197,7 @@ impl Default for RunSettings {
             events: false,
             rtol: None,
             threads: None,
+            max_steps: None,
         }
     }
 }
@@ -197,9 +218,35 @@ impl RunSettings {
         if self.threads == Some(0) {
             return Err(Error::invalid("threads", 0, "must be >= 1"));
         }
+        if let Some(t) = self.threads {
+            if t > MAX_THREADS {
+                return Err(Error::invalid(
+                    "threads",
+                    t,
+                    format!(
+                        "must be at most {MAX_THREADS}: the pair passes hand every pass to every \
+                         thread, so threads beyond the cores only wait on each other (the \
+                         results are the same for any count)"
+                    ),
+                ));
+            }
+        }
+        if self.max_steps == Some(0) {
+            return Err(Error::invalid("max_steps", 0, "must be >= 1"));
+        }
         if let Some(rtol) = self.rtol {
             if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
                 return Err(Error::invalid("rtol", rtol, "must be finite and in (0, 1)"));
+            }
+            if rtol < RTOL_MIN {
+                return Err(Error::invalid(
+                    "rtol",
+                    rtol,
+                    format!(
+                        "is below {RTOL_MIN:e} (100 ulps of 1): an f64 state cannot be stepped \
+                         that accurately, so the step size would shrink without end"
+                    ),
+                ));
             }
         }
         Ok(())

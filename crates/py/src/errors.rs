@@ -166,6 +166,21 @@ fn build(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
             obj.setattr("time", time)?;
             obj.setattr("quantity", "displacement")?;
         }
+        Error::HeatCapacityTooSmall {
+            particle,
+            time,
+            quantity,
+            ..
+        } => {
+            obj.setattr("particle", particle)?;
+            obj.setattr("time", time)?;
+            obj.setattr("quantity", quantity)?;
+        }
+        Error::StepBudget { time, .. } => {
+            obj.setattr("particle", py.None())?;
+            obj.setattr("time", time)?;
+            obj.setattr("quantity", "max_steps")?;
+        }
         _ => {}
     }
     Ok(PyErr::from_value(obj))
@@ -175,7 +190,7 @@ fn build(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
 pub fn scene_error(
     py: Python<'_>,
     field: &str,
-    value: impl std::fmt::Display,
+    value: impl thermodem_core::error::Echo,
     reason: &str,
 ) -> PyErr {
     to_pyerr(py, Error::invalid(field, value, reason))

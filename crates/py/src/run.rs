@@ -83,6 +83,22 @@ impl Observer for PyObserver {
         self.steps_done = steps_done;
     }
 
+    fn progress_in_time(&mut self, steps_done: u64, time: f64, t_end: f64) {
+        // An event-driven run's step count is not known in advance: the total shown is the
+        // steps so far extrapolated over the simulated time left, at this run's own rate.
+        self.steps_done = steps_done;
+        if time > 0.0 && t_end > time && steps_done > 0 {
+            let est = (steps_done as f64 * (t_end / time)).ceil();
+            self.total_steps = if est.is_finite() && est < u64::MAX as f64 {
+                (est as u64).max(steps_done + 1)
+            } else {
+                u64::MAX
+            };
+        } else {
+            self.total_steps = self.total_steps.max(steps_done + 1);
+        }
+    }
+
     fn interrupted(&mut self) -> bool {
         // Called before each batch of steps (once per step in event-driven runs): look at the
         // clock only every `stride` calls.
@@ -107,7 +123,10 @@ impl Observer for PyObserver {
     }
 }
 
-/// The number of steps a run will take, for the progress display only.
+/// The number of steps a run will take, for the progress display only. An event-driven
+/// run's is not known in advance: its first estimate is t_end over the fixed step (which its
+/// contact-free drifts undercut and its root finding exceeds), and it is re-estimated as the
+/// run goes ([`PyObserver::progress_in_time`]).
 fn estimate_steps(scene: &thermodem_core::Scene, s: &thermodem_core::RunSettings) -> u64 {
     let dt = s.step_size(scene);
     let r = s.t_end / dt;

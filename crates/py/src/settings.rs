@@ -241,6 +241,13 @@ impl PyRunSettings {
         self.inner.threads
     }
 
+    /// The step budget: an event-driven run that reaches it stops with NumericalError
+    /// (None = 10⁸ there); a fixed-step run over it is refused before its first step.
+    #[getter]
+    fn max_steps(&self) -> Option<u64> {
+        self.inner.max_steps
+    }
+
     /// The settings as a dict (the constructor's keywords), every setting named, in order.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let given = to_py(py, &self.inner)?.cast_into::<PyDict>()?;

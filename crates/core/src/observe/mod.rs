@@ -81,6 +81,12 @@ pub trait Observer {
     /// Called right before each [`Observer::interrupted`] poll with the number of steps taken
     /// so far (for progress displays: polls are not one per step).
     fn progress(&mut self, _steps_done: u64) {}
+    /// The event-driven loop's progress report, in place of [`Observer::progress`]: its step
+    /// count is not known in advance, so it also gives the simulated `time` reached of
+    /// `t_end`. The default passes the steps on to [`Observer::progress`].
+    fn progress_in_time(&mut self, steps_done: u64, _time: f64, _t_end: f64) {
+        self.progress(steps_done);
+    }
     /// Called once at the end, with the summary or the error that stopped the run.
     fn finish(&mut self, _outcome: std::result::Result<&Summary, &Error>) -> Result<()> {
         Ok(())
@@ -108,6 +114,10 @@ impl Observer for Tee<'_> {
     fn progress(&mut self, steps_done: u64) {
         self.0.progress(steps_done);
         self.1.progress(steps_done);
+    }
+    fn progress_in_time(&mut self, steps_done: u64, time: f64, t_end: f64) {
+        self.0.progress_in_time(steps_done, time, t_end);
+        self.1.progress_in_time(steps_done, time, t_end);
     }
     fn finish(&mut self, outcome: std::result::Result<&Summary, &Error>) -> Result<()> {
         let a = self.0.finish(outcome);

@@ -36,6 +36,19 @@ impl<'s> Book<'s> {
         )
     }
 
+    /// The overlap error of a crowded scene that does not allow overlaps, before any
+    /// neighbour list is built: a pile of coincident particles would make the lists, and the
+    /// time to build them, grow as N² (`neighbours::crowded_pair`, O(N log N)).
+    pub(super) fn check_crowding(scene: &Scene) -> Result<()> {
+        if scene.allow_initial_overlap || scene.len() < crate::neighbours::BRUTE_FORCE_BELOW {
+            return Ok(());
+        }
+        match crate::neighbours::crowded_pair(scene.positions(), scene.radii()) {
+            Some(pair) => scene.check_overlaps(std::iter::once(pair)),
+            None => Ok(()),
+        }
+    }
+
     /// The outcome of the first evaluation, after the initial-overlap check: an overlap the
     /// scene does not allow is reported as such, even when it is deep enough to break the
     /// EOS first (the evaluation would otherwise report `EosRange` at t = 0). `pairs` must
@@ -82,6 +95,22 @@ impl<'s> Book<'s> {
     /// Reports progress and stops with [`Error::Interrupted`] when the observer asks.
     pub(super) fn poll(&self, observer: &mut dyn Observer, steps: u64, time: f64) -> Result<()> {
         observer.progress(steps);
+        if observer.interrupted() {
+            return Err(Error::Interrupted { time, steps });
+        }
+        Ok(())
+    }
+
+    /// [`Book::poll`] for a loop whose step count is not known in advance: progress is
+    /// reported with the time reached ([`Observer::progress_in_time`]).
+    pub(super) fn poll_at(
+        &self,
+        observer: &mut dyn Observer,
+        steps: u64,
+        time: f64,
+        t_end: f64,
+    ) -> Result<()> {
+        observer.progress_in_time(steps, time, t_end);
         if observer.interrupted() {
             return Err(Error::Interrupted { time, steps });
         }
@@ -145,6 +174,7 @@ impl<'s> Book<'s> {
         energy: Energy,
     ) -> Result<()> {
         let (state, eval) = self.numbering.scene_order(st, ev);
+        check_temperatures(&state, &self.scene_props, time)?;
         observer.frame(&Frame {
             step,
             time,
@@ -190,4 +220,26 @@ impl<'s> Book<'s> {
             search,
         )
     }
+}
+
+/// Stops a run whose recorded temperature T0 + U/(m c_p) is below 0 K: no output holds one
+/// (nor the NaN entropy it comes with). It happens only when m c_p T0 is below the run's error
+/// in U, a specific heat far below any solid's (`Error::HeatCapacityTooSmall`).
+pub(super) fn check_temperatures(st: &State, props: &Properties, time: f64) -> Result<()> {
+    for (i, &u) in st.internal_energy.iter().enumerate() {
+        let temp = props.temperature(i, u);
+        if temp < 0.0 {
+            let heat = props.specific_heat[i] * props.mass[i];
+            return Err(Error::HeatCapacityTooSmall {
+                particle: i,
+                time,
+                quantity: "temperature",
+                value: temp,
+                heat_capacity: heat,
+                internal_energy: u,
+                reserve: heat * props.t0[i],
+            });
+        }
+    }
+    Ok(())
 }

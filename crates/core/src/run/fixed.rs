@@ -3,7 +3,7 @@
 
 use super::book::Book;
 use super::numbering::Relabelling;
-use super::step_size::step_count;
+use super::step_size::fixed_steps;
 use crate::error::Result;
 use crate::model::Model;
 use crate::observe::{check_step_length, Energy, Observer, Summary};
@@ -22,10 +22,11 @@ pub(super) fn run<S: Stepper + Send>(
     mut model: Model,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
-    let dt = settings.step_size(scene);
+    let (dt, n_steps) = fixed_steps(settings, scene)?;
     let t_end = settings.t_end;
-    let n_steps = step_count(dt, t_end)?;
+    super::resolution::check_resolution(scene, Some(dt), t_end)?;
     model.set_threads(settings.threads)?;
+    Book::check_crowding(scene)?;
     let scene_props = model.props.clone();
     let (mut st, mut ev) = Book::initial_state(scene, &model);
     let first = model.evaluate(

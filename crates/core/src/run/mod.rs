@@ -5,6 +5,7 @@
 //!   progress and interrupts, the tracker and the energy guard, the record cadence, the
 //!   summary).
 //! * `numbering`: the fixed-step loop's renumbering of the particles, and the way back.
+//! * `resolution`: whether the coordinates resolve the contacts and the steps.
 //! * `fixed`: the fixed-step loop (RK4, Verlet, Yoshida4) in batches on the model's pool.
 //! * `events`: the event-driven loop (every stepper; the adaptive ones always).
 
@@ -12,6 +13,7 @@ mod book;
 pub mod events;
 mod fixed;
 mod numbering;
+mod resolution;
 mod step_size;
 
 pub use step_size::{auto_dt, auto_dt_for, precompressed_divisor, AUTO_DT_STEPS_PER_CONTACT};

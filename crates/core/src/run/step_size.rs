@@ -1,7 +1,7 @@
 //! The step size: the automatic fixed step from the scene, and the number of steps a run
 //! takes.
 
-use crate::error::{Error, Result};
+use crate::error::{echo_f64, Error, Result};
 use crate::scene::Scene;
 use crate::settings::{RunSettings, StepperKind};
 
@@ -10,6 +10,71 @@ impl RunSettings {
     pub fn step_size(&self, scene: &Scene) -> f64 {
         self.dt.unwrap_or_else(|| auto_dt_for(scene, self.stepper))
     }
+}
+
+/// The fixed step of a run and its step count. An automatic step too small to run names its
+/// cause rather than a `dt` the user never set: the fastest particle, whose speed limits the
+/// step to 1e-4 of its radius per step (a speed so large that |v|² overflows gives a step
+/// of 0).
+pub(crate) fn fixed_steps(settings: &RunSettings, scene: &Scene) -> Result<(f64, u64)> {
+    let dt = settings.step_size(scene);
+    let counted = step_count(dt, settings.t_end);
+    let n_steps = match (counted, settings.dt) {
+        (Ok(n), _) => n,
+        (Err(e), Some(_)) => return Err(e),
+        (Err(e), None) => return Err(auto_dt_cause(scene, dt, settings.t_end).unwrap_or(e)),
+    };
+    if let Some(budget) = settings.max_steps {
+        if n_steps > budget {
+            return Err(Error::invalid(
+                "max_steps",
+                budget,
+                format!("t_end/dt = {n_steps} steps at dt = {dt:e} s is over this budget"),
+            ));
+        }
+    }
+    Ok((dt, n_steps))
+}
+
+/// Why the automatic step `dt` is too small to reach `t_end`: the fastest particle, if the
+/// speed limit is what set it.
+fn auto_dt_cause(scene: &Scene, dt: f64, t_end: f64) -> Option<Error> {
+    let speed = |i: usize| {
+        let v = scene.velocities()[i];
+        let m = v.amax();
+        if m > 0.0 {
+            m * (v / m).norm()
+        } else {
+            0.0
+        }
+    };
+    let i = (0..scene.len()).max_by(|&a, &b| speed(a).total_cmp(&speed(b)))?;
+    let (v, r) = (speed(i), scene.radii()[i]);
+    let limit = 1e-4 * r / v;
+    if !(v > 0.0 && limit <= dt * (1.0 + 1e-12)) && dt > 0.0 {
+        return None;
+    }
+    let vel = scene.velocities()[i];
+    Some(Error::invalid(
+        format!("particles[{i}].velocity"),
+        format!(
+            "[{}, {}, {}]",
+            echo_f64(vel.x),
+            echo_f64(vel.y),
+            echo_f64(vel.z)
+        ),
+        format!(
+            "a speed of {v:e} m/s sets the automatic step (1e-4 of the radius {r:e} m per \
+             step) to {limit:e} s, so t_end = {t_end:e} s would take {:e} steps, more than a \
+             run can take{}",
+            t_end / limit,
+            if (v * v).is_finite() {
+                ""
+            } else {
+                " (and its kinetic energy overflows f64)"
+            }
+        ),
+    ))
 }
 
 /// Steps of size `dt` to reach `t_end`: t_end/dt rounded when within 1e-9 of an integer,

@@ -4,7 +4,15 @@ use super::{Scene, DEFAULT_TEMPERATURE};
 use crate::error::{Error, Result};
 use crate::material::Material;
 use crate::settings::RunSettings;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// A 3-vector from a TOML array of exactly three numbers: serde's fixed-size arrays take the
+/// first three of a longer one and drop the rest unseen.
+fn vec3<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<[f64; 3], D::Error> {
+    let v: Vec<f64> = Vec::deserialize(d)?;
+    <[f64; 3]>::try_from(v.as_slice())
+        .map_err(|_| serde::de::Error::invalid_length(v.len(), &"an array of 3 numbers [x, y, z]"))
+}
 
 /// The on-disk form of a scene.
 #[derive(Debug, Serialize, Deserialize)]
@@ -26,8 +34,9 @@ pub(super) struct SceneFile {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct ParticleEntry {
+    #[serde(deserialize_with = "vec3")]
     pub(super) position: [f64; 3],
-    #[serde(default)]
+    #[serde(default, deserialize_with = "vec3")]
     pub(super) velocity: [f64; 3],
     pub(super) radius: f64,
     pub(super) material: String,
@@ -42,7 +51,9 @@ fn default_temperature() -> f64 {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct WallEntry {
+    #[serde(deserialize_with = "vec3")]
     pub(super) point: [f64; 3],
+    #[serde(deserialize_with = "vec3")]
     pub(super) normal: [f64; 3],
 }
 
@@ -53,6 +64,7 @@ impl SceneFile {
         self.run.validate()?;
         s.run = self.run;
         let mut inline: Vec<Material> = Vec::new();
+        let library = crate::material::library();
         for (k, m) in self.materials.into_iter().enumerate() {
             m.validate().map_err(|e| match e {
                 Error::Invalid {
@@ -66,6 +78,23 @@ impl SceneFile {
                 },
                 other => other,
             })?;
+            let field = format!("materials[{k}].name");
+            if let Some(j) = inline.iter().position(|x| x.name == m.name) {
+                return Err(Error::invalid(
+                    field,
+                    format!("{:?}", m.name),
+                    format!("materials[{j}] has this name already: each material needs its own"),
+                ));
+            }
+            if library.iter().any(|x| x.name == m.name && x != &m) {
+                return Err(Error::invalid(
+                    field,
+                    format!("{:?}", m.name),
+                    "is the name of a library material with other values: give the inline one \
+                     another name (particles name the library's by its name, with no \
+                     [[materials]] entry)",
+                ));
+            }
             inline.push(m);
         }
         for (i, p) in self.particles.into_iter().enumerate() {

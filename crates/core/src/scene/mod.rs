@@ -6,7 +6,7 @@
 //! makes the many-particle scenes (beds, chains, gases) from a few SI arguments.
 
 use crate::contact::Wall;
-use crate::error::{require_finite, require_positive, Error, Result};
+use crate::error::{echo_f64, echo_str, require_finite, require_positive, Error, Result};
 use crate::material::Material;
 use crate::settings::RunSettings;
 use file::{ParticleEntry, SceneFile, WallEntry};
@@ -122,18 +122,20 @@ impl Scene {
         if !(v0.is_normal() && mass.is_normal() && heat.is_normal()) {
             let mat = format!("material {:?}", material.name);
             let (field, value) = if !v0.is_normal() {
-                (format!("particles[{i}].radius"), radius.to_string())
+                (format!("particles[{i}].radius"), echo_f64(radius))
             } else if !mass.is_normal() {
                 (
                     format!("(particles[{i}].radius, {mat}: density)"),
-                    format!("({radius}, {})", material.density),
+                    format!("({}, {})", echo_f64(radius), echo_f64(material.density)),
                 )
             } else {
                 (
                     format!("(particles[{i}].radius, {mat}: density, specific_heat)"),
                     format!(
-                        "({radius}, {}, {})",
-                        material.density, material.specific_heat
+                        "({}, {}, {})",
+                        echo_f64(radius),
+                        echo_f64(material.density),
+                        echo_f64(material.specific_heat)
                     ),
                 )
             };
@@ -276,7 +278,11 @@ impl Scene {
 
     /// Parses a scene from TOML text.
     pub fn from_toml_str(text: &str) -> Result<Scene> {
-        let file: SceneFile = toml::from_str(text).map_err(|e| Error::SceneFile(e.to_string()))?;
+        let file: SceneFile = toml::from_str(text).map_err(|e| {
+            // The parser quotes the offending line: a line of megabytes is cut.
+            let lines: Vec<String> = e.to_string().lines().map(echo_str).collect();
+            Error::SceneFile(lines.join("\n"))
+        })?;
         file.into_scene()
     }
 

@@ -35,6 +35,7 @@ mod locate;
 mod rhs;
 mod step_control;
 
+use crate::settings::DEFAULT_MAX_STEPS;
 pub use crate::settings::DEFAULT_RTOL;
 
 use crate::error::{Error, Result};
@@ -57,6 +58,8 @@ pub fn run_events(
     model: Model,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
+    crate::run::resolution::check_resolution(scene, None, settings.t_end)?;
+    Book::check_crowding(scene)?;
     let props = model.props.clone();
     let rtol = settings.rtol.unwrap_or(DEFAULT_RTOL);
     let it = Integrator::new(&model, settings, scene, rtol);
@@ -83,15 +86,16 @@ pub fn run_events(
     );
     let t_end = settings.t_end;
     let mut steps = 0u64;
-    let max_steps: u64 = 1 << 40;
+    let budget = settings.max_steps.unwrap_or(DEFAULT_MAX_STEPS);
     while run.t < t_end {
-        book.poll(observer, steps, run.t)?;
-        if steps > max_steps {
-            return Err(Error::invalid(
-                "rtol",
-                rtol,
-                "the step size collapsed: more than 2^40 steps",
-            ));
+        book.poll_at(observer, steps, run.t, t_end)?;
+        if steps >= budget {
+            return Err(Error::StepBudget {
+                time: run.t,
+                t_end,
+                budget,
+                dt: run.h_step,
+            });
         }
         if run.set.is_empty() {
             run.drift(t_end)?;
