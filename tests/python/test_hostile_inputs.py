@@ -38,8 +38,8 @@ def test_class6_rtol_floor_and_step_budget() -> None:
             td.simulate(td.Scene.paper(), stepper="dopri5", rtol=rtol)
         assert e.value.field == "rtol"
     td.simulate(td.Scene.paper(), stepper="dopri5", rtol=1e-13, t_end=1e-6)  # the floor's side
-    with pytest.raises(td.NumericalError, match="max_steps = 40") as e:
-        td.simulate(td.Scene.paper(), stepper="dopri5", rtol=1e-9, max_steps=40)
+    with pytest.raises(td.NumericalError, match="max_steps = 10") as e:
+        td.simulate(td.Scene.paper(), stepper="dopri5", rtol=1e-9, max_steps=10)
     assert e.value.quantity == "max_steps"
     # The progress total of an event-driven run is re-estimated, never below the steps done.
     seen = []
@@ -110,7 +110,7 @@ def test_class10_tiny_specific_heat_never_gives_nan(cp: float) -> None:
     try:
         run = td.simulate(t)  # RK4 at the automatic step: 928 NaN entropies before the guard
     except td.NumericalError as e:
-        assert "heat capacity" in str(e) and e.quantity in ("temperature", "entropy")
+        assert "heat capacity" in str(e) and e.quantity == "temperature"
         return
     assert np.isfinite(run.entropy).all() and (run.temperature > 0).all()
 
@@ -159,7 +159,7 @@ def test_class12_log_channels(tmp_path: Path, examples: Path) -> None:
     assert p.stderr.startswith("thermodem: error: --log-channels"), p.stderr
     log = tmp_path / "run.mcap"
     td.simulate(td.Scene.paper(), t_end=1e-7, log=log, log_channels="energy")
-    topics = set(td.log.inspect(log)["channels"])
+    topics = {c["topic"] for c in td.log.inspect(log)["channels"]}
     assert topics and all("energy" in t for t in topics), topics
 
 

@@ -87,7 +87,7 @@ pub enum Error {
         distance: f64,
         radius: f64,
     },
-    /// A temperature below 0 K or an entropy with no value: the particle's heat capacity
+    /// A recorded temperature below 0 K: the particle's heat capacity
     /// m c_p is so small that the run's error in its internal energy, divided by it, moves
     /// T = T0 + U/(m c_p) past absolute zero.
     #[error("particle {particle} at t = {time:e} s: {quantity} = {value:e} is unphysical: its heat capacity m c_p = {heat_capacity:e} J/K is so small that the run's error in its internal energy (U = {internal_energy:e} J, T0 m c_p = {reserve:e} J) takes T = T0 + U/(m c_p) below 0 K (check the material's specific_heat)")]

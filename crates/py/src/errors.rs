@@ -190,8 +190,15 @@ fn build(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
 pub fn scene_error(
     py: Python<'_>,
     field: &str,
-    value: impl thermodem_core::error::Echo,
+    value: impl std::fmt::Display,
     reason: &str,
 ) -> PyErr {
-    to_pyerr(py, Error::invalid(field, value, reason))
+    // Echoed as the core echoes values: a long float in shortest round-trip form, long text
+    // capped (`thermodem_core::error::Echo`).
+    let shown = value.to_string();
+    let shown = match shown.parse::<f64>() {
+        Ok(x) if shown.len() > 24 => thermodem_core::error::echo_f64(x),
+        _ => shown,
+    };
+    to_pyerr(py, Error::invalid(field, shown, reason))
 }

@@ -56,22 +56,7 @@ impl Observer for Recorder {
             self.pressure.push(f.eval.pressure[i]);
             self.internal_energy.push(f.state.internal_energy[i]);
             self.temperature.push(f.temperature(i));
-            let s = f.entropy(i);
-            if !s.is_finite() {
-                // S = m c_p ln(1 + σ/(m c_p T0)) has no value once σ < -m c_p T0: the error
-                // in σ is larger than the particle's whole heat reserve.
-                let heat = f.props.specific_heat[i] * f.props.mass[i];
-                return Err(crate::error::Error::HeatCapacityTooSmall {
-                    particle: i,
-                    time: f.time,
-                    quantity: "entropy",
-                    value: s,
-                    heat_capacity: heat,
-                    internal_energy: f.state.internal_energy[i],
-                    reserve: heat * f.props.t0[i],
-                });
-            }
-            self.entropy.push(s);
+            self.entropy.push(f.entropy(i));
         }
         self.kinetic_energy.push(f.energy.kinetic);
         self.internal_energy_total.push(f.energy.internal);
