@@ -249,7 +249,7 @@ def load_run(path: PathLike) -> Run:
             hint = "it looks like a scene file: read it with thermodem.Scene.from_toml"
         else:
             hint = "it is not an .npz archive"
-        raise SceneError(f"{p}: not a thermodem run log (the .npz of Run.save or simulate(log=...)); {hint}")
+        raise SceneError(f"{p}: not a thermodem run file (the .npz of Run.save or simulate(log=...)); {hint}")
     try:
         with np.load(p, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}

@@ -179,7 +179,7 @@ def test_class13_messages(tmp_path: Path, examples: Path) -> None:
     assert len(str(e.value)) < 1000
     with pytest.raises(td.SceneError) as e:
         td.load_run(examples / "paper.toml")
-    assert "not a thermodem run log" in str(e.value) and "pickle" not in str(e.value)
+    assert "not a thermodem run file" in str(e.value) and "pickle" not in str(e.value)
     log = tmp_path / "run.mcap"
     run = td.simulate(td.Scene.paper(), t_end=1e-7, log=log)
     log.write_bytes(log.read_bytes() + b"x")

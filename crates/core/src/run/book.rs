@@ -23,6 +23,10 @@ pub(super) struct Book<'s> {
     pub(super) numbering: Relabelling,
     tracker: Tracker,
     has_walls: bool,
+    /// Whether a recorded temperature below 0 K stops the run ([`check_temperatures`]): not
+    /// for a scene that may start compressed, whose U = 0 start lies below the reference
+    /// isentrope, so that its U goes negative as it expands.
+    check_temperature: bool,
     clock: std::time::Instant,
 }
 
@@ -83,6 +87,7 @@ impl<'s> Book<'s> {
             numbering,
             tracker,
             has_walls: !scene.walls().is_empty(),
+            check_temperature: !scene.allow_initial_overlap,
             clock: std::time::Instant::now(),
         };
         book.frame(observer, 0, 0.0, st, ev, e)?;
@@ -174,7 +179,9 @@ impl<'s> Book<'s> {
         energy: Energy,
     ) -> Result<()> {
         let (state, eval) = self.numbering.scene_order(st, ev);
-        check_temperatures(&state, &self.scene_props, time)?;
+        if self.check_temperature {
+            check_temperatures(&state, &self.scene_props, time)?;
+        }
         observer.frame(&Frame {
             step,
             time,
@@ -223,8 +230,10 @@ impl<'s> Book<'s> {
 }
 
 /// Stops a run whose recorded temperature T0 + U/(m c_p) is below 0 K: no output holds one
-/// (nor the NaN entropy it comes with). It happens only when m c_p T0 is below the run's error
-/// in U, a specific heat far below any solid's (`Error::HeatCapacityTooSmall`).
+/// (nor the NaN entropy it comes with). From a start at rest on the reference state, U stays
+/// at or above the reference isentrope's, which is ≥ 0, up to the run's error in U; T < 0 then
+/// means that m c_p T0 is below that error, a specific heat far below any solid's
+/// (`Error::HeatCapacityTooSmall`).
 pub(super) fn check_temperatures(st: &State, props: &Properties, time: f64) -> Result<()> {
     for (i, &u) in st.internal_energy.iter().enumerate() {
         let temp = props.temperature(i, u);
