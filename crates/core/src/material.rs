@@ -4,7 +4,7 @@
 //! with a cited source for every number.
 
 use crate::eos::MieGruneisen;
-use crate::error::{require_non_negative, require_positive, Error, Result};
+use crate::error::{echo_f64, require_non_negative, require_positive, Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// A material: the Mie–Grüneisen coefficients and the specific heat, in SI units.
@@ -130,7 +130,7 @@ impl Material {
         if !(k.is_normal() && k > 0.0) {
             return Err(Error::invalid(
                 f("(density, sound_speed)"),
-                format!("({}, {})", self.density, self.sound_speed),
+                format!("({}, {})", echo_f64(self.density), echo_f64(self.sound_speed)),
                 format!("the bulk modulus density * sound_speed^2 = {k:e} Pa is outside the floating-point range"),
             ));
         }
@@ -156,8 +156,10 @@ impl Material {
             return Err(Error::invalid(
                 f("(gamma0, b, s1, s2, s3)"),
                 format!(
-                    "({}, {}, {}, {}, {})",
-                    self.gamma0, self.b, self.s1, self.s2, self.s3
+                    "({})",
+                    [self.gamma0, self.b, self.s1, self.s2, self.s3]
+                        .map(echo_f64)
+                        .join(", ")
                 ),
                 format!("the cold curve has no physical compression range (mu_max = {mu_max:e})"),
             ));
