@@ -166,6 +166,21 @@ fn build(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
             obj.setattr("time", time)?;
             obj.setattr("quantity", "displacement")?;
         }
+        Error::HeatCapacityTooSmall {
+            particle,
+            time,
+            quantity,
+            ..
+        } => {
+            obj.setattr("particle", particle)?;
+            obj.setattr("time", time)?;
+            obj.setattr("quantity", quantity)?;
+        }
+        Error::StepBudget { time, .. } => {
+            obj.setattr("particle", py.None())?;
+            obj.setattr("time", time)?;
+            obj.setattr("quantity", "max_steps")?;
+        }
         _ => {}
     }
     Ok(PyErr::from_value(obj))
@@ -178,5 +193,12 @@ pub fn scene_error(
     value: impl std::fmt::Display,
     reason: &str,
 ) -> PyErr {
-    to_pyerr(py, Error::invalid(field, value, reason))
+    // Echoed as the core echoes values: a long float in shortest round-trip form, long text
+    // capped (`thermodem_core::error::Echo`).
+    let shown = value.to_string();
+    let shown = match shown.parse::<f64>() {
+        Ok(x) if shown.len() > 24 => thermodem_core::error::echo_f64(x),
+        _ => shown,
+    };
+    to_pyerr(py, Error::invalid(field, shown, reason))
 }
