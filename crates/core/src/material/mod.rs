@@ -5,7 +5,9 @@
 //! `hugoniot.rs` holds the shock checks of each entry.
 
 use crate::eos::MieGruneisen;
-use crate::error::{echo_f64, require_finite, require_non_negative, require_positive, Error, Result};
+use crate::error::{
+    echo_f64, require_finite, require_non_negative, require_positive, Error, Result,
+};
 use serde::{Deserialize, Serialize};
 
 mod hugoniot;
