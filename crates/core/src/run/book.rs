@@ -180,7 +180,13 @@ impl<'s> Book<'s> {
         energy: Energy,
     ) -> Result<()> {
         let (state, eval) = self.numbering.scene_order(st, ev);
-        if self.check_temperature {
+        // Only for a run whose energy is still accurate: T < 0 then comes from a heat
+        // capacity too small for the run's error in U. A run past its stability limit
+        // (energy error ≥ the default tolerance) reaches negative U by its own fault, and
+        // its own guards name that.
+        if self.check_temperature
+            && energy.relative_error < crate::settings::DEFAULT_ENERGY_TOLERANCE
+        {
             check_temperatures(&state, &self.scene_props, time)?;
         }
         observer.frame(&Frame {
