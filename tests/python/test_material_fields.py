@@ -72,7 +72,9 @@ def test_every_field_round_trips_through_every_front_end() -> None:
 def test_each_field_alone(field: str) -> None:
     m = td.Material(**{**REQUIRED, field: VALUES[field]})
     assert getattr(m, field) == VALUES[field]
-    r = STEEL.replace(**{field: VALUES[field]})
+    # Under its own name: a scene file refuses an inline material that carries a library
+    # name with other values.
+    r = STEEL.replace(**{"name": "steel-walk", field: VALUES[field]})
     assert getattr(r, field) == VALUES[field]
     assert r.to_dict()[field] == VALUES[field]
     assert td.Scene.from_toml_str(scene_with(r).to_toml()).materials[0] == r
