@@ -30,6 +30,15 @@ pub struct PassInput<'a> {
     pub props: &'a Properties,
 }
 
+impl PassInput<'_> {
+    /// q = (P + q_visc) V0 of particle `i`: the normal force of a contact is q times dV/dd / V0.
+    #[inline]
+    fn q(&self, i: usize) -> f64 {
+        let visc = self.viscous.get(i).copied().unwrap_or(0.0);
+        (self.pressure[i] + visc) * self.props.rest_volume[i]
+    }
+}
+
 /// What the pass writes: per particle, the tangential forces and torques, overwritten.
 pub struct PassOutput<'a> {
     /// Force [N].
@@ -106,8 +115,6 @@ pub fn tangential_pass(
         position: x,
         momentum: p,
         angular_velocity: w,
-        pressure,
-        viscous,
         lists,
         builds,
         props,
@@ -115,10 +122,6 @@ pub fn tangential_pass(
     } = *input;
     out.force.fill(Vector3::zeros());
     out.torque.fill(Vector3::zeros());
-    let q = |i: usize| {
-        let visc = viscous.get(i).copied().unwrap_or(0.0);
-        (pressure[i] + visc) * props.rest_volume[i]
-    };
     let mut energy = TangentialEnergy::default();
     let mut heat = 0.0;
     let release = |u: &mut [f64], i: usize, j: usize, xi: &Vector3<f64>| {
@@ -162,7 +165,7 @@ pub fn tangential_pass(
             }
             let d = d2.sqrt();
             let (inv_d, inv_rs) = (1.0 / d, 1.0 / rs);
-            let f_n = 3.0 * d2 * (inv_rs * inv_rs * inv_rs) * (q(i) + q(j));
+            let f_n = 3.0 * d2 * (inv_rs * inv_rs * inv_rs) * (input.q(i) + input.q(j));
             let c = Contact {
                 n: dx * inv_d,
                 k_t: pair_stiffness(friction, props, i, j, inv_rs),
@@ -259,16 +262,10 @@ fn wall_pass(
         position: x,
         momentum: p,
         angular_velocity: w,
-        pressure,
-        viscous,
         walls,
         props,
         ..
     } = *input;
-    let q = |i: usize| {
-        let visc = viscous.get(i).copied().unwrap_or(0.0);
-        (pressure[i] + visc) * props.rest_volume[i]
-    };
     let mut energy = TangentialEnergy::default();
     let mut heat = 0.0;
     for (wi, wall) in walls.iter().enumerate() {
@@ -282,7 +279,7 @@ fn wall_pass(
             if h >= r || h <= 0.0 {
                 continue;
             }
-            let f_n = 3.0 * h * h / (r * r * r) * q(i);
+            let f_n = 3.0 * h * h / (r * r * r) * input.q(i);
             let n = wall.normal.into_inner();
             let c = Contact {
                 n,

@@ -27,10 +27,19 @@ pub struct Energy {
     pub relative_error: f64,
 }
 
-/// The rotational and stored tangential energies of `st` (zeros without rotation).
+/// The rotational energy Σ ½ I ω² and the stored tangential energy of `st` (zeros without
+/// rotation).
 pub(crate) fn rotation_energies(st: &State) -> (f64, f64) {
     match &st.rotation {
-        Some(r) => (r.rotational_energy(), r.stored),
+        Some(r) => (
+            compensated_sum(
+                r.angular_velocity
+                    .iter()
+                    .zip(&r.inertia)
+                    .map(|(w, i)| 0.5 * i * w.norm_squared()),
+            ),
+            r.stored,
+        ),
         None => (0.0, 0.0),
     }
 }

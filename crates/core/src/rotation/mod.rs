@@ -100,22 +100,6 @@ impl Rotation {
         }
     }
 
-    /// Σ ½ I ω² [J].
-    pub fn rotational_energy(&self) -> f64 {
-        let (mut s, mut c) = (0.0f64, 0.0f64);
-        for (w, i) in self.angular_velocity.iter().zip(&self.inertia) {
-            let x = 0.5 * i * w.norm_squared();
-            let t = s + x;
-            c += if s.abs() >= x.abs() {
-                (s - t) + x
-            } else {
-                (x - t) + s
-            };
-            s = t;
-        }
-        s + c
-    }
-
     /// Σ I ω [kg m²/s], the spin part of the angular momentum.
     pub fn spin_momentum(&self) -> Vector3<f64> {
         self.angular_velocity

@@ -3,22 +3,9 @@
 //! are in [`Material`]).
 
 use super::Scene;
-use crate::error::{require_finite, Error, Result};
+use crate::error::{require_finite, require_non_negative, Error, Result};
 use crate::material::Material;
 use nalgebra::Vector3;
-
-/// Checks a Coulomb coefficient: finite and ≥ 0.
-pub(crate) fn require_friction(field: impl Into<String>, mu: f64) -> Result<f64> {
-    let field = field.into();
-    if !(mu.is_finite() && mu >= 0.0) {
-        return Err(Error::invalid(
-            field,
-            mu,
-            "a friction coefficient must be finite and >= 0",
-        ));
-    }
-    Ok(mu)
-}
 
 impl Scene {
     /// Sets the initial angular velocity ω [rad/s] of particle `i`.
@@ -49,7 +36,7 @@ impl Scene {
                 format!("the scene has {} walls", self.walls.len()),
             ));
         }
-        require_friction(format!("walls[{w}].friction"), mu)?;
+        require_non_negative(format!("walls[{w}].friction"), mu)?;
         self.wall_friction.resize(self.walls.len(), 0.0);
         self.wall_friction[w] = mu;
         Ok(())
@@ -59,7 +46,7 @@ impl Scene {
     /// the default made from the two materials' own ([`crate::friction::combined_friction`]).
     /// Both materials are added to the scene if they are not in it yet.
     pub fn set_pair_friction(&mut self, a: &Material, b: &Material, mu: f64) -> Result<()> {
-        require_friction(format!("friction[{}, {}]", a.name, b.name), mu)?;
+        require_non_negative(format!("friction[{}, {}]", a.name, b.name), mu)?;
         let (ia, ib) = (self.add_material(a)?, self.add_material(b)?);
         self.pair_friction
             .retain(|&(x, y, _)| !((x, y) == (ia, ib) || (x, y) == (ib, ia)));
