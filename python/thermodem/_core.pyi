@@ -273,6 +273,11 @@ class Scene:
     @property
     def gravity(self) -> Optional[Tuple[float, float, float]]:
         """The gravity g [m/s²], or None."""
+    def set_initial_state(self, state: str) -> None:
+        """Sets the internal energy at t = 0: "cold" (U = 0) or "isentrope" (a pre-compressed particle starts on its reference isentrope)."""
+    @property
+    def initial_state(self) -> str:
+        """The internal energy at t = 0: "cold" or "isentrope"."""
     def set_wall_velocity(self, w: int, velocity: Sequence[float]) -> None:
         """Moves wall `w` at a constant velocity [m/s]."""
     def set_wall_velocity_history(self, w: int, history: Sequence[Sequence[float]]) -> None:
@@ -387,6 +392,7 @@ def fcc_bed(
     walls: Optional[bool] = None,
     material: Optional[Union[Material, str]] = None,
     temperature: Optional[float] = None,
+    initial_state: Optional[str] = None,
 ) -> Scene:
     """A face-centred cubic bed of equal spheres (`thermodem.scenes.fcc_bed`)."""
 

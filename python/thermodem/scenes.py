@@ -37,6 +37,7 @@ def fcc_bed(
     walls: bool = True,
     material: _MaterialLike = "steel-4340",
     temperature: float = DEFAULT_TEMPERATURE,
+    initial_state: str = "cold",
 ) -> Scene:
     """A face-centred cubic bed of 4·cells[0]·cells[1]·cells[2] equal spheres.
 
@@ -50,6 +51,11 @@ def fcc_bed(
     pressure than the interior (≈ 0.6 GPa at the default overlap); the imbalance launches
     elastic waves inwards, kinetic energy grows from zero as internal energy falls, and the
     temperature field shows the cooler boundary layer (fractions of a kelvin).
+
+    `initial_state` is the spheres' internal energy at t = 0 (docs/MODEL.md §Initial state):
+    "cold" (U = 0) or "isentrope" (compressed reversibly from the reference state, entropy 0).
+    A cold start deeper than about 0.3 % overlap in steel lies below absolute zero and is
+    refused with a SceneError that names the particle.
     """
     return _core.fcc_bed(
         cells=cells,
@@ -58,6 +64,7 @@ def fcc_bed(
         walls=walls,
         material=material,
         temperature=temperature,
+        initial_state=initial_state,
     )
 
 

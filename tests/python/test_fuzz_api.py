@@ -308,3 +308,41 @@ def test_tiny_specific_heat_never_gives_nan(log_cp: float) -> None:
         return
     assert np.isfinite(run.entropy).all() and (run.temperature > 0).all(), cp
     assert np.isfinite(run.temperature).all()
+
+
+# Issue 17 class 10, pre-compressed starts: a pair pressed together by any overlap, with any
+# specific heat, starting cold or on the isentrope, either runs to finite entropies and
+# positive temperatures in every frame or is refused by name (a cold start below absolute
+# zero: SceneError on scene.initial_state; a heat capacity below the run's error in U:
+# NumericalError; past the EOS's range: EosRangeError). A start on the isentrope is never
+# refused for its temperature.
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    log_overlap=st.floats(min_value=-5.0, max_value=-2.0),
+    log_cp=st.floats(min_value=-3.0, max_value=3.0),
+    start=st.sampled_from(["cold", "isentrope"]),
+)
+def test_precompressed_starts_never_give_nan(log_overlap: float, log_cp: float, start: str) -> None:
+    soft = STEEL.replace(name="fuzzed-cp", specific_heat=10.0**log_cp)
+    r = 1e-3
+    half = r * (1.0 - 10.0**log_overlap)
+    s = td.Scene()
+    s.allow_initial_overlap = True
+    s.add_particle((-half, 0, 0), (0, 0, 0), r, soft)
+    s.add_particle((half, 0, 0), (0, 0, 0), r, soft)
+    s.set_initial_state(start)
+    try:
+        run = td.simulate(s, t_end=2e-7, on_melt="ignore")
+    except td.SceneError as e:
+        assert start == "cold" and e.field == "scene.initial_state", str(e)
+        assert e.particle in (0, 1) and "below absolute zero" in str(e)
+        return
+    except td.NumericalError as e:
+        assert "heat capacity" in str(e), str(e)
+        return
+    except td.EosRangeError:
+        return
+    assert np.isfinite(run.entropy).all() and np.isfinite(run.temperature).all()
+    assert (run.temperature > 0).all(), (start, log_overlap, log_cp)
+    if start == "isentrope":
+        assert abs(run.entropy[0]).max() < 1e-12

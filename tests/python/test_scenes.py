@@ -240,3 +240,22 @@ def test_scene_files_are_their_builders_output() -> None:
         path = ROOT / "examples" / f"{name}.toml"
         assert td.Scene.from_toml(path) == mod.build(name, kwargs, run), name
         assert path.read_text() == mod.text(name, kwargs, run, about), name
+
+
+def test_fcc_bed_initial_state() -> None:
+    # A cold start at 0.5 % overlap is below absolute zero: refused by name. On the
+    # isentrope the same bed runs at zero entropy and above T0.
+    with pytest.raises(td.SceneError) as e:
+        td.simulate(td.scenes.fcc_bed(cells=(2, 2, 2), overlap=5e-3), t_end=1e-7)
+    assert e.value.field == "scene.initial_state" and "below absolute zero" in str(e.value)
+    bed = td.scenes.fcc_bed(cells=(2, 2, 2), overlap=5e-3, initial_state="isentrope")
+    assert bed.initial_state == "isentrope"
+    run = td.simulate(bed, t_end=1e-7)
+    assert np.isfinite(run.entropy).all() and np.abs(run.entropy[0]).max() < 1e-12
+    assert run.temperature.min() > 298.0
+    assert td.Scene.from_toml_str(bed.to_toml()).initial_state == "isentrope"
+    with pytest.raises(td.SceneError) as e:
+        td.scenes.fcc_bed(initial_state="warm")
+    assert e.value.field == "scene.initial_state" and e.value.value == "warm"
+    with pytest.raises(TypeError, match="initial_state"):
+        td.scenes.fcc_bed(initial_state=1)

@@ -103,6 +103,17 @@ pub enum Error {
         internal_energy: f64,
         reserve: f64,
     },
+    /// A particle starts in a state below absolute zero: compressed at t = 0 with so little
+    /// internal energy that its temperature on the EOS's scale (`Properties::entropy_temperature`)
+    /// is ≤ 0 K, where the entropy is undefined (`docs/MODEL.md` §Initial state).
+    #[error("particle {particle} starts compressed (mu = {mu:.6}) with U = {internal_energy:e} J, below absolute zero: the reference isentrope holds U_s0 = {isentrope_energy:e} J there, so its temperature on the EOS's scale, theta T0 + (U - U_s0)/(m c_p), is {temperature:.1} K and its entropy is undefined (start it on the isentrope, initial_state = \"isentrope\", or with less overlap)")]
+    BelowAbsoluteZero {
+        particle: usize,
+        mu: f64,
+        internal_energy: f64,
+        isentrope_energy: f64,
+        temperature: f64,
+    },
     /// An event-driven run used up its step budget (`max_steps`) before t_end: its step
     /// size collapsed.
     #[error("at t = {time:e} s of t_end = {t_end:e} s: the run reached its step budget max_steps = {budget} (the step size collapsed to {dt:e} s; raise rtol, or max_steps if the run needs that many)")]
@@ -144,6 +155,7 @@ impl Error {
             | Error::EnergyDrift { particle, .. }
             | Error::StepTooLong { particle, .. }
             | Error::HeatCapacityTooSmall { particle, .. }
+            | Error::BelowAbsoluteZero { particle, .. }
             | Error::Melted { particle, .. } => *particle = f(*particle),
             Error::Invalid { .. }
             | Error::UnknownMaterial { .. }
@@ -162,6 +174,7 @@ impl Error {
             Error::Invalid { .. }
             | Error::UnknownMaterial { .. }
             | Error::InitialOverlap { .. }
+            | Error::BelowAbsoluteZero { .. }
             | Error::SceneFile(_) => ErrorKind::Scene,
             Error::EosRange { .. } | Error::VolumeCollapse { .. } => ErrorKind::EosRange,
             Error::NonFinite { .. }

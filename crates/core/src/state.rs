@@ -137,6 +137,27 @@ impl Properties {
         c * (sigma / (c * self.t0[i])).ln_1p()
     }
 
+    /// The internal energy [J] of particle `i` at volume `v` on the isentrope through its
+    /// reference state, U_s0(V) (`MieGruneisen::reference_isentrope`): the energy that a
+    /// reversible compression from (V0, U = 0) stores.
+    pub fn isentrope_energy(&self, i: usize, v: f64) -> f64 {
+        let eos = &self.material_eos[self.material[i] as usize];
+        let v0 = self.rest_volume[i];
+        eos.reference_isentrope(v0, v0 / v - 1.0)
+    }
+
+    /// The temperature [K] on the scale of the entropy [`Properties::entropy`] defines,
+    /// T_s = θ(μ) (T0 + σ/(m c_p)) with dS = dQ/T_s: the EOS's own temperature, which grows
+    /// as θ along an isentrope. A state with T_s ≤ 0 lies below absolute zero, where the
+    /// entropy is undefined.
+    pub fn entropy_temperature(&self, i: usize, v: f64, u: f64) -> f64 {
+        let eos = &self.material_eos[self.material[i] as usize];
+        let v0 = self.rest_volume[i];
+        let mu = v0 / v - 1.0;
+        let sigma = eos.entropy_coordinate(v0, v, u);
+        eos.theta(mu) * (self.t0[i] + sigma / (self.mass[i] * self.specific_heat[i]))
+    }
+
     /// Temperature T = T0 + U/(c_p m) (paper eq. 8).
     #[inline]
     pub fn temperature(&self, i: usize, u: f64) -> f64 {

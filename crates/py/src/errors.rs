@@ -207,6 +207,12 @@ fn build(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
             obj.setattr("temperature", temperature)?;
             obj.setattr("melting_temperature", melting_temperature)?;
         }
+        // A SceneError: the field to change, and the particle whose start is refused.
+        Error::BelowAbsoluteZero { particle, .. } => {
+            obj.setattr("field", "scene.initial_state")?;
+            obj.setattr("value", "cold")?;
+            obj.setattr("particle", particle)?;
+        }
         Error::StepBudget { time, .. } => {
             obj.setattr("particle", py.None())?;
             obj.setattr("time", time)?;

@@ -216,6 +216,21 @@ impl PyScene {
         self.inner.gravity().map(|g| (g.x, g.y, g.z))
     }
 
+    /// Sets the particles' internal energy at t = 0: "cold" (U = 0, the default) or
+    /// "isentrope" (a pre-compressed particle starts on its reference isentrope).
+    fn set_initial_state(&mut self, py: Python<'_>, state: &str) -> PyResult<()> {
+        let state =
+            thermodem_core::scene::InitialState::from_name(state).map_err(|e| to_pyerr(py, e))?;
+        self.inner.set_initial_state(state);
+        Ok(())
+    }
+
+    /// The particles' internal energy at t = 0: "cold" or "isentrope".
+    #[getter]
+    fn initial_state(&self) -> &'static str {
+        self.inner.initial_state().name()
+    }
+
     /// Moves wall `w` at a constant velocity [m/s].
     fn set_wall_velocity(
         &mut self,

@@ -14,6 +14,7 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyString};
 use thermodem_core::error::require_positive;
+use thermodem_core::scene::InitialState;
 use thermodem_core::scenes::{Chain, FccBed, GranularGas, ProjectileIntoBed};
 use thermodem_core::{Material, Result as CoreResult, Scene};
 
@@ -119,7 +120,8 @@ fn finish(py: Python<'_>, build: impl FnOnce() -> CoreResult<Scene> + Send) -> P
 
 /// A face-centred cubic bed of equal spheres (`thermodem.scenes.fcc_bed`).
 #[pyfunction]
-#[pyo3(signature = (*, cells = None, radius = None, overlap = None, walls = None, material = None, temperature = None))]
+#[pyo3(signature = (*, cells = None, radius = None, overlap = None, walls = None, material = None, temperature = None, initial_state = None))]
+#[allow(clippy::too_many_arguments)]
 pub fn fcc_bed(
     py: Python<'_>,
     cells: Option<&Bound<'_, PyAny>>,
@@ -128,6 +130,7 @@ pub fn fcc_bed(
     walls: Option<&Bound<'_, PyAny>>,
     material: Option<&Bound<'_, PyAny>>,
     temperature: Option<&Bound<'_, PyAny>>,
+    initial_state: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyScene> {
     let mut p = FccBed::default();
     set(&mut p.cells, cells, |c| self::cells(py, c, "cells"))?;
@@ -140,7 +143,21 @@ pub fn fcc_bed(
     set(&mut p.temperature, temperature, |t| {
         self::temperature(py, t)
     })?;
-    finish(py, move || p.build())
+    // The scene's initial state, not a field of the Rust builder: a Rust user sets it on
+    // the built scene (`Scene::set_initial_state`).
+    let mut start = InitialState::Cold;
+    set(&mut start, initial_state, |x| {
+        let name = x.cast::<PyString>().map_err(|_| {
+            let got = type_name(x);
+            PyTypeError::new_err(format!("initial_state: expected a str, got {got}"))
+        })?;
+        InitialState::from_name(&name.to_cow()?).map_err(|e| to_pyerr(py, e))
+    })?;
+    finish(py, move || {
+        let mut s = p.build()?;
+        s.set_initial_state(start);
+        Ok(s)
+    })
 }
 
 /// A sphere fired down into an fcc bed (`thermodem.scenes.projectile_into_bed`).
@@ -284,6 +301,7 @@ pub fn scene_defaults<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, P
             d.set_item("walls", p.walls)?;
             d.set_item("material", mat(&p.material))?;
             d.set_item("temperature", p.temperature)?;
+            d.set_item("initial_state", InitialState::Cold.name())?;
         }
         "projectile_into_bed" => {
             let p = ProjectileIntoBed::default();

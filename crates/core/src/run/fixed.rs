@@ -130,6 +130,18 @@ fn begin<'s, S: Stepper>(
     // The neighbour lists hold every pair that can touch: no O(N²) scan.
     let pairs = model.search().lists().pairs();
     Book::check_initial_overlaps(scene, first, ev.particles_in_contact > 0, pairs)?;
+    if super::start::start_energies(scene, &model.props, &mut st, &ev) {
+        let with_rate = S::needs_volume_rate();
+        model.evaluate(
+            &st.position,
+            &st.momentum,
+            &st.internal_energy,
+            0.0,
+            with_rate,
+            &mut ev,
+        )?;
+    }
+    super::start::check_start(&model.props, &st, &ev)?;
     // The numbering the steps run in (`Relabelling`), from the start, so that the tracked
     // sums run in one order from the first step on; frames, errors and the summary are given
     // in the scene's.

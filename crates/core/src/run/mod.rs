@@ -16,6 +16,7 @@ pub mod events;
 mod fixed;
 mod numbering;
 mod resolution;
+mod start;
 mod step_size;
 
 pub use checkpoint::Checkpoint;

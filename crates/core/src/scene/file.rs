@@ -35,7 +35,7 @@ pub(super) struct SceneFile {
     /// Coulomb coefficients per material pair, in place of the default combination.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub(super) pair_friction: Vec<PairFrictionEntry>,
-    /// Scene-wide fields: gravity (issue 21).
+    /// Scene-wide fields: gravity, the initial state.
     #[serde(default, skip_serializing_if = "SceneSection::is_empty")]
     pub(super) scene: SceneSection,
 }
@@ -59,11 +59,14 @@ pub(super) struct SceneSection {
         skip_serializing_if = "Option::is_none"
     )]
     pub(super) gravity: Option<[f64; 3]>,
+    /// `"cold"` (the default) or `"isentrope"` ([`super::InitialState`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) initial_state: Option<String>,
 }
 
 impl SceneSection {
     fn is_empty(&self) -> bool {
-        self.gravity.is_none()
+        self.gravity.is_none() && self.initial_state.is_none()
     }
 }
 
@@ -226,6 +229,9 @@ impl SceneFile {
         }
         if let Some(g) = self.scene.gravity {
             s.set_gravity(g)?;
+        }
+        if let Some(name) = &self.scene.initial_state {
+            s.set_initial_state(super::InitialState::from_name(name)?);
         }
         for (k, pf) in self.pair_friction.into_iter().enumerate() {
             let find = |name: &str| -> Result<Material> {

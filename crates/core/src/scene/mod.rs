@@ -16,8 +16,10 @@ use nalgebra::{Unit, Vector3};
 pub mod builders;
 mod file;
 mod friction;
+mod initial;
 mod motion;
 
+pub use initial::InitialState;
 pub use motion::WallMotion;
 
 /// A fully validated scene. Particle data are held as structure-of-arrays.
@@ -45,6 +47,8 @@ pub struct Scene {
     pub(crate) gravity: Option<Vector3<f64>>,
     /// Motion of each wall: empty when every wall is fixed.
     pub(crate) wall_motion: Vec<Option<WallMotion>>,
+    /// The particles' internal energy at t = 0.
+    pub(crate) initial_state: InitialState,
     /// Default run settings stored with the scene (overridable per run).
     pub run: RunSettings,
 }
@@ -76,6 +80,7 @@ impl Scene {
             allow_initial_overlap: false,
             gravity: None,
             wall_motion: Vec::new(),
+            initial_state: InitialState::Cold,
             run: RunSettings::default(),
         }
     }
@@ -407,6 +412,8 @@ impl Scene {
                 .collect(),
             scene: file::SceneSection {
                 gravity: self.gravity.map(|g| g.into()),
+                initial_state: (self.initial_state != InitialState::Cold)
+                    .then(|| self.initial_state.name().to_string()),
             },
         };
         toml::to_string(&file).expect("a validated scene always serialises")

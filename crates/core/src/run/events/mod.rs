@@ -63,7 +63,7 @@ pub fn run_events(
     let props = model.props.clone();
     let rtol = settings.rtol.unwrap_or(DEFAULT_RTOL);
     let it = Integrator::new(&model, settings, scene, rtol);
-    let (st, mut ev) = Book::initial_state(scene, &model);
+    let (mut st, mut ev) = Book::initial_state(scene, &model);
     let mut cand = Candidates::new(&props.radius);
     cand.refresh(&st.position, &props.radius);
     let set = geometric_set(&model, &cand, &st);
@@ -73,6 +73,10 @@ pub fn run_events(
         cand.for_each_pair(|i, j| pairs.push((i, j)));
     }
     Book::check_initial_overlaps(scene, first, !set.is_empty(), pairs.into_iter())?;
+    if crate::run::start::start_energies(scene, &props, &mut st, &ev) {
+        it.rhs.eval(&set, &st, 0.0, &mut ev)?;
+    }
+    crate::run::start::check_start(&props, &st, &ev)?;
     let numbering = Relabelling::new(&props);
     let walls = model.walls().to_vec();
     let mut book = Book::open(
