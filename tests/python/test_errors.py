@@ -160,7 +160,12 @@ def test_initial_overlap() -> None:
     s.add_particle((0.019, 0, 0), (0, 0, 0), 0.01, STEEL)
     with pytest.raises(td.SceneError, match=r"initial overlap: particles 0 and 1 overlap by 1(\.\d+)?e-3 m"):
         td.simulate(s, t_end=1e-7)
-    s.allow_initial_overlap = True  # pre-compressed start: now it runs and pushes apart
+    s.allow_initial_overlap = True  # pre-compressed start, 5 % of the diameter deep
+    # With U = 0 that deep a start is below absolute zero (docs/MODEL.md §Initial state)
+    with pytest.raises(td.SceneError, match="particle [01] starts compressed") as e:
+        td.simulate(s, t_end=1e-7)
+    assert e.value.field == "scene.initial_state"
+    s.set_initial_state("isentrope")  # on the isentrope it runs and pushes apart
     r = td.simulate(s, t_end=2e-6)
     assert r.velocity[-1, 1, 0] > 0 > r.velocity[-1, 0, 0]
 
