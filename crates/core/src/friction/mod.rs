@@ -35,6 +35,8 @@
 //! the engine's normal path, bit for bit.
 
 mod pass;
+// RK4 with friction: the tangential law in rate form.
+pub mod rate;
 
 use crate::error::{Error, Result};
 use crate::scene::Scene;
@@ -184,7 +186,11 @@ impl Friction {
     }
 }
 
-pub use pass::{tangential_pass, PassInput, PassOutput};
+pub use pass::{tangential_pass, wall_tangential_power, PassInput, PassOutput};
 
 #[cfg(test)]
+mod rk4_tests;
+#[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod wall_tests;

@@ -33,7 +33,7 @@ pub struct PassInput<'a> {
 impl PassInput<'_> {
     /// q = (P + q_visc) V0 of particle `i`: the normal force of a contact is q times dV/dd / V0.
     #[inline]
-    fn q(&self, i: usize) -> f64 {
+    pub(super) fn q(&self, i: usize) -> f64 {
         let visc = self.viscous.get(i).copied().unwrap_or(0.0);
         (self.pressure[i] + visc) * self.props.rest_volume[i]
     }
@@ -230,7 +230,13 @@ fn take(map: &mut crate::rotation::SpringMap, k: u64, remove: bool) -> Vector3<f
 /// k_t of pair (i, j): (4G*/E*) k_n with k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j);
 /// `inv_rs` = 1/(r_i + r_j).
 #[inline]
-fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize, inv_rs: f64) -> f64 {
+pub(super) fn pair_stiffness(
+    friction: &Friction,
+    props: &Properties,
+    i: usize,
+    j: usize,
+    inv_rs: f64,
+) -> f64 {
     let (mi, mj) = (props.material[i], props.material[j]);
     let g0 = 3.0 * inv_rs;
     let k_n = g0
@@ -242,14 +248,36 @@ fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize, i
 
 /// k_t of particle i at a rigid wall: (4G*/E*) (3/r)² K V0.
 #[inline]
-fn wall_stiffness(friction: &Friction, props: &Properties, i: usize) -> f64 {
+pub(super) fn wall_stiffness(friction: &Friction, props: &Properties, i: usize) -> f64 {
     let mi = props.material[i];
     let g0 = 3.0 / props.radius[i];
     friction.wall_ratio(mi) * g0 * g0 * friction.bulk_modulus(mi) * props.rest_volume[i]
 }
 
-/// The wall contacts of [`tangential_pass`]: the same law against a rigid wall (lever arm h,
-/// the wall at rest), all the heat to the sphere.
+/// The power the walls' tangential forces put into the particles, Σ F_t·v_w over the wall
+/// springs in `springs` (F_t = −k_t ξ on the sphere), the walls at their current velocity:
+/// with the normal forces' power ([`crate::model::Model::wall_power`]) it is the rate of the
+/// walls' work, so that E − W_wall stays the conserved quantity with friction at a moving
+/// wall. 0 when no wall moves.
+pub fn wall_tangential_power(
+    friction: &Friction,
+    springs: &crate::rotation::Springs,
+    walls: &[Wall],
+    props: &Properties,
+) -> f64 {
+    let mut power = 0.0;
+    for (&k, xi) in &springs.walls {
+        let (i, w) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+        let v_w = walls[w].velocity;
+        if v_w != Vector3::zeros() {
+            power -= wall_stiffness(friction, props, i) * xi.dot(&v_w);
+        }
+    }
+    power
+}
+
+/// The wall contacts of [`tangential_pass`]: the same law against a rigid wall (lever arm h;
+/// the contact point's velocity taken against the wall's), all the heat to the sphere.
 fn wall_pass(
     friction: &Friction,
     springs: &mut Springs,
@@ -286,7 +314,9 @@ fn wall_pass(
                 k_t: wall_stiffness(friction, props, i),
                 cap: mu * f_n.max(0.0),
             };
-            let v = p[i] * props.inv_mass[i];
+            // The contact point's velocity against the wall's (moving walls: the wall's
+            // velocity at the drift's end, where the stepper put it).
+            let v = p[i] * props.inv_mass[i] - wall.velocity;
             let h_mid = advance.map_or(h, |step| h - 0.5 * step * v.dot(&n));
             let v_rel = v - (w[i] * h_mid).cross(&n);
             let v_t = v_rel - n * n.dot(&v_rel);

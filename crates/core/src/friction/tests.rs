@@ -240,13 +240,15 @@ fn a_frictionless_scene_carries_no_rotation() {
     assert!(f.states.iter().all(|(_, st, _)| st.rotation.is_none()));
 }
 
-/// Steppers that do not carry the springs refuse a frictional scene, naming the field.
+/// Event-driven and adaptive runs, which do not carry the springs, refuse a frictional
+/// scene, naming the field and the steppers to use.
 #[test]
-fn rk4_and_event_driven_runs_refuse_friction() {
+fn event_driven_and_adaptive_runs_refuse_friction() {
     let s = oblique_at_wall(0.1, 10.0, 10.0);
     for settings in [
         RunSettings {
             stepper: StepperKind::Rk4,
+            events: true,
             ..RunSettings::default()
         },
         RunSettings {
@@ -262,6 +264,7 @@ fn rk4_and_event_driven_runs_refuse_friction() {
         let e = crate::simulate(&s, &settings, &mut crate::NoObserver).unwrap_err();
         assert_eq!(e.kind(), crate::ErrorKind::Scene, "{e}");
         assert!(e.to_string().contains("run.stepper"), "{e}");
+        assert!(e.to_string().contains("rk4, verlet or yoshida4"), "{e}");
     }
 }
 

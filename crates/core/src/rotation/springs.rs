@@ -198,6 +198,69 @@ impl Springs {
         }
     }
 
+    // RK4 with friction: the springs by contact key for the rate form (`friction::rate`).
+    /// The pair springs into `out` by `key(a, b)`, a < b (ξ of a against b).
+    pub(crate) fn keyed_pairs(&self, out: &mut Map) {
+        out.clear();
+        let l = &self.layout;
+        for k in 0..l.order.len() {
+            for e in l.start[k] as usize..l.start[k + 1] as usize {
+                let m = l.list[e] as usize;
+                let xi = self.pair_xi[e];
+                if m <= k || xi == Vector3::zeros() {
+                    continue;
+                }
+                let (a, b) = (l.order[k] as usize, l.order[m] as usize);
+                if a < b {
+                    out.insert(key(a, b), xi);
+                } else {
+                    out.insert(key(b, a), -xi);
+                }
+            }
+        }
+    }
+
+    /// Replaces the springs by `pairs` (by `key(a, b)`, a < b) in the layout of the lists
+    /// `order`, `start`, `list` (built `builds` times), and the wall springs by `walls`. Every
+    /// pair in `pairs` must be a candidate of the lists.
+    pub(crate) fn set_keyed(
+        &mut self,
+        pairs: &Map,
+        walls: &Map,
+        (order, start, list, builds): (&[u32], &[u32], &[u32], u64),
+    ) {
+        self.pair_xi.clear();
+        self.pair_xi.resize(list.len(), Vector3::zeros());
+        if !pairs.is_empty() {
+            for k in 0..order.len() {
+                for e in start[k] as usize..start[k + 1] as usize {
+                    let m = list[e] as usize;
+                    if m <= k {
+                        continue;
+                    }
+                    let (a, b) = (order[k] as usize, order[m] as usize);
+                    if a < b {
+                        if let Some(xi) = pairs.get(&key(a, b)) {
+                            self.pair_xi[e] = *xi;
+                        }
+                    } else if let Some(xi) = pairs.get(&key(b, a)) {
+                        self.pair_xi[e] = -xi;
+                    }
+                }
+            }
+        }
+        if self.layout.builds != builds || self.layout.list.len() != list.len() {
+            self.layout = Layout {
+                builds,
+                order: order.to_vec(),
+                start: start.to_vec(),
+                list: list.to_vec(),
+            };
+        }
+        self.walls.clone_from(walls);
+        self.next_walls.clear();
+    }
+
     /// Renumbers the particles: new particle k is old particle `order[k]`.
     pub fn permute(&mut self, order: &[u32]) {
         let mut new_of_old = vec![0u32; order.len()];

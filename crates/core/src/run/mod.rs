@@ -129,7 +129,7 @@ fn run_plan(
 ) -> Result<Summary> {
     let plan = Plan::of(settings);
     let friction = crate::friction::Friction::of_scene(scene)?;
-    if friction.is_some() && !matches!(plan, Plan::FixedVerlet | Plan::FixedYoshida4) {
+    if friction.is_some() && matches!(plan, Plan::Events) {
         let what = if settings.event_driven() {
             format!("{} with events", settings.stepper)
         } else {
@@ -138,9 +138,9 @@ fn run_plan(
         return Err(Error::invalid(
             "run.stepper",
             what,
-            "a scene with friction or spin runs with verlet or yoshida4 at a fixed step \
-             (events = false): the tangential springs are carried by the symplectic \
-             steppers only",
+            "a scene with friction or spin runs with rk4, verlet or yoshida4 at a fixed \
+             step (events = false): the tangential springs are carried by those steppers \
+             only",
         ));
     }
     check_periodic(scene, &model, settings, friction.is_some())?;
@@ -209,8 +209,7 @@ fn check_periodic(
 }
 
 /// Gravity and moving walls (issue 21) run at a fixed step: the event-driven loop drifts
-/// free flight in straight lines to onsets found against fixed walls. A moving wall has no
-/// friction (the tangential pass takes walls at rest).
+/// free flight in straight lines to onsets found against fixed walls.
 fn check_motion(scene: &Scene, settings: &RunSettings, plan: &Plan) -> Result<()> {
     if matches!(plan, Plan::Events) {
         let what = format!("{} with events", settings.stepper);
@@ -229,15 +228,6 @@ fn check_motion(scene: &Scene, settings: &RunSettings, plan: &Plan) -> Result<()
                 format!("walls[{w}].velocity"),
                 what,
                 format!("a scene with a moving wall {reason}"),
-            ));
-        }
-    }
-    for w in 0..scene.walls().len() {
-        if scene.wall_motion(w).is_some() && scene.wall_friction(w) != 0.0 {
-            return Err(Error::invalid(
-                format!("walls[{w}].friction"),
-                scene.wall_friction(w),
-                "a moving wall is frictionless (the tangential law takes walls at rest)",
             ));
         }
     }

@@ -6,6 +6,9 @@ use crate::model::{Eval, Model};
 use crate::state::State;
 use nalgebra::Vector3;
 
+// RK4 with friction and spin.
+mod spin;
+
 /// Classical 4th-order Runge–Kutta. Four evaluations per step; a step that starts and ends
 /// without any contact is taken as one exact ballistic drift instead (a parabola under
 /// gravity). Gravity enters the right-hand side as p' = F + m g.
@@ -16,6 +19,8 @@ pub struct Rk4 {
     acc_x: Vec<Vector3<f64>>,
     acc_p: Vec<Vector3<f64>>,
     acc_u: Vec<f64>,
+    /// The frictional step's buffers, made at its first step (RK4 with friction).
+    spin: Option<Box<spin::Spin>>,
 }
 
 impl Rk4 {
@@ -60,6 +65,7 @@ impl Stepper for Rk4 {
             acc_x: vec![Vector3::zeros(); n],
             acc_p: vec![Vector3::zeros(); n],
             acc_u: vec![0.0; n],
+            spin: None,
         }
     }
 
@@ -75,6 +81,9 @@ impl Stepper for Rk4 {
         t: f64,
         dt: f64,
     ) -> Result<()> {
+        if st.rotation.is_some() {
+            return self.step_spin(model, st, ev, t, dt);
+        }
         let n = st.len();
         // Moving walls (issue 21): the walls are put where they are at each stage's time,
         // and their work W' = Σ F_w·v_w is integrated with the same weights.
@@ -118,6 +127,7 @@ impl Stepper for Rk4 {
             acc_x,
             acc_p,
             acc_u,
+            ..
         } = self;
         acc_x.fill(Vector3::zeros());
         acc_p.fill(Vector3::zeros());

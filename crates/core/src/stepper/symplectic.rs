@@ -20,7 +20,7 @@
 
 use super::{Stepper, StepperKind};
 use crate::error::Result;
-use crate::friction::{tangential_pass, PassInput, PassOutput};
+use crate::friction::{tangential_pass, wall_tangential_power, PassInput, PassOutput};
 use crate::model::{Eval, IsentropeCache, Model};
 use crate::state::State;
 
@@ -87,7 +87,7 @@ impl Kdk {
         let half = 0.5 * h;
         let moving = model.has_moving_walls();
         let power0 = if moving {
-            let p = model.wall_power(&st.position, ev, false);
+            let p = model.wall_power(&st.position, ev, false) + wall_spring_power(model, st);
             model.move_walls(t_from + h);
             p
         } else {
@@ -117,7 +117,7 @@ impl Kdk {
             tangential(model, st, ev, h, t_report)?;
         }
         if moving {
-            let power1 = model.wall_power(&st.position, ev, false);
+            let power1 = model.wall_power(&st.position, ev, false) + wall_spring_power(model, st);
             st.wall_work += (power0 + power1) * half;
         }
         model.kick(&mut st.momentum, &ev.force, half);
@@ -171,6 +171,15 @@ fn tangential(model: &mut Model, st: &mut State, ev: &mut Eval, h: f64, t: f64) 
     }
     add_tangential(st, ev);
     Ok(())
+}
+
+/// The power of the wall springs' tangential forces at moving walls
+/// ([`wall_tangential_power`]); 0 without friction.
+pub(super) fn wall_spring_power(model: &Model, st: &State) -> f64 {
+    match (model.friction(), &st.rotation) {
+        (Some(f), Some(rot)) => wall_tangential_power(f, &rot.springs, model.walls(), &model.props),
+        _ => 0.0,
+    }
 }
 
 /// Adds the tangential forces of the current state to the normal ones in `ev`.
