@@ -189,6 +189,8 @@ impl Friction {
 pub use pass::{tangential_pass, wall_tangential_power, PassInput, PassOutput};
 
 #[cfg(test)]
+mod bed_tests;
+#[cfg(test)]
 mod rk4_tests;
 #[cfg(test)]
 mod tests;
