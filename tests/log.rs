@@ -283,11 +283,13 @@ fn memory_child() {
             internal_energy: &per,
             temperature: &per,
             entropy: &per,
+            angular_velocity: &[],
+            orientation: &[],
         };
         let mut buf = Vec::new();
         log::protobuf::encode_particles(&view, &mut buf);
         let enc = log::foxglove::SceneEncoder::new(scene.radii(), 300.0, 400.0);
-        enc.encode(&pos, &per, 0, &mut buf);
+        enc.encode(&pos, &[], &per, 0, &mut buf);
         buf.len() as u64
     };
 

@@ -58,14 +58,17 @@ pub(crate) fn frames_into(py: Python<'_>, d: &Bound<'_, PyDict>, rec: Recorder) 
         let v = if v.len() == t { v } else { vec![0.0; t] };
         d.set_item(name, Array1::from(v).into_pyarray(py))?;
     }
-    // Rotation, only for a run that has it (`thermodem.Run` fills in zeros otherwise).
-    if !rec.rotational_energy.is_empty() {
+    // Rotation, only for a run that has it (`thermodem.Run` fills in zeros otherwise); a
+    // log read back has ω and orientations (`/particles`) without the energies.
+    if !rec.angular_velocity.is_empty() {
         let quat = Array3::from_shape_vec((t, n, 4), rec.orientation).map_err(shape_err)?;
         d.set_item(
             "angular_velocity",
             vec3(rec.angular_velocity)?.into_pyarray(py),
         )?;
         d.set_item("orientation", quat.into_pyarray(py))?;
+    }
+    if !rec.rotational_energy.is_empty() {
         for (name, v) in [
             ("rotational_energy", rec.rotational_energy),
             ("tangential_energy", rec.tangential_energy),

@@ -35,6 +35,9 @@ pub(super) struct Batch {
     pressure: Vec<f64>,
     internal_energy: Vec<f64>,
     temperature: Vec<f64>,
+    // Rotation: ω (with `/particles`) and orientations (x, y, z, w) of a run with rotation.
+    angular_velocity: Vec<[f64; 3]>,
+    orientation: Vec<[f64; 4]>,
 }
 
 impl Batch {
@@ -55,6 +58,14 @@ impl Batch {
             self.position
                 .extend(f.state.position.iter().map(|p| [p.x, p.y, p.z]));
             self.temperature.extend((0..n).map(|i| f.temperature(i)));
+            if let Some(r) = &f.state.rotation {
+                self.orientation
+                    .extend(r.orientation.iter().map(|q| [q.i, q.j, q.k, q.w]));
+                if c.particles {
+                    self.angular_velocity
+                        .extend(r.angular_velocity.iter().map(|w| [w.x, w.y, w.z]));
+                }
+            }
         }
         if c.particles {
             self.velocity.extend((0..n).map(|i| {
@@ -79,12 +90,15 @@ impl Batch {
         self.pressure.clear();
         self.internal_energy.clear();
         self.temperature.clear();
+        self.angular_velocity.clear();
+        self.orientation.clear();
     }
 
     /// Bytes held (length, not capacity).
     pub(super) fn bytes(&self) -> usize {
         self.heads.len() * std::mem::size_of::<Head>()
-            + 24 * (self.position.len() + self.velocity.len())
+            + 24 * (self.position.len() + self.velocity.len() + self.angular_velocity.len())
+            + 32 * self.orientation.len()
             + 8 * (self.density.len()
                 + self.pressure.len()
                 + self.internal_energy.len()
@@ -126,6 +140,8 @@ impl Batch {
             internal_energy: part(&self.internal_energy, k, n),
             temperature: part(&self.temperature, k, n),
             entropy,
+            angular_velocity: part(&self.angular_velocity, k, n),
+            orientation: part(&self.orientation, k, n),
         }
     }
 }

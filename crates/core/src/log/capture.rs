@@ -45,7 +45,15 @@ fn write_start(w: &mut McapWriter, s: &Start) -> std::io::Result<Ids> {
     let mut ids = Ids::default();
     if c.particles {
         static DESCRIPTOR: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
-        let descriptor = DESCRIPTOR.get_or_init(protobuf::particles_descriptor_set);
+        // Rotation: a run with friction or spin logs ω and orientations (fields 11, 12).
+        let rotation = matches!(crate::friction::Friction::of_scene(&s.scene), Ok(Some(_)));
+        let with_rotation;
+        let descriptor = if rotation {
+            with_rotation = protobuf::particles_descriptor_set_with_rotation();
+            &with_rotation
+        } else {
+            DESCRIPTOR.get_or_init(protobuf::particles_descriptor_set)
+        };
         let sid = w.add_schema(protobuf::PARTICLES_SCHEMA_NAME, "protobuf", descriptor)?;
         ids.particles = Some(w.add_channel(sid, "/particles", "protobuf")?);
     }
@@ -98,7 +106,13 @@ fn write_batch(
         }
         if let (Some(id), Some(enc)) = (ids.scene, scene) {
             buf.clear();
-            enc.encode(view.position, view.temperature, h.log_time, buf);
+            enc.encode(
+                view.position,
+                view.orientation,
+                view.temperature,
+                h.log_time,
+                buf,
+            );
             w.write_message(&header(id), buf)?;
         }
     }

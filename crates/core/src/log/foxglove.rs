@@ -49,6 +49,8 @@ pub const COLOUR_LEVELS: usize = 256;
 
 /// Bytes of one encoded `SpherePrimitive` field of a `SceneEntity` (tag and length included).
 const SPHERE_FIELD: usize = 111;
+/// The same with the pose's full orientation (x, y, z, w: 27 bytes more, a 2-byte length).
+const SPHERE_FIELD_TURNED: usize = 139;
 /// The `color` field of a sphere: tag 3, length 36, r g b a as doubles.
 type ColourField = [u8; 38];
 
@@ -132,10 +134,13 @@ impl SceneEncoder {
     }
 
     /// Appends the `foxglove.SceneUpdate` of spheres at `position` [m] with `temperature` [K],
-    /// stamped with `log_time` [ns], to `buf`.
+    /// stamped with `log_time` [ns], to `buf`. `orientation` (unit quaternions x, y, z, w) is
+    /// each sphere's pose orientation, or empty for the identity (a run without rotation, whose
+    /// bytes it leaves as they were).
     pub fn encode(
         &self,
         position: &[[f64; 3]],
+        orientation: &[[f64; 4]],
         temperature: &[f64],
         log_time: u64,
         buf: &mut Vec<u8>,
@@ -147,11 +152,18 @@ impl SceneEncoder {
             "the scene encoder was built for {n} particles"
         );
         assert_eq!(temperature.len(), n, "one temperature per particle");
+        let turned = !orientation.is_empty();
+        assert!(!turned || orientation.len() == n, "one orientation per particle");
+        let sphere_field = if turned {
+            SPHERE_FIELD_TURNED
+        } else {
+            SPHERE_FIELD
+        };
         // SceneEntity: timestamp (1) {seconds (1), nanos (2)}, frame_id (2), id (3), spheres (9).
         let (secs, nanos) = (log_time / 1_000_000_000, log_time % 1_000_000_000);
         let ts_len = 2 + varint_len(secs) + varint_len(nanos);
         const IDS: &[u8] = b"\x12\x05world\x1a\x09particles";
-        let entity_len = 1 + varint_len(ts_len as u64) + ts_len + IDS.len() + SPHERE_FIELD * n;
+        let entity_len = 1 + varint_len(ts_len as u64) + ts_len + IDS.len() + sphere_field * n;
         buf.reserve(entity_len + 12);
         buf.push(0x12); // SceneUpdate.entities
         put_varint(buf, entity_len as u64);
@@ -167,13 +179,25 @@ impl SceneEncoder {
             let [x, y, z] = position[i];
             let d = self.diameter[i];
             // spheres (9): pose (1) {position (1), orientation (2) {w (4) = 1}}, size (2), color (3).
-            buf.extend_from_slice(&[0x4a, 109, 0x0a, 40]);
-            put_vector3(buf, 0x0a, x, y, z);
-            buf.extend_from_slice(&[0x12, 9]);
-            put_f64(buf, 0x21, 1.0);
+            if turned {
+                // The pose's orientation in full: {x (1), y (2), z (3), w (4)}.
+                let [qx, qy, qz, qw] = orientation[i];
+                buf.extend_from_slice(&[0x4a, 136, 1, 0x0a, 67]);
+                put_vector3(buf, 0x0a, x, y, z);
+                buf.extend_from_slice(&[0x12, 36]);
+                put_f64(buf, 0x09, qx);
+                put_f64(buf, 0x11, qy);
+                put_f64(buf, 0x19, qz);
+                put_f64(buf, 0x21, qw);
+            } else {
+                buf.extend_from_slice(&[0x4a, 109, 0x0a, 40]);
+                put_vector3(buf, 0x0a, x, y, z);
+                buf.extend_from_slice(&[0x12, 9]);
+                put_f64(buf, 0x21, 1.0);
+            }
             put_vector3(buf, 0x12, d, d, d);
             buf.extend_from_slice(&self.lut[self.level(temperature[i])]);
-            debug_assert_eq!(buf.len() - start, SPHERE_FIELD);
+            debug_assert_eq!(buf.len() - start, sphere_field);
         }
     }
 }
@@ -210,7 +234,7 @@ mod tests {
         let enc = SceneEncoder::new(&radii, 300.0, 400.0);
         let mut buf = vec![0xff]; // appends after what is there
         let log_time = 12_345_678_901;
-        enc.encode(&pos, &temps, log_time, &mut buf);
+        enc.encode(&pos, &[], &temps, log_time, &mut buf);
         let got = SceneUpdate::decode(&buf[1..]).unwrap();
 
         let spheres = (0..3)
@@ -252,6 +276,30 @@ mod tests {
         assert_eq!(enc.colour(290.0)[..3], hex(VIRIDIS[0]));
         assert_eq!(enc.colour(1e9)[..3], hex(VIRIDIS[4]));
         assert_eq!(enc.colour(350.0)[..3], viridis(128.0 / 255.0));
+    }
+
+    /// Rotation: with orientations the spheres' poses carry them in full, and the message
+    /// decodes as Foxglove's own types do.
+    #[test]
+    fn turned_spheres_decode_with_their_orientation() {
+        use prost::Message as _;
+        let pos = [[0.0, 0.0, 0.0], [0.1, -0.2, 0.3]];
+        let half = std::f64::consts::FRAC_1_SQRT_2;
+        let quat = [[0.0, half, 0.0, half], [0.1, 0.2, -0.3, 0.927_361_849_549_570_3]];
+        let enc = SceneEncoder::new(&[0.01, 0.02], 300.0, 400.0);
+        let mut buf = Vec::new();
+        enc.encode(&pos, &quat, &[300.0, 350.0], 7, &mut buf);
+        let got = SceneUpdate::decode(buf.as_slice()).unwrap();
+        let spheres = &got.entities[0].spheres;
+        assert_eq!(spheres.len(), 2);
+        for (s, (q, p)) in spheres.iter().zip(quat.iter().zip(&pos)) {
+            let pose = s.pose.as_ref().unwrap();
+            let o = pose.orientation.as_ref().unwrap();
+            assert_eq!([o.x, o.y, o.z, o.w], *q);
+            let x = pose.position.as_ref().unwrap();
+            assert_eq!([x.x, x.y, x.z], *p);
+        }
+        assert_eq!(spheres[1].size.as_ref().unwrap().x, 0.04);
     }
 
     #[test]

@@ -54,6 +54,9 @@ mod parse;
 pub mod protobuf;
 mod read;
 mod recover;
+// Rotation in the log.
+#[cfg(test)]
+mod rotation_tests;
 mod writer;
 
 pub use attachment::SCENE_ATTACHMENT;

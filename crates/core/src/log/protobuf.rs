@@ -33,6 +33,9 @@ message Particles {
   repeated double internal_energy = 8 [packed = true];  // [J], N
   repeated double temperature = 9 [packed = true];      // [K], N
   repeated double entropy = 10 [packed = true];         // [J/K] relative to the reference state, N
+  // Rotation: only in runs with friction or spin (the schema of other runs ends at 10).
+  repeated double angular_velocity = 11 [packed = true]; // [rad/s], 3 N
+  repeated double orientation = 12 [packed = true];      // unit quaternion x, y, z, w, 4 N
 }
 "#;
 
@@ -46,9 +49,22 @@ const F_PRESSURE: u32 = 7;
 const F_INTERNAL_ENERGY: u32 = 8;
 const F_TEMPERATURE: u32 = 9;
 const F_ENTROPY: u32 = 10;
+const F_ANGULAR_VELOCITY: u32 = 11;
+const F_ORIENTATION: u32 = 12;
 
-/// The serialized `FileDescriptorSet` of `thermodem/particles.proto`: the MCAP schema data.
+/// The serialized `FileDescriptorSet` of `thermodem/particles.proto`: the MCAP schema data of
+/// a run without rotation (fields 1–10).
 pub fn particles_descriptor_set() -> Vec<u8> {
+    descriptor_set(false)
+}
+
+/// The schema data of a run with rotation: fields 11 (`angular_velocity`) and 12
+/// (`orientation`) too.
+pub fn particles_descriptor_set_with_rotation() -> Vec<u8> {
+    descriptor_set(true)
+}
+
+fn descriptor_set(rotation: bool) -> Vec<u8> {
     let scalar = |name: &str, number: u32, ty: Type| FieldDescriptorProto {
         name: Some(name.into()),
         number: Some(number as i32),
@@ -65,7 +81,7 @@ pub fn particles_descriptor_set() -> Vec<u8> {
         }),
         ..scalar(name, number, Type::Double)
     };
-    let message = DescriptorProto {
+    let mut message = DescriptorProto {
         name: Some("Particles".into()),
         field: vec![
             scalar("step", F_STEP, Type::Uint64),
@@ -81,6 +97,10 @@ pub fn particles_descriptor_set() -> Vec<u8> {
         ],
         ..Default::default()
     };
+    if rotation {
+        message.field.push(packed("angular_velocity", F_ANGULAR_VELOCITY));
+        message.field.push(packed("orientation", F_ORIENTATION));
+    }
     let file = FileDescriptorProto {
         name: Some("thermodem/particles.proto".into()),
         package: Some("thermodem".into()),
@@ -154,6 +174,10 @@ pub struct FrameView<'a> {
     pub temperature: &'a [f64],
     /// Entropies relative to the reference state [J/K] (empty when `/particles` is off).
     pub entropy: &'a [f64],
+    /// Angular velocities [rad/s] (empty without rotation or when `/particles` is off).
+    pub angular_velocity: &'a [[f64; 3]],
+    /// Orientations, unit quaternions x, y, z, w (empty without rotation).
+    pub orientation: &'a [[f64; 4]],
 }
 
 /// Appends the `thermodem.Particles` encoding of `f` to `buf`.
@@ -173,6 +197,16 @@ pub fn encode_particles(f: &FrameView<'_>, buf: &mut Vec<u8>) {
     put_packed(buf, F_INTERNAL_ENERGY, n, f.internal_energy.iter().copied());
     put_packed(buf, F_TEMPERATURE, n, f.temperature.iter().copied());
     put_packed(buf, F_ENTROPY, n, f.entropy.iter().copied());
+    // Rotation: only a run with rotation writes these fields.
+    if !f.angular_velocity.is_empty() {
+        put_packed(
+            buf,
+            F_ANGULAR_VELOCITY,
+            3 * n,
+            f.angular_velocity.iter().flatten().copied(),
+        );
+        put_packed(buf, F_ORIENTATION, 4 * n, f.orientation.iter().flatten().copied());
+    }
 }
 
 /// A decoded `thermodem.Particles` message.
@@ -198,6 +232,10 @@ pub struct Particles {
     pub temperature: Vec<f64>,
     /// Entropies, N [J/K].
     pub entropy: Vec<f64>,
+    /// Angular velocities, 3 N [rad/s] (empty in a run without rotation).
+    pub angular_velocity: Vec<f64>,
+    /// Orientations, 4 N, unit quaternions x, y, z, w (empty in a run without rotation).
+    pub orientation: Vec<f64>,
 }
 
 fn bad(what: impl std::fmt::Display) -> Error {
@@ -260,6 +298,8 @@ pub fn decode_particles(data: &[u8]) -> Result<Particles> {
             F_INTERNAL_ENERGY => Some(&mut m.internal_energy),
             F_TEMPERATURE => Some(&mut m.temperature),
             F_ENTROPY => Some(&mut m.entropy),
+            F_ANGULAR_VELOCITY => Some(&mut m.angular_velocity),
+            F_ORIENTATION => Some(&mut m.orientation),
             _ => None,
         };
         match (field, wire, target) {
@@ -292,7 +332,10 @@ pub fn decode_particles(data: &[u8]) -> Result<Particles> {
         }
     }
     let n = m.count as usize;
+    let spin = !(m.angular_velocity.is_empty() && m.orientation.is_empty());
     for (name, len, want) in [
+        ("angular_velocity", m.angular_velocity.len(), 3 * n * spin as usize),
+        ("orientation", m.orientation.len(), 4 * n * spin as usize),
         ("position", m.position.len(), 3 * n),
         ("velocity", m.velocity.len(), 3 * n),
         ("density", m.density.len(), n),

@@ -191,6 +191,9 @@ impl Reading {
                 rec.internal_energy.extend_from_slice(&p.internal_energy);
                 rec.temperature.extend_from_slice(&p.temperature);
                 rec.entropy.extend_from_slice(&p.entropy);
+                // Rotation: ω and orientations of a run with rotation.
+                rec.angular_velocity.extend_from_slice(&p.angular_velocity);
+                rec.orientation.extend_from_slice(&p.orientation);
                 // Times come from /particles when it is logged, else /energy.
                 rec.time.push(p.time);
                 rec.step.push(p.step);
@@ -229,6 +232,10 @@ impl Reading {
         rec.step.truncate(frames);
         for v in [&mut rec.position, &mut rec.velocity] {
             v.truncate(3 * n * frames);
+        }
+        if !rec.angular_velocity.is_empty() {
+            rec.angular_velocity.truncate(3 * n * frames);
+            rec.orientation.truncate(4 * n * frames);
         }
         for v in [
             &mut rec.density,
