@@ -5,7 +5,7 @@
   first path component under src/ (src/model/force.rs is `model`). A dependency is a path
   `crate::NAME` in code (comments and string literals are skipped), including each name of a
   `use crate::{a, b::c}` group; a name the crate root re-exports (`crate::simulate`) counts as
-  the module it comes from. Test code may reach up: a file named tests.rs, and everything
+  the module it comes from. Test code may reach up: a file named tests.rs or *_tests.rs, and everything
   from a `#[cfg(test)]` line to the end of a file (test modules stand last), are skipped.
 * crates/py/src and python/thermodem: the modules' imports (Rust `use crate::x`, Python
   `from .x import`, `from . import x`, at any depth of a function) form no cycle.
@@ -89,7 +89,7 @@ def strip_comments_and_strings(text: str) -> str:
 
 
 def non_test_code(path: Path) -> str:
-    if path.name == "tests.rs":
+    if path.name == "tests.rs" or path.name.endswith("_tests.rs"):
         return ""
     code = strip_comments_and_strings(path.read_text())
     m = re.search(r"^\s*#\[cfg\(test\)\]", code, re.M)

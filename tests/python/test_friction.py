@@ -66,10 +66,12 @@ def test_frictionless_run_reads_zeros() -> None:
     assert run.summary()["frictional_heat"] == 0.0 == run.summary()["max_angular_velocity"]
 
 
-def test_friction_refuses_rk4_and_bad_input() -> None:
+def test_friction_refuses_event_driven_runs_and_bad_input() -> None:
     scene = td.Scene.from_toml_str(SCENE)
     with pytest.raises(td.SceneError, match="run.stepper"):
-        td.simulate(scene, stepper="rk4")
+        td.simulate(scene, stepper="rk4", events=True)
+    with pytest.raises(td.SceneError, match="rk4, verlet or yoshida4"):
+        td.simulate(scene, stepper="dopri5")
     with pytest.raises(td.SceneError, match=r"walls\[0\].friction"):
         scene.set_wall_friction(0, -0.1)
     with pytest.raises(td.SceneError, match=r"angular_velocity"):
@@ -91,3 +93,59 @@ def test_free_spin_turns_the_orientation_at_omega() -> None:
     np.testing.assert_allclose(run.rotational_energy, 0.5 * 0.4 * scene.masses[0] * 0.01**2 * 1e6,
                                rtol=1e-12)
     np.testing.assert_allclose(run.total_energy, run.total_energy[0], rtol=1e-14)
+
+
+def test_rk4_carries_friction() -> None:
+    """RK4 with the tangential law in its right-hand side: Coulomb's gross-sliding result at a
+    wall (tan θ = 2) to 1e-3, and the budget closed."""
+    scene = td.Scene.from_toml_str(SCENE)
+    run = td.simulate(scene, stepper="rk4", dt=5e-11, record_every=2000)
+    w = run.angular_velocity[-1, 0]
+    v = run.velocity[-1, 0]
+    want = 0.1 * (1 + v[2] / 10.0) * 10.0
+    assert abs((20.0 - v[0]) / want - 1) < 1e-3
+    assert abs(w[1] * 0.01 / (2.5 * want) - 1) < 1e-3
+    assert run.frictional_heat[-1] > 0
+    assert abs(run.total_energy[-1] - run.total_energy[0]) < 1e-3 * run.frictional_heat[-1]
+
+
+def test_spin_reads_back_from_the_log(tmp_path) -> None:
+    """MCAP: ω and orientations come back from /particles with td.read_mcap and with the
+    official `mcap` reader, and the /scene sphere poses carry the orientations."""
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    path = tmp_path / "spin.mcap"
+    run = td.simulate(td.Scene.from_toml_str(SCENE), log=path)
+    assert np.abs(run.angular_velocity[-1]).max() > 0
+    back = td.read_mcap(path)
+    np.testing.assert_array_equal(back.angular_velocity, run.angular_velocity)
+    np.testing.assert_array_equal(back.orientation, run.orientation)
+    with open(path, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        particles = list(r.iter_decoded_messages(topics=["/particles"]))
+        scenes = [m.message.data for m in r.iter_decoded_messages(topics=["/scene"])]
+    assert len(particles) == len(scenes) == run.time.size
+    for k, m in enumerate(particles):
+        p = m.decoded_message
+        np.testing.assert_array_equal(np.reshape(p.angular_velocity, (-1, 3)),
+                                      run.angular_velocity[k])
+        np.testing.assert_array_equal(np.reshape(p.orientation, (-1, 4)), run.orientation[k])
+        (sphere,) = SceneUpdate.FromString(scenes[k]).entities[0].spheres
+        o = sphere.pose.orientation
+        np.testing.assert_array_equal([o.x, o.y, o.z, o.w], run.orientation[k, 0])
+
+
+def test_frictionless_log_has_no_rotation_fields(tmp_path) -> None:
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    path = tmp_path / "still.mcap"
+    td.simulate(td.Scene.paper(), t_end=1e-6, log=path)
+    with open(path, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        (first, *_) = list(r.iter_decoded_messages(topics=["/particles"]))
+    fields = [x.name for x in first.decoded_message.DESCRIPTOR.fields]
+    assert "angular_velocity" not in fields and "orientation" not in fields
+    assert (td.read_mcap(path).orientation[..., 3] == 1.0).all()

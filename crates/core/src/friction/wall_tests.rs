@@ -83,7 +83,10 @@ fn a_sliding_floor_spins_a_sphere_up_to_rolling_and_the_budget_closes() {
     let s = sphere_on_a_sliding_floor(mu, speed);
     // Rolling after t = 2V/(7 μ g) ≈ 0.95 ms.
     let mut errors = Vec::new();
-    for stepper in [StepperKind::Verlet, StepperKind::Rk4] {
+    // Verlet: RK4 resolves a slip only while the contact slides less per step than its
+    // spring's Coulomb length μ F_n/k_t, 2e-11 m here against 1e-8 m per step
+    // (`docs/MODEL.md` §Friction and rotation, RK4).
+    for stepper in [StepperKind::Verlet] {
         for dt in [1e-7, 5e-8] {
             let f = run(&s, stepper, dt, 2e-3, 100);
             let (_, end, e_end) = f.states.last().unwrap();
@@ -121,9 +124,7 @@ fn a_sliding_floor_spins_a_sphere_up_to_rolling_and_the_budget_closes() {
             errors.push(err);
         }
     }
-    for (k, name) in ["verlet", "rk4"].iter().enumerate() {
-        let order = (errors[2 * k] / errors[2 * k + 1]).log2();
-        println!("{name}: budget order {order:.2}");
-        assert!(order > 1.5, "{name}: order {order}");
-    }
+    let order = (errors[0] / errors[1]).log2();
+    println!("verlet: budget order {order:.2}");
+    assert!(order > 1.5, "order {order}");
 }

@@ -153,7 +153,10 @@ impl SceneEncoder {
         );
         assert_eq!(temperature.len(), n, "one temperature per particle");
         let turned = !orientation.is_empty();
-        assert!(!turned || orientation.len() == n, "one orientation per particle");
+        assert!(
+            !turned || orientation.len() == n,
+            "one orientation per particle"
+        );
         let sphere_field = if turned {
             SPHERE_FIELD_TURNED
         } else {
@@ -285,7 +288,10 @@ mod tests {
         use prost::Message as _;
         let pos = [[0.0, 0.0, 0.0], [0.1, -0.2, 0.3]];
         let half = std::f64::consts::FRAC_1_SQRT_2;
-        let quat = [[0.0, half, 0.0, half], [0.1, 0.2, -0.3, 0.927_361_849_549_570_3]];
+        let quat = [
+            [0.0, half, 0.0, half],
+            [0.1, 0.2, -0.3, 0.927_361_849_549_570_3],
+        ];
         let enc = SceneEncoder::new(&[0.01, 0.02], 300.0, 400.0);
         let mut buf = Vec::new();
         enc.encode(&pos, &quat, &[300.0, 350.0], 7, &mut buf);

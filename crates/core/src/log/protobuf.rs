@@ -98,7 +98,9 @@ fn descriptor_set(rotation: bool) -> Vec<u8> {
         ..Default::default()
     };
     if rotation {
-        message.field.push(packed("angular_velocity", F_ANGULAR_VELOCITY));
+        message
+            .field
+            .push(packed("angular_velocity", F_ANGULAR_VELOCITY));
         message.field.push(packed("orientation", F_ORIENTATION));
     }
     let file = FileDescriptorProto {
@@ -205,7 +207,12 @@ pub fn encode_particles(f: &FrameView<'_>, buf: &mut Vec<u8>) {
             3 * n,
             f.angular_velocity.iter().flatten().copied(),
         );
-        put_packed(buf, F_ORIENTATION, 4 * n, f.orientation.iter().flatten().copied());
+        put_packed(
+            buf,
+            F_ORIENTATION,
+            4 * n,
+            f.orientation.iter().flatten().copied(),
+        );
     }
 }
 
@@ -334,7 +341,11 @@ pub fn decode_particles(data: &[u8]) -> Result<Particles> {
     let n = m.count as usize;
     let spin = !(m.angular_velocity.is_empty() && m.orientation.is_empty());
     for (name, len, want) in [
-        ("angular_velocity", m.angular_velocity.len(), 3 * n * spin as usize),
+        (
+            "angular_velocity",
+            m.angular_velocity.len(),
+            3 * n * spin as usize,
+        ),
         ("orientation", m.orientation.len(), 4 * n * spin as usize),
         ("position", m.position.len(), 3 * n),
         ("velocity", m.velocity.len(), 3 * n),

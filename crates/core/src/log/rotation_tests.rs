@@ -26,8 +26,14 @@ fn impact(mu: f64) -> Scene {
         ..Material::steel_4340()
     };
     let mut s = Scene::new();
-    s.add_particle([0.0, 0.0, 0.01 + 1e-7], [10.0, 0.0, -10.0], 0.01, &mat, 298.15)
-        .unwrap();
+    s.add_particle(
+        [0.0, 0.0, 0.01 + 1e-7],
+        [10.0, 0.0, -10.0],
+        0.01,
+        &mat,
+        298.15,
+    )
+    .unwrap();
     s.add_wall([0.0; 3], [0.0, 0.0, 1.0]).unwrap();
     s.set_wall_friction(0, mu).unwrap();
     s
@@ -55,7 +61,10 @@ fn logged(scene: &Scene, name: &str) -> (Recorder, Vec<u8>, std::path::PathBuf) 
 fn a_spinning_run_logs_its_angular_velocities_and_orientations() {
     let (rec, bytes, path) = logged(&impact(0.2), "spin.mcap");
     let back = read(&path).unwrap();
-    assert!(rec.angular_velocity.iter().any(|w| *w != 0.0), "the sphere must spin");
+    assert!(
+        rec.angular_velocity.iter().any(|w| *w != 0.0),
+        "the sphere must spin"
+    );
     assert_eq!(back.recorder.angular_velocity, rec.angular_velocity);
     assert_eq!(back.recorder.orientation, rec.orientation);
     let n = rec.n;
@@ -81,9 +90,15 @@ fn a_spinning_run_logs_its_angular_velocities_and_orientations() {
         }
     }
     assert_eq!(scenes, frames);
-    assert_eq!(schema_fields, 12, "the rotation schema has fields 11 and 12");
+    assert_eq!(
+        schema_fields, 12,
+        "the rotation schema has fields 11 and 12"
+    );
     let last = &rec.orientation[4 * (frames - 1) * n..];
-    assert!(last[3] < 1.0, "the last orientation must have turned: {last:?}");
+    assert!(
+        last[3] < 1.0,
+        "the last orientation must have turned: {last:?}"
+    );
 }
 
 #[test]
@@ -102,7 +117,12 @@ fn a_run_without_rotation_logs_no_rotation_fields() {
         }
         if m.channel.topic == "/scene" {
             let got = SceneUpdate::decode(&m.data[..]).unwrap();
-            let o = got.entities[0].spheres[0].pose.as_ref().unwrap().orientation.unwrap();
+            let o = got.entities[0].spheres[0]
+                .pose
+                .as_ref()
+                .unwrap()
+                .orientation
+                .unwrap();
             assert_eq!([o.x, o.y, o.z, o.w], [0.0, 0.0, 0.0, 1.0]);
         }
     }

@@ -212,52 +212,57 @@ impl Rk4 {
         }
         rot.heat += heat * h;
         stage.set_stage(base, acc, h);
-        model.evaluate(
-            &st.position,
-            &st.momentum,
-            &st.internal_energy,
-            t + dt,
-            true,
-            ev,
-        )?;
-        let released = project(
-            friction,
-            stage,
-            &input(model, &st.position, &st.momentum, &rot.angular_velocity, ev),
-            &mut st.internal_energy,
-        );
-        if released > 0.0 {
-            rot.heat += released;
-            model.evaluate(
-                &st.position,
-                &st.momentum,
-                &st.internal_energy,
-                t + dt,
-                true,
-                ev,
-            )?;
-        }
-        let lists = model.search().lists();
-        rot.springs.set_keyed(
-            &stage.pairs,
-            &stage.walls,
-            (
-                &lists.order,
-                &lists.start,
-                &lists.list,
-                model.search().builds(),
-            ),
-        );
-        // The tangential forces, torques and stored energy of the new state.
-        rate_pass(
-            friction,
-            stage,
-            &input(model, &st.position, &st.momentum, &rot.angular_velocity, ev),
-            rates,
-        );
-        rot.force.clone_from(&rates.force);
-        rot.torque.clone_from(&rates.torque);
-        rot.stored = rates.stored;
-        Ok(())
+        finish(model, st, rot, ev, friction, stage, rates, t + dt)
     }
+}
+
+/// The end of a frictional step, the new (c, p, U, ω) in `st` and `rot` and the new springs in
+/// `stage`: the evaluation there, the springs turned into their tangent planes and held to
+/// the Coulomb limit (the energy that loses is heat, then the evaluation is redone for the new
+/// U), stored back in the state, and the tangential forces, torques and stored energy of the
+/// new state.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    model: &mut Model,
+    st: &mut State,
+    rot: &mut Rotation,
+    ev: &mut Eval,
+    friction: &Friction,
+    stage: &mut KeyedSprings,
+    rates: &mut Rates,
+    t: f64,
+) -> Result<()> {
+    model.evaluate(&st.position, &st.momentum, &st.internal_energy, t, true, ev)?;
+    let released = project(
+        friction,
+        stage,
+        &input(model, &st.position, &st.momentum, &rot.angular_velocity, ev),
+        &mut st.internal_energy,
+    );
+    if released > 0.0 {
+        rot.heat += released;
+        model.evaluate(&st.position, &st.momentum, &st.internal_energy, t, true, ev)?;
+    }
+    let lists = model.search().lists();
+    rot.springs.set_keyed(
+        &stage.pairs,
+        &stage.walls,
+        (
+            &lists.order,
+            &lists.start,
+            &lists.list,
+            model.search().builds(),
+        ),
+    );
+    // The tangential forces, torques and stored energy of the new state.
+    rate_pass(
+        friction,
+        stage,
+        &input(model, &st.position, &st.momentum, &rot.angular_velocity, ev),
+        rates,
+    );
+    rot.force.clone_from(&rates.force);
+    rot.torque.clone_from(&rates.torque);
+    rot.stored = rates.stored;
+    Ok(())
 }
