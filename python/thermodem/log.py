@@ -32,9 +32,12 @@ class TruncatedLogWarning(UserWarning):
 
 
 def _arrays(data: Dict[str, Any]) -> Dict[str, Any]:
-    from ._run import ARRAYS
+    from ._run import ARRAYS, ROTATION_ARRAYS
 
-    return {k: data[k] for k in ARRAYS}
+    arrays = {k: data[k] for k in ARRAYS}
+    # Rotation: ω and orientations from /particles of a run with rotation.
+    arrays.update({k: data[k] for k in ROTATION_ARRAYS if k in data})
+    return arrays
 
 
 def read_mcap(path: PathLike) -> "Run":  # noqa: F821 (Run is imported lazily)
