@@ -229,15 +229,27 @@ fn frictional_bed_split_equals_the_whole_run() {
     }
     let m = scene.materials()[0].clone();
     scene.set_pair_friction(&m, &m, 0.5).unwrap();
-    let s = settings(StepperKind::Verlet, 4e-10, 2000, 50);
-    let c = split_equals_whole(&scene, s, 1500, "friction");
-    let r = c
-        .state
-        .rotation
-        .as_ref()
-        .expect("a frictional run keeps its springs");
-    assert!(!r.springs.is_empty(), "springs are loaded at the split");
-    assert!(r.heat > 0.0, "slip has made heat before the split");
+    // RK4 with friction: its springs, kept by contact within a step, are in the state too.
+    for (stepper, name) in [
+        (StepperKind::Verlet, "friction"),
+        (StepperKind::Rk4, "friction-rk4"),
+    ] {
+        let s = settings(stepper, 4e-10, 2000, 50);
+        let c = split_equals_whole(&scene, s, 1500, name);
+        let r = c
+            .state
+            .rotation
+            .as_ref()
+            .expect("a frictional run keeps its springs");
+        assert!(
+            !r.springs.is_empty(),
+            "{stepper}: springs are loaded at the split"
+        );
+        assert!(
+            r.heat > 0.0,
+            "{stepper}: slip has made heat before the split"
+        );
+    }
 }
 
 /// An observer that asks to stop once it has seen step `at`.
