@@ -28,6 +28,25 @@ impl Model {
         time: f64,
         ev: &mut Eval,
     ) -> Result<()> {
+        let q_in_records = self.isentrope_pressures(pos, v_old, cache, u, time, ev)?;
+        self.forces_after_isentrope(pos, mom, q_in_records, ev);
+        Ok(())
+    }
+
+    /// The first half of [`Model::isentrope_forces`]: the isentrope step and its pressures.
+    /// Returns whether it wrote q = P V0 into the packed records, which
+    /// [`Model::forces_after_isentrope`] then takes. A frictional sub-step runs its tangential
+    /// pass between the two halves, so that the normal forces are computed once, after the
+    /// slip's heat.
+    pub fn isentrope_pressures(
+        &mut self,
+        pos: &[Vector3<f64>],
+        v_old: &[f64],
+        cache: &mut IsentropeCache,
+        u: &mut [f64],
+        time: f64,
+        ev: &mut Eval,
+    ) -> Result<bool> {
         let n = self.props.len();
         let lists = self.search.lists();
         let q_in_records = lists.identity
@@ -38,8 +57,20 @@ impl Model {
             && self.slots.v0.len() == n + lists.ghosts.len()
             && ev.force.len() == n;
         self.isentrope_pass(v_old, cache, u, time, ev, q_in_records)?;
+        Ok(q_in_records)
+    }
+
+    /// The second half of [`Model::isentrope_forces`]: the normal forces at `pos` from the
+    /// pressures in `ev`; `q_in_records` as [`Model::isentrope_pressures`] returned it, or
+    /// false when the pressures changed since (a [`Model::pressures`] call).
+    pub fn forces_after_isentrope(
+        &mut self,
+        pos: &[Vector3<f64>],
+        mom: &[Vector3<f64>],
+        q_in_records: bool,
+        ev: &mut Eval,
+    ) {
         self.force_pass(pos, mom, false, q_in_records, ev);
-        Ok(())
     }
 
     /// The symplectic steppers' kick and drift in one sweep: p ← p + (F + m g) h_kick, then

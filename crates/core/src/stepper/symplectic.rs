@@ -104,17 +104,28 @@ impl Kdk {
         let drifted = model.drift_volumes(x, p, &force, half, h, t_report, ev);
         ev.force = force;
         drifted?;
-        model.isentrope_forces(
-            &st.position,
-            &st.momentum,
-            &self.v_old,
-            &mut self.cold,
-            &mut st.internal_energy,
-            t_report,
-            ev,
-        )?;
         if st.rotation.is_some() {
-            tangential(model, st, ev, h, t_report)?;
+            // The tangential pass reads the pressures and heats U; the normal forces follow,
+            // once, at the heated U.
+            let q_in_records = model.isentrope_pressures(
+                &st.position,
+                &self.v_old,
+                &mut self.cold,
+                &mut st.internal_energy,
+                t_report,
+                ev,
+            )?;
+            tangential(model, st, ev, h, t_report, q_in_records)?;
+        } else {
+            model.isentrope_forces(
+                &st.position,
+                &st.momentum,
+                &self.v_old,
+                &mut self.cold,
+                &mut st.internal_energy,
+                t_report,
+                ev,
+            )?;
         }
         if moving {
             let power1 = model.wall_power(&st.position, ev, false);
@@ -128,16 +139,25 @@ impl Kdk {
     }
 }
 
-/// The frictional part of a sub-step, after the drift and the normal forces at the new
-/// positions (`docs/MODEL.md` §Friction): the orientations turn by ω h, the springs move by
-/// the contact points' relative tangential displacement h v_t and are held to the Coulomb
-/// limit, whose heat goes into U (then the pressures and normal forces are refreshed for the
-/// new U); the tangential forces and torques are added for the closing kick.
-fn tangential(model: &mut Model, st: &mut State, ev: &mut Eval, h: f64, t: f64) -> Result<()> {
+/// The frictional part of a sub-step, after the drift and the isentrope step's pressures at
+/// the new positions (`docs/MODEL.md` §Friction): the orientations turn by ω h, the springs
+/// move by the contact points' relative tangential displacement h v_t and are held to the
+/// Coulomb limit, whose heat goes into U (then the pressures are refreshed for the new U);
+/// then the normal forces (`q_in_records` from [`Model::isentrope_pressures`]), to which the
+/// tangential forces are added for the closing kick.
+fn tangential(
+    model: &mut Model,
+    st: &mut State,
+    ev: &mut Eval,
+    h: f64,
+    t: f64,
+    q_in_records: bool,
+) -> Result<()> {
     let Some(rot) = st.rotation.as_deref_mut() else {
         return Ok(());
     };
     rot.rotate(h);
+    let mut heated = false;
     if let Some(friction) = model.friction() {
         let input = PassInput {
             position: &st.position,
@@ -166,9 +186,10 @@ fn tangential(model: &mut Model, st: &mut State, ev: &mut Eval, h: f64, t: f64) 
         rot.heat += e.heat;
         if e.heat > 0.0 {
             model.pressures(&st.internal_energy, t, ev)?;
-            model.forces(&st.position, &st.momentum, false, ev);
+            heated = true;
         }
     }
+    model.forces_after_isentrope(&st.position, &st.momentum, q_in_records && !heated, ev);
     add_tangential(st, ev);
     Ok(())
 }
