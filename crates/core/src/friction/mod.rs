@@ -34,6 +34,8 @@
 //! initial spin ([`Friction::of_scene`] returns `None` otherwise): a frictionless scene runs
 //! the engine's normal path, bit for bit.
 
+mod gather;
+mod lanes;
 mod pass;
 
 use crate::error::{Error, Result};
@@ -184,6 +186,7 @@ impl Friction {
     }
 }
 
+pub use gather::Work;
 pub use pass::{tangential_pass, PassInput, PassOutput};
 
 #[cfg(test)]

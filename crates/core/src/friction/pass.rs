@@ -6,7 +6,10 @@ use crate::contact::Wall;
 use crate::neighbours::NeighbourLists;
 use crate::rotation::{key, Springs, TangentialEnergy};
 use crate::state::Properties;
+use super::gather::{pair_pass, Work};
 use nalgebra::Vector3;
+use rayon::ThreadPool;
+use std::sync::Arc;
 
 /// What the pass reads.
 pub struct PassInput<'a> {
@@ -28,12 +31,14 @@ pub struct PassInput<'a> {
     pub walls: &'a [Wall],
     /// The particles' constants.
     pub props: &'a Properties,
+    /// The model's thread pool ([`crate::parallel`]): the pair contacts run on it.
+    pub pool: &'a Option<Arc<ThreadPool>>,
 }
 
 impl PassInput<'_> {
     /// q = (P + q_visc) V0 of particle `i`: the normal force of a contact is q times dV/dd / V0.
     #[inline]
-    fn q(&self, i: usize) -> f64 {
+    pub(super) fn q(&self, i: usize) -> f64 {
         let visc = self.viscous.get(i).copied().unwrap_or(0.0);
         (self.pressure[i] + visc) * self.props.rest_volume[i]
     }
@@ -45,6 +50,8 @@ pub struct PassOutput<'a> {
     pub force: &'a mut [Vector3<f64>],
     /// Torque [N m].
     pub torque: &'a mut [Vector3<f64>],
+    /// The pair sweeps' buffers, kept from pass to pass.
+    pub work: &'a mut Work,
 }
 
 /// One contact's normal, law and Coulomb cap, shared by pairs and walls.
@@ -112,9 +119,6 @@ pub fn tangential_pass(
     mut out: PassOutput,
 ) -> TangentialEnergy {
     let PassInput {
-        position: x,
-        momentum: p,
-        angular_velocity: w,
         lists,
         builds,
         props,
@@ -137,77 +141,9 @@ pub fn tangential_pass(
             heat += release(u, i, j, &xi);
         }
     }
-    for k in 0..lists.len() {
-        let i = lists.order[k] as usize;
-        for e in lists.start[k] as usize..lists.start[k + 1] as usize {
-            let l = lists.list[e] as usize;
-            if l <= k {
-                continue;
-            }
-            let j = lists.order[l] as usize;
-            let (ri, rj) = (props.radius[i], props.radius[j]);
-            let dx = x[i] - x[j];
-            let d2 = dx.norm_squared();
-            let rs = ri + rj;
-            if d2 >= rs * rs {
-                // Not touching: a spring left from a contact that ended gives its energy up.
-                let old = springs.pair_xi[e];
-                if advance.is_some() && old != Vector3::zeros() {
-                    heat += release(u, i, j, &old);
-                    springs.pair_xi[e] = Vector3::zeros();
-                }
-                continue;
-            }
-            let (mi, mj) = (props.material[i], props.material[j]);
-            let mu = friction.pair_mu(mi, mj);
-            if mu <= 0.0 {
-                continue;
-            }
-            let d = d2.sqrt();
-            let (inv_d, inv_rs) = (1.0 / d, 1.0 / rs);
-            let f_n = 3.0 * d2 * (inv_rs * inv_rs * inv_rs) * (input.q(i) + input.q(j));
-            let c = Contact {
-                n: dx * inv_d,
-                k_t: pair_stiffness(friction, props, i, j, inv_rs),
-                cap: mu * f_n.max(0.0),
-            };
-            // Lever arms to the point where the shrunk spheres touch.
-            let li = ri * d * inv_rs;
-            let lj = d - li;
-            // The relative tangential velocity of the contact points in the middle of the drift
-            // (positions h/2 back along the momenta), so that the spring's increment is
-            // time-symmetric; the normal at the end would make it first order.
-            let v_ij = p[i] * props.inv_mass[i] - p[j] * props.inv_mass[j];
-            let v_t = match advance {
-                Some(h) => {
-                    let mid = dx - v_ij * (0.5 * h);
-                    let d_mid = mid.norm();
-                    let n_mid = mid * (1.0 / d_mid);
-                    let li_mid = ri * d_mid * inv_rs;
-                    let v_rel = v_ij - (w[i] * li_mid + w[j] * (d_mid - li_mid)).cross(&n_mid);
-                    v_rel - n_mid * n_mid.dot(&v_rel)
-                }
-                None => Vector3::zeros(),
-            };
-            let old = springs.pair_xi[e];
-            let (xi, dq) = c.advance(old, v_t, advance);
-            if dq > 0.0 {
-                u[i] += 0.5 * dq;
-                u[j] += 0.5 * dq;
-                heat += dq;
-            }
-            let f_t = xi * -c.k_t;
-            out.force[i] += f_t;
-            out.force[j] -= f_t;
-            let arm = c.n.cross(&f_t);
-            out.torque[i] -= arm * li;
-            out.torque[j] -= arm * lj;
-            energy.stored += 0.5 * c.k_t * xi.norm_squared();
-            if advance.is_some() {
-                springs.pair_xi[e] = xi;
-            }
-        }
-    }
+    let pairs = pair_pass(friction, springs, input, advance, u, &mut out);
+    energy.stored += pairs.stored;
+    heat += pairs.heat;
     let walls_energy = wall_pass(friction, springs, input, advance, u, &mut out);
     energy.stored += walls_energy.stored;
     heat += walls_energy.heat;
@@ -230,7 +166,7 @@ fn take(map: &mut crate::rotation::SpringMap, k: u64, remove: bool) -> Vector3<f
 /// k_t of pair (i, j): (4G*/E*) k_n with k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j);
 /// `inv_rs` = 1/(r_i + r_j).
 #[inline]
-fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize, inv_rs: f64) -> f64 {
+pub(super) fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize, inv_rs: f64) -> f64 {
     let (mi, mj) = (props.material[i], props.material[j]);
     let g0 = 3.0 * inv_rs;
     let k_n = g0

@@ -30,6 +30,8 @@ struct Kdk {
     /// The cold curve at each particle's last volume, for the next drift.
     cold: IsentropeCache,
     scratch: Eval,
+    /// The tangential pass's buffers ([`crate::friction::Work`]).
+    friction: crate::friction::Work,
 }
 
 impl Kdk {
@@ -38,6 +40,7 @@ impl Kdk {
             v_old: model.props.rest_volume.clone(),
             cold: IsentropeCache::default(),
             scratch: Eval::new(&model.props),
+            friction: crate::friction::Work::default(),
         }
     }
 
@@ -115,7 +118,7 @@ impl Kdk {
                 t_report,
                 ev,
             )?;
-            tangential(model, st, ev, h, t_report, q_in_records)?;
+            tangential(model, st, ev, (h, t_report), q_in_records, &mut self.friction)?;
         } else {
             model.isentrope_forces(
                 &st.position,
@@ -149,9 +152,9 @@ fn tangential(
     model: &mut Model,
     st: &mut State,
     ev: &mut Eval,
-    h: f64,
-    t: f64,
+    (h, t): (f64, f64),
     q_in_records: bool,
+    work: &mut crate::friction::Work,
 ) -> Result<()> {
     let Some(rot) = st.rotation.as_deref_mut() else {
         return Ok(());
@@ -169,10 +172,12 @@ fn tangential(
             builds: model.search().builds(),
             walls: model.walls(),
             props: &model.props,
+            pool: model.pool(),
         };
         let out = PassOutput {
             force: &mut rot.force,
             torque: &mut rot.torque,
+            work,
         };
         let e = tangential_pass(
             friction,

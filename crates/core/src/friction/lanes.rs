@@ -1,0 +1,200 @@
+//! The tangential law of [`super::gather`] over four touching pairs at once, in lanes
+//! (structure of arrays, one array of four per quantity), written without branches so that
+//! the compiler keeps the four pairs in vector registers: the scalar form spent most of its
+//! instructions moving the components of 3-vectors between registers. Each lane performs
+//! the operations of `gather::advance` on its pair, in the same order; the branches there are
+//! selects here.
+
+use nalgebra::Vector3;
+
+/// Pairs per batch.
+pub(super) const LANES: usize = 4;
+
+type L = [f64; LANES];
+type V = [L; 3];
+
+/// The inputs of a batch of pairs (i, j), one lane each; a lane past `len` repeats lane 0
+/// and its results are dropped.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Batch {
+    /// Lanes in use.
+    pub len: usize,
+    /// The pair's list entry (of the lower slot's row).
+    pub entry: [usize; LANES],
+    /// d = c_i − c_j and |d|².
+    pub dx: V,
+    pub d2: L,
+    /// v_i − v_j.
+    pub v: V,
+    /// r_i ω_i + r_j ω_j.
+    pub spin: V,
+    /// The spring before the step.
+    pub old: V,
+    /// r_i + r_j.
+    pub rs: L,
+    /// q_i + q_j: the normal force is 3 |d|²/r_s³ times it.
+    pub q: L,
+    /// μ, and k_t/k_n (4G*/E*), and K_i V0_i + K_j V0_j.
+    pub mu: L,
+    pub ratio: L,
+    pub kv: L,
+}
+
+/// The results of a batch, per lane.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Done {
+    /// The new spring, the tangential force on i, (d × F_t)/r_s.
+    pub xi: V,
+    pub force: V,
+    pub arm: V,
+    /// The slip's heat, and the stored energy ½ k_t |ξ|².
+    pub heat: L,
+    pub stored: L,
+}
+
+/// Below this share c of a spring's length along the new normal the re-projection's scale is
+/// its series (`gather`'s module documentation).
+const SERIES_BELOW: f64 = 1e-6;
+
+impl Batch {
+    /// Adds pair lane `len`.
+    #[inline(always)]
+    pub fn lane_of(&mut self, k: usize, entry: usize, dx: Vector3<f64>, d2: f64) {
+        self.entry[k] = entry;
+        for a in 0..3 {
+            self.dx[a][k] = dx[a];
+        }
+        self.d2[k] = d2;
+    }
+
+    /// Sets vector `x` of lane `k`.
+    #[inline(always)]
+    pub fn set(x: &mut V, k: usize, v: Vector3<f64>) {
+        for a in 0..3 {
+            x[a][k] = v[a];
+        }
+    }
+
+    /// Fills the unused lanes with lane 0, so that they compute finite values.
+    #[inline(always)]
+    pub fn pad(&mut self) {
+        for k in self.len..LANES {
+            for a in 0..3 {
+                self.dx[a][k] = self.dx[a][0];
+                self.v[a][k] = self.v[a][0];
+                self.spin[a][k] = self.spin[a][0];
+                self.old[a][k] = self.old[a][0];
+            }
+            self.d2[k] = self.d2[0];
+            self.rs[k] = self.rs[0];
+            self.q[k] = self.q[0];
+            self.mu[k] = self.mu[0];
+            self.ratio[k] = self.ratio[0];
+            self.kv[k] = self.kv[0];
+        }
+    }
+
+    /// The law over the four lanes, for a step `h`.
+    #[inline(always)]
+    pub fn run(&self, h: f64) -> Done {
+        let mut o = Done::default();
+        let hh = 0.5 * h;
+        for l in 0..LANES {
+            let dx = [self.dx[0][l], self.dx[1][l], self.dx[2][l]];
+            let v = [self.v[0][l], self.v[1][l], self.v[2][l]];
+            let old = [self.old[0][l], self.old[1][l], self.old[2][l]];
+            let d2 = self.d2[l];
+            let inv_rs = 1.0 / self.rs[l];
+            // k_t and the Coulomb limit (a length), as `pass::pair_stiffness` makes k_t.
+            let g0 = 3.0 * inv_rs;
+            let k_t = self.ratio[l] * (g0 * g0 * self.kv[l]);
+            let f_n = 3.0 * d2 * (inv_rs * inv_rs * inv_rs) * self.q[l];
+            let limit = self.mu[l] * f_n.max(0.0) / k_t;
+            // The relative tangential velocity at the middle of the drift.
+            let spin = [
+                self.spin[0][l] * inv_rs,
+                self.spin[1][l] * inv_rs,
+                self.spin[2][l] * inv_rs,
+            ];
+            let mid = [dx[0] - v[0] * hh, dx[1] - v[1] * hh, dx[2] - v[2] * hh];
+            let inv_m2 = 1.0 / dot(mid, mid);
+            let sm = cross(spin, mid);
+            let vrel = [v[0] - sm[0], v[1] - sm[1], v[2] - sm[2]];
+            let t = dot(mid, vrel) * inv_m2;
+            let vt = [vrel[0] - mid[0] * t, vrel[1] - mid[1] * t, vrel[2] - mid[2] * t];
+            // The old spring in the new tangent plane, at its length.
+            let inv_d2 = 1.0 / d2;
+            let len2 = dot(old, old);
+            let s = dot(dx, old);
+            let sd = s * inv_d2;
+            let proj = [old[0] - dx[0] * sd, old[1] - dx[1] * sd, old[2] - dx[2] * sd];
+            let c = s * s * inv_d2 / if len2 > 0.0 { len2 } else { 1.0 };
+            let proj2 = dot(proj, proj);
+            let exact = (len2 / if proj2 > 0.0 { proj2 } else { 1.0 }).sqrt();
+            let scale = if c < SERIES_BELOW {
+                1.0 + c * (0.5 + 0.375 * c)
+            } else if proj2 > 0.0 {
+                exact
+            } else {
+                1.0
+            };
+            let keep = len2 > 0.0;
+            let xi0 = [
+                if keep { proj[0] * scale } else { old[0] },
+                if keep { proj[1] * scale } else { old[1] },
+                if keep { proj[2] * scale } else { old[2] },
+            ];
+            // Moved by the slide's part in the plane, and held to the Coulomb limit.
+            let slide = [vt[0] * h, vt[1] * h, vt[2] * h];
+            let sn = dot(dx, slide) * inv_d2;
+            let mut xi = [
+                xi0[0] + (slide[0] - dx[0] * sn),
+                xi0[1] + (slide[1] - dx[1] * sn),
+                xi0[2] + (slide[2] - dx[2] * sn),
+            ];
+            let stretch2 = dot(xi, xi);
+            let sliding = stretch2 > limit * limit;
+            let (len, stretch) = (len2.sqrt(), stretch2.sqrt());
+            let cut = limit / if stretch > 0.0 { stretch } else { 1.0 };
+            o.heat[l] = if sliding {
+                0.5 * k_t * (len + limit) * (stretch - limit)
+            } else {
+                0.0
+            };
+            for x in &mut xi {
+                *x = if sliding { *x * cut } else { *x };
+            }
+            let f = [xi[0] * -k_t, xi[1] * -k_t, xi[2] * -k_t];
+            let arm = cross(dx, f);
+            for a in 0..3 {
+                o.xi[a][l] = xi[a];
+                o.force[a][l] = f[a];
+                o.arm[a][l] = arm[a] * inv_rs;
+            }
+            o.stored[l] = 0.5 * k_t * dot(xi, xi);
+        }
+        o
+    }
+}
+
+#[inline(always)]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+impl Done {
+    /// Vector `x` of lane `k`.
+    #[inline(always)]
+    pub fn get(x: &V, k: usize) -> Vector3<f64> {
+        Vector3::new(x[0][k], x[1][k], x[2][k])
+    }
+}
