@@ -4,6 +4,7 @@
 //! ```text
 //! cargo run --release --example fcc_bed_bench -- [--cells 20] [--steps 1000] [--threads 1]
 //!     [--radius 1e-3] [--overlap 1e-4] [--walls | --periodic] [--dt SECONDS] [--friction MU]
+//!     [--speed V] [--dump-lammps PATH] [--contact-frames K]
 //! ```
 //!
 //! Builds `scenes::fcc_bed` (4·cells³ spheres, nearest neighbours overlapping by `overlap` of
@@ -13,7 +14,13 @@
 //! particle-step, list builds, heap bytes per particle and the process's peak RSS.
 //! `--friction MU` gives the spheres (and walls) Coulomb friction, with steel's G0 = 77 GPa
 //! (Steinberg's strength table) and ν = 0.29, and a small random velocity (0.1 m/s) so that
-//! the springs load. `--periodic` makes the bed periodic along x, y and z over
+//! the springs load. `--speed V` sets that velocity (default 0.1 m/s with friction, else 0);
+//! with a negative `--overlap` (a gap) and a speed of metres per second the lattice is a
+//! granular gas whose contacts open and close during the run. `--dump-lammps PATH` writes the
+//! scene's spheres (positions, diameters, density, velocities) as a LAMMPS data file
+//! (`atom_style sphere`, SI units) for `benches/lammps/run_lammps_compare.py`, and
+//! `--contact-frames K` adds K + 1 evenly spaced counts of the touching pairs per particle
+//! over the run to the JSON line (from the volume pass's contact counts). `--periodic` makes the bed periodic along x, y and z over
 //! [0, cells · a) (a the lattice constant) in place of walls: the same lattice without
 //! surfaces, every sphere with its 12 neighbours (`benches/periodic_cost.py` compares the
 //! two).
@@ -94,6 +101,61 @@ fn with_jitter(scene: &thermodem::Scene, speed: f64) -> thermodem::Scene {
     out
 }
 
+/// Writes `scene`'s spheres as a LAMMPS data file (`atom_style sphere`, units si): ids in
+/// particle order, one atom type, the box the spheres' extent with a margin (the input
+/// shrink-wraps it).
+fn dump_lammps(scene: &thermodem::Scene, path: &str) {
+    use std::fmt::Write as _;
+    let (x, r) = (scene.positions(), scene.radii());
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for (p, &ri) in x.iter().zip(r) {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a] - 2.0 * ri);
+            hi[a] = hi[a].max(p[a] + 2.0 * ri);
+        }
+    }
+    let mut out = format!(
+        "LAMMPS data file written by fcc_bed_bench\n\n{} atoms\n1 atom types\n\n",
+        scene.len()
+    );
+    for (a, name) in ["x", "y", "z"].iter().enumerate() {
+        let _ = writeln!(out, "{:?} {:?} {name}lo {name}hi", lo[a], hi[a]);
+    }
+    out.push_str("\nAtoms # sphere\n\n");
+    let mats = scene.materials();
+    for i in 0..scene.len() {
+        let m = &mats[scene.material_indices()[i] as usize];
+        let p = x[i];
+        let _ = writeln!(
+            out,
+            "{} 1 {:?} {:?} {:?} {:?} {:?}",
+            i + 1,
+            2.0 * r[i],
+            m.density,
+            p.x,
+            p.y,
+            p.z
+        );
+    }
+    out.push_str("\nVelocities\n\n");
+    for (i, v) in scene.velocities().iter().enumerate() {
+        let _ = writeln!(out, "{} {:?} {:?} {:?} 0 0 0", i + 1, v.x, v.y, v.z);
+    }
+    std::fs::write(path, out).expect("writable data file");
+}
+
+/// Counts the touching pairs per particle at each recorded frame.
+struct ContactCounts(Vec<f64>);
+
+impl thermodem::Observer for ContactCounts {
+    fn frame(&mut self, f: &thermodem::Frame<'_>) -> thermodem::Result<()> {
+        let n = f.eval.contacts.len().max(1);
+        let total: u64 = f.eval.contacts.iter().map(|&c| u64::from(c)).sum();
+        self.0.push(total as f64 / 2.0 / n as f64);
+        Ok(())
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let cells: usize = arg(&args, "--cells", 20);
@@ -104,6 +166,8 @@ fn main() {
     let walls = args.iter().any(|a| a == "--walls");
     let periodic = args.iter().any(|a| a == "--periodic");
     let friction: f64 = arg(&args, "--friction", 0.0);
+    let speed: f64 = arg(&args, "--speed", if friction > 0.0 { 0.1 } else { 0.0 });
+    let contact_frames: u64 = arg(&args, "--contact-frames", 0);
     let mut bed = FccBed {
         cells: [cells; 3],
         radius,
@@ -122,8 +186,10 @@ fn main() {
     }
     let t_build = Instant::now();
     let mut scene = bed.build().expect("valid bed");
+    if speed != 0.0 {
+        scene = with_jitter(&scene, speed);
+    }
     if friction > 0.0 {
-        scene = with_jitter(&scene, 0.1);
         for w in 0..scene.walls().len() {
             scene
                 .set_wall_friction(w, friction)
@@ -137,12 +203,19 @@ fn main() {
             scene.set_periodic(a, 0.0, l).expect("valid periodic box");
         }
     }
+    if let Some(k) = args.iter().position(|a| a == "--dump-lammps") {
+        dump_lammps(&scene, &args[k + 1]);
+    }
     let dt: f64 = arg(&args, "--dt", thermodem::auto_dt(&scene));
     let settings = RunSettings {
         stepper: StepperKind::Verlet,
         dt: Some(dt),
         t_end: dt * steps as f64,
-        record_every: u64::MAX,
+        record_every: if contact_frames > 0 {
+            (steps / contact_frames).max(1)
+        } else {
+            u64::MAX
+        },
         energy_tolerance: None,
         threads: Some(threads),
         ..RunSettings::default()
@@ -165,7 +238,12 @@ fn main() {
     };
     let setup = t_build.elapsed().as_secs_f64();
     let cpu0 = cpu_time();
-    let summary = simulate_with(&scene, &settings, model, &mut NoObserver).expect("run");
+    let mut counts = ContactCounts(Vec::new());
+    let summary = if contact_frames > 0 {
+        simulate_with(&scene, &settings, model, &mut counts).expect("run")
+    } else {
+        simulate_with(&scene, &settings, model, &mut NoObserver).expect("run")
+    };
     let cpu = cpu_time() - cpu0;
     let per = summary.wall_time / (n as f64 * steps as f64);
     println!(
@@ -174,7 +252,7 @@ fn main() {
          \"contact_pairs_per_particle\": {:.4}, \"loop_time_s\": {:.4}, \
          \"ns_per_particle_step\": {:.2}, \"cpu_s\": {cpu:.3}, \"cpu_ns_per_particle_step\": {:.2}, \
          \"setup_s\": {setup:.3}, \"search\": \"{}\", \
-         \"max_energy_error\": {:e}, \"periodic\": {periodic}, \"friction\": {friction}, \"frictional_heat\": {:e}, \"peak_rss_bytes\": {}}}",
+         \"max_energy_error\": {:e}, \"periodic\": {periodic}, \"friction\": {friction}, \"speed\": {speed}, \"frictional_heat\": {:e}, \"peak_rss_bytes\": {}, \"touching_pairs_per_particle\": {:?}}}",
         2.0 * pairs as f64 / n as f64,
         pairs as f64 / n as f64,
         summary.wall_time,
@@ -184,5 +262,6 @@ fn main() {
         summary.max_energy_error,
         summary.frictional_heat,
         peak_rss(),
+        counts.0,
     );
 }

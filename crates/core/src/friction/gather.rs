@@ -1,10 +1,11 @@
 //! The pair contacts of the tangential pass ([`super::tangential_pass`]) in gather form.
 //!
-//! A first sweep moves each pair's spring once, from the side of its lower slot, and writes
-//! the pair's tangential force on that slot's particle, its torque arm and its heat beside
-//! the pair's list entry. A second sweep gives each slot the sums over its own row, taking
-//! the partner's entry (found once per list build, [`Work`]) for a pair seen from its upper
-//! side. Both sweeps run on the model's pool over chunks of slots, the first over chunks of
+//! A first sweep moves each pair's spring once, from the side of its lower slot, adds the
+//! pair's tangential force, torque arm and heat to that slot's sums, and keeps them for the
+//! partner: packed, one record per pair with a force, and an index from the pair's list
+//! entry to it (so a pair out of contact costs its entry 4 bytes, not a record). A second
+//! sweep adds to each slot the records of the pairs in which it is the upper slot, found
+//! through the partner's entry (the mirror, found once per list build, [`Work`]). Both sweeps run on the model's pool over chunks of slots, the first over chunks of
 //! a fixed length, and every sum runs in row order or in chunk order: the forces, torques,
 //! heats and energies do not depend on the thread count.
 //!
@@ -38,9 +39,8 @@ use std::ops::Range;
 /// and the heat, added in chunk order, are the same for any thread count.
 const CHUNK: usize = 512;
 
-/// Below this share c of a spring's length along the new normal, the re-projection's scale
-/// (1 − c)^(−1/2) is taken from its series (see the module's documentation).
-const SERIES_BELOW: f64 = 1e-6;
+/// An entry whose pair has no record.
+const NONE: u32 = u32::MAX;
 
 /// What the first sweep writes for a pair, beside the entry of its lower slot.
 #[derive(Debug, Clone, Copy, Default)]
@@ -65,7 +65,12 @@ pub struct Work {
     /// Whether every entry has its mirror (a list of candidates is symmetric); if not, the
     /// second sweep runs as a serial scatter.
     symmetric: bool,
+    /// The records of the pairs with a force, packed from the first entry of their chunk.
     terms: Vec<PairTerms>,
+    /// Per entry to a higher slot: its record in `terms`, or [`NONE`].
+    index: Vec<u32>,
+    /// Per slot: the sums over the pairs in which it is the lower slot.
+    own: Vec<PairTerms>,
     /// Slot-ordered sums, for particles not numbered as slots.
     force: Vec<Vector3<f64>>,
     torque: Vec<Vector3<f64>>,
@@ -106,6 +111,10 @@ impl Work {
         self.symmetric = found && up == down;
         self.terms.clear();
         self.terms.resize(list.len(), PairTerms::default());
+        self.index.clear();
+        self.index.resize(list.len(), NONE);
+        self.own.clear();
+        self.own.resize(n, PairTerms::default());
         self.layout = Some(key);
     }
 }
@@ -119,19 +128,29 @@ struct Sweep<'a> {
 }
 
 impl Sweep<'_> {
-    /// Slots `slots`, whose entries (from `start[slots.start]` on) are `xi` and `terms`:
-    /// every entry to a higher slot gets its pair's terms. Returns the stored energy and
-    /// the heat of the chunk. When advancing, the touching frictional pairs go through the
-    /// law four at a time ([`lanes::Batch`]).
-    fn rows(
-        &self,
-        slots: Range<usize>,
-        xi: &mut [Vector3<f64>],
-        terms: &mut [PairTerms],
-    ) -> (f64, f64) {
+    /// One chunk of slots: every entry to a higher slot gets its pair's record (or none),
+    /// every slot its own sums. Returns the stored energy and the heat of the chunk. When
+    /// advancing, the touching frictional pairs go through the law four at a time
+    /// ([`Batch`]).
+    fn rows(&self, part: Part) -> (f64, f64) {
         let lists = self.lists;
-        let e0 = lists.start[slots.start] as usize;
-        let (mut stored, mut heat) = (0.0, 0.0);
+        let Part {
+            slots,
+            xi,
+            terms,
+            index,
+            own,
+        } = part;
+        let (k0, e0) = (slots.start, lists.start[slots.start] as usize);
+        let mut out = Out {
+            terms,
+            index,
+            own,
+            e0,
+            count: 0,
+            stored: 0.0,
+            heat: 0.0,
+        };
         let input = self.input;
         let (x, p, w, props) = (
             input.position,
@@ -141,6 +160,7 @@ impl Sweep<'_> {
         );
         let mut b = Batch::default();
         for k in slots {
+            out.own[k - k0] = PairTerms::default();
             let i = lists.order[k] as usize;
             let (ri, mi) = (props.radius[i], props.material[i]);
             let (vi, si) = (p[i] * props.inv_mass[i], w[i] * ri);
@@ -157,14 +177,14 @@ impl Sweep<'_> {
                 let mj = props.material[j];
                 let mu = self.friction.pair_mu(mi, mj);
                 let Some(h) = self.advance.filter(|_| d2 < rs * rs && mu > 0.0) else {
-                    let (s, t) = self.pair(i, j, &mut xi[e - e0]);
-                    terms[e - e0] = t;
-                    stored += s;
-                    heat += t.heat;
+                    match self.pair(i, j, &mut xi[e - e0]) {
+                        Some((s, t)) => out.put(k - k0, e - e0, s, t),
+                        None => out.index[e - e0] = NONE,
+                    }
                     continue;
                 };
                 let n = b.len;
-                b.lane_of(n, e - e0, dx, d2);
+                b.lane_of(n, (k - k0, e - e0), dx, d2);
                 Batch::set(&mut b.v, n, vi - p[j] * props.inv_mass[j]);
                 Batch::set(&mut b.spin, n, si + w[j] * props.radius[j]);
                 Batch::set(&mut b.old, n, xi[e - e0]);
@@ -175,20 +195,22 @@ impl Sweep<'_> {
                 b.kv[n] = kvi + self.friction.bulk_modulus(mj) * props.rest_volume[j];
                 b.len += 1;
                 if b.len == LANES {
-                    flush(&mut b, h, xi, terms, &mut stored, &mut heat);
+                    out.flush(&mut b, h, xi);
                 }
             }
         }
         if let (Some(h), true) = (self.advance, b.len > 0) {
-            flush(&mut b, h, xi, terms, &mut stored, &mut heat);
+            out.flush(&mut b, h, xi);
         }
-        (stored, heat)
+        (out.stored, out.heat)
     }
 
-    /// Pair (i, j) with spring `spring` (ξ of i against j), moved on when advancing: the
-    /// pair's stored energy and terms.
+    /// Pair (i, j) with spring `spring` (ξ of i against j), for what the batches do not
+    /// take: a pair out of contact (whose spring, if any, gives its energy up as heat when
+    /// advancing), a frictionless pair, and without `advance` the forces of the current
+    /// springs. The pair's stored energy and record, `None` for a pair without either.
     #[inline(always)]
-    fn pair(&self, i: usize, j: usize, spring: &mut Vector3<f64>) -> (f64, PairTerms) {
+    fn pair(&self, i: usize, j: usize, spring: &mut Vector3<f64>) -> Option<(f64, PairTerms)> {
         let input = self.input;
         let props = input.props;
         let (ri, rj) = (props.radius[i], props.radius[j]);
@@ -196,127 +218,85 @@ impl Sweep<'_> {
         let d2 = dx.norm_squared();
         let rs = ri + rj;
         let old = *spring;
+        if old == Vector3::zeros() {
+            return None;
+        }
         if d2 >= rs * rs {
             // Not touching: a spring left from a contact that ended gives its energy up.
-            if self.advance.is_some() && old != Vector3::zeros() {
-                *spring = Vector3::zeros();
-                let k_t = pair_stiffness(self.friction, props, i, j, 1.0 / rs);
-                let heat = 0.5 * k_t * old.norm_squared();
-                return (0.0, PairTerms { heat, ..PairTerms::default() });
-            }
-            return (0.0, PairTerms::default());
+            self.advance?;
+            *spring = Vector3::zeros();
+            let k_t = pair_stiffness(self.friction, props, i, j, 1.0 / rs);
+            let heat = 0.5 * k_t * old.norm_squared();
+            return Some((0.0, PairTerms { heat, ..PairTerms::default() }));
         }
-        let mu = self.friction.pair_mu(props.material[i], props.material[j]);
-        if mu <= 0.0 {
-            return (0.0, PairTerms::default());
+        if self.friction.pair_mu(props.material[i], props.material[j]) <= 0.0 {
+            return None;
         }
+        // Without advancing: the force of the spring as it is.
         let inv_rs = 1.0 / rs;
         let k_t = pair_stiffness(self.friction, props, i, j, inv_rs);
-        let f_n = 3.0 * d2 * (inv_rs * inv_rs * inv_rs) * (input.q(i) + input.q(j));
-        let limit = mu * f_n.max(0.0) / k_t;
-        let (xi, heat) = match self.advance {
-            Some(h) => {
-                let v_t = self.tangential_velocity(i, j, dx, inv_rs, h);
-                let (xi, heat) = advance(old, dx, d2, v_t * h, limit, k_t);
-                *spring = xi;
-                (xi, heat)
-            }
-            None => (old, 0.0),
-        };
-        let force = xi * -k_t;
+        let force = old * -k_t;
         let arm = dx.cross(&force) * inv_rs;
-        let terms = PairTerms { force, arm, heat };
-        (0.5 * k_t * xi.norm_squared(), terms)
+        let terms = PairTerms { force, arm, heat: 0.0 };
+        Some((0.5 * k_t * old.norm_squared(), terms))
     }
+}
 
-    /// The contact points' relative tangential velocity at the middle of the drift
-    /// (positions h/2 back along the momenta), so that the spring's increment is
-    /// time-symmetric.
+/// A chunk of slots and its share of the first sweep's arrays.
+struct Part<'s> {
+    slots: Range<usize>,
+    /// The springs, records and indices of the chunk's entries, and its slots' own sums.
+    xi: &'s mut [Vector3<f64>],
+    terms: &'s mut [PairTerms],
+    index: &'s mut [u32],
+    own: &'s mut [PairTerms],
+}
+
+/// Where the first sweep writes a chunk's records.
+struct Out<'s> {
+    terms: &'s mut [PairTerms],
+    index: &'s mut [u32],
+    own: &'s mut [PairTerms],
+    /// The chunk's first entry, and the records written so far.
+    e0: usize,
+    count: usize,
+    stored: f64,
+    heat: f64,
+}
+
+impl Out<'_> {
+    /// The record `t` (stored energy `s`) of the pair at the chunk's entry `e` of its slot
+    /// `k` (both counted from the chunk's first).
     #[inline(always)]
-    fn tangential_velocity(
-        &self,
-        i: usize,
-        j: usize,
-        dx: Vector3<f64>,
-        inv_rs: f64,
-        h: f64,
-    ) -> Vector3<f64> {
-        let input = self.input;
-        let (props, p, w) = (input.props, input.momentum, input.angular_velocity);
-        let v_ij = p[i] * props.inv_mass[i] - p[j] * props.inv_mass[j];
-        let mid = dx - v_ij * (0.5 * h);
-        let inv_m2 = 1.0 / mid.norm_squared();
-        let spin = (w[i] * props.radius[i] + w[j] * props.radius[j]) * inv_rs;
-        let v_rel = v_ij - spin.cross(&mid);
-        v_rel - mid * (mid.dot(&v_rel) * inv_m2)
+    fn put(&mut self, k: usize, e: usize, s: f64, t: PairTerms) {
+        self.terms[self.count] = t;
+        self.index[e] = (self.e0 + self.count) as u32;
+        self.count += 1;
+        let own = &mut self.own[k];
+        own.force += t.force;
+        own.arm += t.arm;
+        own.heat += t.heat;
+        self.stored += s;
+        self.heat += t.heat;
     }
-}
 
-/// Runs the law over batch `b` (step `h`) and writes its lanes' springs and terms.
-#[inline(always)]
-fn flush(
-    b: &mut Batch,
-    h: f64,
-    xi: &mut [Vector3<f64>],
-    terms: &mut [PairTerms],
-    stored: &mut f64,
-    heat: &mut f64,
-) {
-    b.pad();
-    let d = b.run(h);
-    for k in 0..b.len {
-        let e = b.entry[k];
-        xi[e] = Done::get(&d.xi, k);
-        terms[e] = PairTerms {
-            force: Done::get(&d.force, k),
-            arm: Done::get(&d.arm, k),
-            heat: d.heat[k],
-        };
-        *stored += d.stored[k];
-        *heat += d.heat[k];
-    }
-    b.len = 0;
-}
-
-/// The spring `old` rotated into the tangent plane of normal `dx` (|dx|² = `d2`) at its
-/// length, moved by `slide` (its part in that plane) and held to the Coulomb limit `limit`
-/// (a length): the new spring and the slip's heat (as in `Contact::advance` of the pass).
-#[inline(always)]
-fn advance(
-    old: Vector3<f64>,
-    dx: Vector3<f64>,
-    d2: f64,
-    slide: Vector3<f64>,
-    limit: f64,
-    k_t: f64,
-) -> (Vector3<f64>, f64) {
-    let inv_d2 = 1.0 / d2;
-    let len2 = old.norm_squared();
-    let mut xi = old;
-    if len2 > 0.0 {
-        let s = dx.dot(&old);
-        xi -= dx * (s * inv_d2);
-        let c = s * s * inv_d2 / len2;
-        if c < SERIES_BELOW {
-            xi *= 1.0 + c * (0.5 + 0.375 * c);
-        } else {
-            let projected2 = xi.norm_squared();
-            if projected2 > 0.0 {
-                xi *= (len2 / projected2).sqrt();
-            }
+    /// Runs the law over batch `b` (step `h`) and writes its lanes' springs and records.
+    #[inline(always)]
+    fn flush(&mut self, b: &mut Batch, h: f64, xi: &mut [Vector3<f64>]) {
+        b.pad();
+        let d = b.run(h);
+        for m in 0..b.len {
+            let (k, e) = b.entry[m];
+            xi[e] = Done::get(&d.xi, m);
+            let t = PairTerms {
+                force: Done::get(&d.force, m),
+                arm: Done::get(&d.arm, m),
+                heat: d.heat[m],
+            };
+            self.put(k, e, d.stored[m], t);
         }
+        b.len = 0;
     }
-    xi += slide - dx * (dx.dot(&slide) * inv_d2);
-    let stretch2 = xi.norm_squared();
-    if stretch2 > limit * limit {
-        // The heat of the return map, k_t (|ξ_old| + |ξ_c|)/2 (|ξ| − |ξ_c|): see
-        // `Contact::advance`.
-        let (len, stretch) = (len2.sqrt(), stretch2.sqrt());
-        let heat = 0.5 * k_t * (len + limit) * (stretch - limit);
-        xi *= limit / stretch;
-        return (xi, heat);
-    }
-    (xi, 0.0)
 }
 
 /// The pair contacts of [`super::tangential_pass`]: writes (overwrites) every particle's
@@ -348,27 +328,30 @@ pub(super) fn pair_pass(
     // First sweep, over fixed chunks of slots with their entries.
     let start = &lists.start;
     let mut parts = Vec::with_capacity(n.div_ceil(CHUNK));
-    let (mut xs, mut ts) = (&mut springs.pair_xi[..], &mut work.terms[..]);
+    let mut xs = &mut springs.pair_xi[..];
+    let (mut ts, mut is, mut os) = (&mut work.terms[..], &mut work.index[..], &mut work.own[..]);
     for k0 in (0..n).step_by(CHUNK) {
         let k1 = (k0 + CHUNK).min(n);
         let len = (start[k1] - start[k0]) as usize;
-        let (xa, xb) = std::mem::take(&mut xs).split_at_mut(len);
-        let (ta, tb) = std::mem::take(&mut ts).split_at_mut(len);
-        parts.push((k0..k1, xa, ta));
-        (xs, ts) = (xb, tb);
+        let (xi, xb) = std::mem::take(&mut xs).split_at_mut(len);
+        let (terms, tb) = std::mem::take(&mut ts).split_at_mut(len);
+        let (index, ib) = std::mem::take(&mut is).split_at_mut(len);
+        let (own, ob) = std::mem::take(&mut os).split_at_mut(k1 - k0);
+        parts.push(Part {
+            slots: k0..k1,
+            xi,
+            terms,
+            index,
+            own,
+        });
+        (xs, ts, is, os) = (xb, tb, ib, ob);
     }
     let sums: Vec<(f64, f64)> = on_pool(input.pool, par, || {
         use rayon::prelude::*;
         if par {
-            parts
-                .into_par_iter()
-                .map(|(r, x, t)| sweep.rows(r, x, t))
-                .collect()
+            parts.into_par_iter().map(|p| sweep.rows(p)).collect()
         } else {
-            parts
-                .into_iter()
-                .map(|(r, x, t)| sweep.rows(r, x, t))
-                .collect()
+            parts.into_iter().map(|p| sweep.rows(p)).collect()
         }
     });
     let mut energy = TangentialEnergy::default();
@@ -381,13 +364,16 @@ pub(super) fn pair_pass(
         mirror,
         symmetric,
         terms,
+        index,
+        own,
         force,
         torque,
         heat,
         ..
     } = work;
     if !*symmetric {
-        scatter(lists, terms, &input.props.radius, out.force, out.torque, u);
+        let records = Records { terms, index };
+        scatter(lists, records, &input.props.radius, out.force, out.torque, u);
         return energy;
     }
     let identity = lists.identity && out.force.len() == n;
@@ -395,7 +381,8 @@ pub(super) fn pair_pass(
     let rows = Rows {
         lists,
         mirror,
-        terms,
+        records: Records { terms, index },
+        own,
         radius: &input.props.radius,
     };
     on_pool(input.pool, par, || {
@@ -427,17 +414,34 @@ pub(super) fn pair_pass(
     energy
 }
 
+/// The first sweep's records and their index by list entry.
+#[derive(Clone, Copy)]
+struct Records<'a> {
+    terms: &'a [PairTerms],
+    index: &'a [u32],
+}
+
+impl Records<'_> {
+    /// The record of the pair at entry `e` (of its lower slot's row), if it has one.
+    #[inline(always)]
+    fn of(&self, e: usize) -> Option<&PairTerms> {
+        let r = self.index[e];
+        (r != NONE).then(|| &self.terms[r as usize])
+    }
+}
+
 /// What the second sweep reads.
 struct Rows<'a> {
     lists: &'a NeighbourLists,
     mirror: &'a [u32],
-    terms: &'a [PairTerms],
+    records: Records<'a>,
+    own: &'a [PairTerms],
     radius: &'a [f64],
 }
 
 impl Rows<'_> {
-    /// Each slot's tangential force, torque and heat, summed over its row in row order,
-    /// into slot-ordered `force`, `torque` and `heat`.
+    /// Each slot's tangential force, torque and heat into slot-ordered `force`, `torque` and
+    /// `heat`: its own sums, then the records of its row's lower partners in row order.
     fn sums(
         &self,
         par: bool,
@@ -454,15 +458,13 @@ impl Rows<'_> {
             |o, fs, ts, hs| {
                 for (m, ((f, t), q)) in fs.iter_mut().zip(ts.iter_mut()).zip(hs).enumerate() {
                     let k = o + m;
-                    let (mut sf, mut sa, mut sq) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+                    let own = &self.own[k];
+                    let (mut sf, mut sa, mut sq) = (own.force, own.arm, own.heat);
                     for e in start[k] as usize..start[k + 1] as usize {
-                        if list[e] as usize > k {
-                            let p = &self.terms[e];
-                            sf += p.force;
-                            sa += p.arm;
-                            sq += p.heat;
-                        } else {
-                            let p = &self.terms[self.mirror[e] as usize];
+                        if list[e] as usize >= k {
+                            break;
+                        }
+                        if let Some(p) = self.records.of(self.mirror[e] as usize) {
                             sf -= p.force;
                             sa += p.arm;
                             sq += p.heat;
@@ -483,7 +485,7 @@ impl Rows<'_> {
 /// only.
 fn scatter(
     lists: &NeighbourLists,
-    terms: &[PairTerms],
+    records: Records,
     radius: &[f64],
     force: &mut [Vector3<f64>],
     torque: &mut [Vector3<f64>],
@@ -497,7 +499,9 @@ fn scatter(
                 continue;
             }
             let j = lists.order[l] as usize;
-            let p = &terms[e];
+            let Some(p) = records.of(e) else {
+                continue;
+            };
             force[i] += p.force;
             force[j] -= p.force;
             torque[i] -= p.arm * radius[i];

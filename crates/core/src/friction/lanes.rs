@@ -2,8 +2,9 @@
 //! (structure of arrays, one array of four per quantity), written without branches so that
 //! the compiler keeps the four pairs in vector registers: the scalar form spent most of its
 //! instructions moving the components of 3-vectors between registers. Each lane performs
-//! the operations of `gather::advance` on its pair, in the same order; the branches there are
-//! selects here.
+//! the operations of the law of `docs/MODEL.md` §Friction in the forms of `gather`'s module
+//! documentation; its branches (a new spring, the series or the root of the re-projection,
+//! sticking or sliding) are selects.
 
 use nalgebra::Vector3;
 
@@ -19,8 +20,8 @@ type V = [L; 3];
 pub(super) struct Batch {
     /// Lanes in use.
     pub len: usize,
-    /// The pair's list entry (of the lower slot's row).
-    pub entry: [usize; LANES],
+    /// The pair's lower slot and list entry (of that slot's row), counted from its chunk's.
+    pub entry: [(usize, usize); LANES],
     /// d = c_i − c_j and |d|².
     pub dx: V,
     pub d2: L,
@@ -57,9 +58,9 @@ pub(super) struct Done {
 const SERIES_BELOW: f64 = 1e-6;
 
 impl Batch {
-    /// Adds pair lane `len`.
+    /// Sets lane `k`'s pair: its slot and entry, d and |d|².
     #[inline(always)]
-    pub fn lane_of(&mut self, k: usize, entry: usize, dx: Vector3<f64>, d2: f64) {
+    pub fn lane_of(&mut self, k: usize, entry: (usize, usize), dx: Vector3<f64>, d2: f64) {
         self.entry[k] = entry;
         for a in 0..3 {
             self.dx[a][k] = dx[a];
