@@ -331,3 +331,49 @@ fn spins_and_wall_friction_round_trip_through_toml() {
         .to_string();
     assert!(e.contains("particles[0].angular_velocity[0]"), "{e}");
 }
+
+/// The tangential pass runs on the model's pool in chunks that do not depend on the thread
+/// count: a frictional bed in a box (2048 spheres, enough for the pool; every neighbour pair
+/// in contact, spun so that the springs load and slide, walls with friction) ends in the same
+/// bits on one thread and on two.
+#[test]
+fn a_frictional_bed_gives_the_same_bits_on_one_and_two_threads() {
+    let bed = crate::scenes::FccBed {
+        cells: [8, 8, 8],
+        overlap: 2e-5,
+        material: steel(0.5),
+        ..Default::default()
+    };
+    let mut scene = bed.build().unwrap();
+    assert!(scene.len() >= crate::parallel::PARALLEL_MIN_PARTICLES);
+    for i in 0..scene.len() {
+        let a = i as f64 * 2.399_963_229_728_653;
+        let w = [2e4 * a.cos(), 2e4 * a.sin(), 1e4 * (0.7 * a).cos()];
+        scene.set_angular_velocity(i, w).unwrap();
+    }
+    for w in 0..scene.walls().len() {
+        scene.set_wall_friction(w, 0.3).unwrap();
+    }
+    let dt = crate::auto_dt(&scene);
+    let end = |threads: usize| {
+        let settings = RunSettings {
+            stepper: StepperKind::Verlet,
+            dt: Some(dt),
+            t_end: 40.0 * dt,
+            record_every: 40,
+            threads: Some(threads),
+            ..RunSettings::default()
+        };
+        let mut frames = Frames::default();
+        crate::simulate(&scene, &settings, &mut frames).unwrap();
+        frames.states.pop().unwrap()
+    };
+    let (t1, s1, e1) = end(1);
+    let (t2, s2, e2) = end(2);
+    let rot = s1.rotation.as_ref().unwrap();
+    assert!(rot.heat > 0.0, "the bed must slide: heat {}", rot.heat);
+    assert!(rot.springs.len() > scene.len(), "springs {}", rot.springs.len());
+    assert_eq!(t1, t2);
+    assert!(s1 == s2, "the states differ between one and two threads");
+    assert_eq!(e1, e2);
+}
