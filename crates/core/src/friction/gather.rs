@@ -71,6 +71,8 @@ pub struct Work {
     index: Vec<u32>,
     /// Per slot: the sums over the pairs in which it is the lower slot.
     own: Vec<PairTerms>,
+    /// Per slot: its particle's [`Rec`].
+    recs: Vec<Rec>,
     /// Slot-ordered sums, for particles not numbered as slots.
     force: Vec<Vector3<f64>>,
     torque: Vec<Vector3<f64>>,
@@ -119,11 +121,28 @@ impl Work {
     }
 }
 
+/// What the first sweep reads of a slot's particle, packed (one or two cache lines per
+/// partner instead of one per array).
+#[derive(Debug, Clone, Copy, Default)]
+struct Rec {
+    /// Position, velocity p/m, r ω.
+    x: Vector3<f64>,
+    v: Vector3<f64>,
+    spin: Vector3<f64>,
+    /// q = (P + q_visc) V0, and K V0.
+    q: f64,
+    kv: f64,
+    /// Radius and material.
+    r: f64,
+    material: u32,
+}
+
 /// The first sweep: the law of one pair, and the whole-row loop over a chunk of slots.
 struct Sweep<'a> {
     friction: &'a Friction,
     input: &'a PassInput<'a>,
     lists: &'a NeighbourLists,
+    recs: &'a [Rec],
     advance: Option<f64>,
 }
 
@@ -151,32 +170,23 @@ impl Sweep<'_> {
             stored: 0.0,
             heat: 0.0,
         };
-        let input = self.input;
-        let (x, p, w, props) = (
-            input.position,
-            input.momentum,
-            input.angular_velocity,
-            input.props,
-        );
+        let recs = self.recs;
         let mut b = Batch::default();
         for k in slots {
             out.own[k - k0] = PairTerms::default();
-            let i = lists.order[k] as usize;
-            let (ri, mi) = (props.radius[i], props.material[i]);
-            let (vi, si) = (p[i] * props.inv_mass[i], w[i] * ri);
-            let (qi, kvi) = (input.q(i), self.friction.bulk_modulus(mi) * props.rest_volume[i]);
+            let ri = &recs[k];
             for e in lists.start[k] as usize..lists.start[k + 1] as usize {
                 let l = lists.list[e] as usize;
                 if l <= k {
                     continue;
                 }
-                let j = lists.order[l] as usize;
-                let dx = x[i] - x[j];
+                let rj = &recs[l];
+                let dx = ri.x - rj.x;
                 let d2 = dx.norm_squared();
-                let rs = ri + props.radius[j];
-                let mj = props.material[j];
-                let mu = self.friction.pair_mu(mi, mj);
+                let rs = ri.r + rj.r;
+                let mu = self.friction.pair_mu(ri.material, rj.material);
                 let Some(h) = self.advance.filter(|_| d2 < rs * rs && mu > 0.0) else {
+                    let (i, j) = (lists.order[k] as usize, lists.order[l] as usize);
                     match self.pair(i, j, &mut xi[e - e0]) {
                         Some((s, t)) => out.put(k - k0, e - e0, s, t),
                         None => out.index[e - e0] = NONE,
@@ -185,14 +195,14 @@ impl Sweep<'_> {
                 };
                 let n = b.len;
                 b.lane_of(n, (k - k0, e - e0), dx, d2);
-                Batch::set(&mut b.v, n, vi - p[j] * props.inv_mass[j]);
-                Batch::set(&mut b.spin, n, si + w[j] * props.radius[j]);
+                Batch::set(&mut b.v, n, ri.v - rj.v);
+                Batch::set(&mut b.spin, n, ri.spin + rj.spin);
                 Batch::set(&mut b.old, n, xi[e - e0]);
                 b.rs[n] = rs;
-                b.q[n] = qi + input.q(j);
+                b.q[n] = ri.q + rj.q;
                 b.mu[n] = mu;
-                b.ratio[n] = self.friction.pair_ratio(mi, mj);
-                b.kv[n] = kvi + self.friction.bulk_modulus(mj) * props.rest_volume[j];
+                b.ratio[n] = self.friction.pair_ratio(ri.material, rj.material);
+                b.kv[n] = ri.kv + rj.kv;
                 b.len += 1;
                 if b.len == LANES {
                     out.flush(&mut b, h, xi);
@@ -319,10 +329,36 @@ pub(super) fn pair_pass(
     }
     work.align(lists, input.builds);
     let par = runs_parallel(input.pool, n);
+    work.recs.resize(n, Rec::default());
+    let props = input.props;
+    on_pool(input.pool, par, || {
+        par::chunks1(
+            par,
+            &mut work.recs,
+            |o, chunk| {
+                for (m, rec) in chunk.iter_mut().enumerate() {
+                    let i = lists.order[o + m] as usize;
+                    let (r, material) = (props.radius[i], props.material[i]);
+                    *rec = Rec {
+                        x: input.position[i],
+                        v: input.momentum[i] * props.inv_mass[i],
+                        spin: input.angular_velocity[i] * r,
+                        q: input.q(i),
+                        kv: friction.bulk_modulus(material) * props.rest_volume[i],
+                        r,
+                        material,
+                    };
+                }
+            },
+            || (),
+            |_, _| (),
+        )
+    });
     let sweep = Sweep {
         friction,
         input,
         lists,
+        recs: &work.recs,
         advance,
     };
     // First sweep, over fixed chunks of slots with their entries.
