@@ -95,43 +95,62 @@ impl Batch {
         }
     }
 
-    /// The law over the four lanes, for a step `h`.
+    /// The law over the four lanes, for a step `h`: in stages, each a loop over the lanes
+    /// (few live values per stage, so the lanes stay in vector registers).
     #[inline(always)]
     pub fn run(&self, h: f64) -> Done {
         let mut o = Done::default();
         let hh = 0.5 * h;
+        let (mut inv_rs, mut k_t, mut limit, mut inv_d2, mut inv_m2) =
+            ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        let mut mid: V = [[0.0; LANES]; 3];
+        // k_t and the Coulomb limit (a length), as `pass::pair_stiffness` makes k_t; the
+        // middle of the drift.
+        for l in 0..LANES {
+            let d2 = self.d2[l];
+            inv_rs[l] = 1.0 / self.rs[l];
+            let g0 = 3.0 * inv_rs[l];
+            k_t[l] = self.ratio[l] * (g0 * g0 * self.kv[l]);
+            let f_n = 3.0 * d2 * (inv_rs[l] * inv_rs[l] * inv_rs[l]) * self.q[l];
+            limit[l] = self.mu[l] * f_n.max(0.0) / k_t[l];
+            inv_d2[l] = 1.0 / d2;
+            for a in 0..3 {
+                mid[a][l] = self.dx[a][l] - self.v[a][l] * hh;
+            }
+            inv_m2[l] = 1.0 / (mid[0][l] * mid[0][l] + mid[1][l] * mid[1][l] + mid[2][l] * mid[2][l]);
+        }
+        // The slide h v_t, v_t the relative tangential velocity at the middle of the drift.
+        let mut slide: V = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            let m = [mid[0][l], mid[1][l], mid[2][l]];
+            let spin = [
+                self.spin[0][l] * inv_rs[l],
+                self.spin[1][l] * inv_rs[l],
+                self.spin[2][l] * inv_rs[l],
+            ];
+            let sm = cross(spin, m);
+            let vrel = [
+                self.v[0][l] - sm[0],
+                self.v[1][l] - sm[1],
+                self.v[2][l] - sm[2],
+            ];
+            let t = dot(m, vrel) * inv_m2[l];
+            for a in 0..3 {
+                slide[a][l] = (vrel[a] - m[a] * t) * h;
+            }
+        }
+        // The old spring in the new tangent plane, at its length.
+        let (mut xi, mut len2) = ([[0.0; LANES]; 3], [0.0; LANES]);
         for l in 0..LANES {
             let dx = [self.dx[0][l], self.dx[1][l], self.dx[2][l]];
-            let v = [self.v[0][l], self.v[1][l], self.v[2][l]];
             let old = [self.old[0][l], self.old[1][l], self.old[2][l]];
-            let d2 = self.d2[l];
-            let inv_rs = 1.0 / self.rs[l];
-            // k_t and the Coulomb limit (a length), as `pass::pair_stiffness` makes k_t.
-            let g0 = 3.0 * inv_rs;
-            let k_t = self.ratio[l] * (g0 * g0 * self.kv[l]);
-            let f_n = 3.0 * d2 * (inv_rs * inv_rs * inv_rs) * self.q[l];
-            let limit = self.mu[l] * f_n.max(0.0) / k_t;
-            // The relative tangential velocity at the middle of the drift.
-            let spin = [
-                self.spin[0][l] * inv_rs,
-                self.spin[1][l] * inv_rs,
-                self.spin[2][l] * inv_rs,
-            ];
-            let mid = [dx[0] - v[0] * hh, dx[1] - v[1] * hh, dx[2] - v[2] * hh];
-            let inv_m2 = 1.0 / dot(mid, mid);
-            let sm = cross(spin, mid);
-            let vrel = [v[0] - sm[0], v[1] - sm[1], v[2] - sm[2]];
-            let t = dot(mid, vrel) * inv_m2;
-            let vt = [vrel[0] - mid[0] * t, vrel[1] - mid[1] * t, vrel[2] - mid[2] * t];
-            // The old spring in the new tangent plane, at its length.
-            let inv_d2 = 1.0 / d2;
-            let len2 = dot(old, old);
+            len2[l] = dot(old, old);
             let s = dot(dx, old);
-            let sd = s * inv_d2;
+            let sd = s * inv_d2[l];
             let proj = [old[0] - dx[0] * sd, old[1] - dx[1] * sd, old[2] - dx[2] * sd];
-            let c = s * s * inv_d2 / if len2 > 0.0 { len2 } else { 1.0 };
+            let c = s * s * inv_d2[l] / if len2[l] > 0.0 { len2[l] } else { 1.0 };
             let proj2 = dot(proj, proj);
-            let exact = (len2 / if proj2 > 0.0 { proj2 } else { 1.0 }).sqrt();
+            let exact = (len2[l] / if proj2 > 0.0 { proj2 } else { 1.0 }).sqrt();
             let scale = if c < SERIES_BELOW {
                 1.0 + c * (0.5 + 0.375 * c)
             } else if proj2 > 0.0 {
@@ -139,40 +158,42 @@ impl Batch {
             } else {
                 1.0
             };
-            let keep = len2 > 0.0;
-            let xi0 = [
-                if keep { proj[0] * scale } else { old[0] },
-                if keep { proj[1] * scale } else { old[1] },
-                if keep { proj[2] * scale } else { old[2] },
+            let keep = len2[l] > 0.0;
+            for a in 0..3 {
+                xi[a][l] = if keep { proj[a] * scale } else { old[a] };
+            }
+        }
+        // Moved by the slide's part in the plane, and held to the Coulomb limit.
+        for l in 0..LANES {
+            let dx = [self.dx[0][l], self.dx[1][l], self.dx[2][l]];
+            let sl = [slide[0][l], slide[1][l], slide[2][l]];
+            let sn = dot(dx, sl) * inv_d2[l];
+            let mut x = [
+                xi[0][l] + (sl[0] - dx[0] * sn),
+                xi[1][l] + (sl[1] - dx[1] * sn),
+                xi[2][l] + (sl[2] - dx[2] * sn),
             ];
-            // Moved by the slide's part in the plane, and held to the Coulomb limit.
-            let slide = [vt[0] * h, vt[1] * h, vt[2] * h];
-            let sn = dot(dx, slide) * inv_d2;
-            let mut xi = [
-                xi0[0] + (slide[0] - dx[0] * sn),
-                xi0[1] + (slide[1] - dx[1] * sn),
-                xi0[2] + (slide[2] - dx[2] * sn),
-            ];
-            let stretch2 = dot(xi, xi);
-            let sliding = stretch2 > limit * limit;
-            let (len, stretch) = (len2.sqrt(), stretch2.sqrt());
-            let cut = limit / if stretch > 0.0 { stretch } else { 1.0 };
+            let stretch2 = dot(x, x);
+            let lim = limit[l];
+            let sliding = stretch2 > lim * lim;
+            let (len, stretch) = (len2[l].sqrt(), stretch2.sqrt());
+            let cut = lim / if stretch > 0.0 { stretch } else { 1.0 };
             o.heat[l] = if sliding {
-                0.5 * k_t * (len + limit) * (stretch - limit)
+                0.5 * k_t[l] * (len + lim) * (stretch - lim)
             } else {
                 0.0
             };
-            for x in &mut xi {
-                *x = if sliding { *x * cut } else { *x };
+            for v in &mut x {
+                *v = if sliding { *v * cut } else { *v };
             }
-            let f = [xi[0] * -k_t, xi[1] * -k_t, xi[2] * -k_t];
+            let f = [x[0] * -k_t[l], x[1] * -k_t[l], x[2] * -k_t[l]];
             let arm = cross(dx, f);
             for a in 0..3 {
-                o.xi[a][l] = xi[a];
+                o.xi[a][l] = x[a];
                 o.force[a][l] = f[a];
-                o.arm[a][l] = arm[a] * inv_rs;
+                o.arm[a][l] = arm[a] * inv_rs[l];
             }
-            o.stored[l] = 0.5 * k_t * dot(xi, xi);
+            o.stored[l] = 0.5 * k_t[l] * dot(x, x);
         }
         o
     }
