@@ -170,7 +170,7 @@ impl Sweep<'_> {
             stored: 0.0,
             heat: 0.0,
         };
-        let recs = self.recs;
+        let (recs, geom) = (self.recs, self.input.geom);
         let mut b = Batch::default();
         for k in slots {
             out.own[k - k0] = PairTerms::default();
@@ -178,6 +178,12 @@ impl Sweep<'_> {
             for e in lists.start[k] as usize..lists.start[k + 1] as usize {
                 let l = lists.list[e] as usize;
                 if l <= k {
+                    continue;
+                }
+                // Out of contact by the volume pass and without a spring: no record, and no
+                // need to read the partner.
+                if !geom.is_empty() && geom[e] == 0.0 && xi[e - e0] == Vector3::zeros() {
+                    out.index[e - e0] = NONE;
                     continue;
                 }
                 let rj = &recs[l];
@@ -237,7 +243,13 @@ impl Sweep<'_> {
             *spring = Vector3::zeros();
             let k_t = pair_stiffness(self.friction, props, i, j, 1.0 / rs);
             let heat = 0.5 * k_t * old.norm_squared();
-            return Some((0.0, PairTerms { heat, ..PairTerms::default() }));
+            return Some((
+                0.0,
+                PairTerms {
+                    heat,
+                    ..PairTerms::default()
+                },
+            ));
         }
         if self.friction.pair_mu(props.material[i], props.material[j]) <= 0.0 {
             return None;
@@ -247,7 +259,11 @@ impl Sweep<'_> {
         let k_t = pair_stiffness(self.friction, props, i, j, inv_rs);
         let force = old * -k_t;
         let arm = dx.cross(&force) * inv_rs;
-        let terms = PairTerms { force, arm, heat: 0.0 };
+        let terms = PairTerms {
+            force,
+            arm,
+            heat: 0.0,
+        };
         Some((0.5 * k_t * old.norm_squared(), terms))
     }
 }
@@ -409,7 +425,14 @@ pub(super) fn pair_pass(
     } = work;
     if !*symmetric {
         let records = Records { terms, index };
-        scatter(lists, records, &input.props.radius, out.force, out.torque, u);
+        scatter(
+            lists,
+            records,
+            &input.props.radius,
+            out.force,
+            out.torque,
+            u,
+        );
         return energy;
     }
     let identity = lists.identity && out.force.len() == n;
@@ -437,7 +460,11 @@ pub(super) fn pair_pass(
             u,
             |o, us| {
                 for (m, u) in us.iter_mut().enumerate() {
-                    let q = heat[if identity { o + m } else { slot[o + m] as usize }];
+                    let q = heat[if identity {
+                        o + m
+                    } else {
+                        slot[o + m] as usize
+                    }];
                     if q != 0.0 {
                         *u += q;
                     }

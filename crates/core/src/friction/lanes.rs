@@ -101,8 +101,13 @@ impl Batch {
     pub fn run(&self, h: f64) -> Done {
         let mut o = Done::default();
         let hh = 0.5 * h;
-        let (mut inv_rs, mut k_t, mut limit, mut inv_d2, mut inv_m2) =
-            ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        let (mut inv_rs, mut k_t, mut limit, mut inv_d2, mut inv_m2) = (
+            [0.0; LANES],
+            [0.0; LANES],
+            [0.0; LANES],
+            [0.0; LANES],
+            [0.0; LANES],
+        );
         let mut mid: V = [[0.0; LANES]; 3];
         // k_t and the Coulomb limit (a length), as `pass::pair_stiffness` makes k_t; the
         // middle of the drift.
@@ -117,7 +122,8 @@ impl Batch {
             for a in 0..3 {
                 mid[a][l] = self.dx[a][l] - self.v[a][l] * hh;
             }
-            inv_m2[l] = 1.0 / (mid[0][l] * mid[0][l] + mid[1][l] * mid[1][l] + mid[2][l] * mid[2][l]);
+            inv_m2[l] =
+                1.0 / (mid[0][l] * mid[0][l] + mid[1][l] * mid[1][l] + mid[2][l] * mid[2][l]);
         }
         // The slide h v_t, v_t the relative tangential velocity at the middle of the drift.
         let mut slide: V = [[0.0; LANES]; 3];
@@ -147,7 +153,11 @@ impl Batch {
             len2[l] = dot(old, old);
             let s = dot(dx, old);
             let sd = s * inv_d2[l];
-            let proj = [old[0] - dx[0] * sd, old[1] - dx[1] * sd, old[2] - dx[2] * sd];
+            let proj = [
+                old[0] - dx[0] * sd,
+                old[1] - dx[1] * sd,
+                old[2] - dx[2] * sd,
+            ];
             let c = s * s * inv_d2[l] / if len2[l] > 0.0 { len2[l] } else { 1.0 };
             let proj2 = dot(proj, proj);
             let exact = (len2[l] / if proj2 > 0.0 { proj2 } else { 1.0 }).sqrt();

@@ -1,12 +1,12 @@
 //! The tangential pass: springs, Coulomb return map, tangential forces and torques of every
 //! frictional contact (`docs/MODEL.md` §Friction has the equations).
 
+use super::gather::{pair_pass, Work};
 use super::Friction;
 use crate::contact::Wall;
 use crate::neighbours::NeighbourLists;
 use crate::rotation::{key, Springs, TangentialEnergy};
 use crate::state::Properties;
-use super::gather::{pair_pass, Work};
 use nalgebra::Vector3;
 use rayon::ThreadPool;
 use std::sync::Arc;
@@ -31,6 +31,9 @@ pub struct PassInput<'a> {
     pub walls: &'a [Wall],
     /// The particles' constants.
     pub props: &'a Properties,
+    /// [`crate::model::Model::pair_geometry`] at `position` (0 per entry out of contact), or
+    /// empty: the pair sweep skips the entries out of contact without a spring on it.
+    pub geom: &'a [f64],
     /// The model's thread pool ([`crate::parallel`]): the pair contacts run on it.
     pub pool: &'a Option<Arc<ThreadPool>>,
 }
@@ -166,7 +169,13 @@ fn take(map: &mut crate::rotation::SpringMap, k: u64, remove: bool) -> Vector3<f
 /// k_t of pair (i, j): (4G*/E*) k_n with k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j);
 /// `inv_rs` = 1/(r_i + r_j).
 #[inline]
-pub(super) fn pair_stiffness(friction: &Friction, props: &Properties, i: usize, j: usize, inv_rs: f64) -> f64 {
+pub(super) fn pair_stiffness(
+    friction: &Friction,
+    props: &Properties,
+    i: usize,
+    j: usize,
+    inv_rs: f64,
+) -> f64 {
     let (mi, mj) = (props.material[i], props.material[j]);
     let g0 = 3.0 * inv_rs;
     let k_n = g0

@@ -372,7 +372,11 @@ fn a_frictional_bed_gives_the_same_bits_on_one_and_two_threads() {
     let (t2, s2, e2) = end(2);
     let rot = s1.rotation.as_ref().unwrap();
     assert!(rot.heat > 0.0, "the bed must slide: heat {}", rot.heat);
-    assert!(rot.springs.len() > scene.len(), "springs {}", rot.springs.len());
+    assert!(
+        rot.springs.len() > scene.len(),
+        "springs {}",
+        rot.springs.len()
+    );
     assert_eq!(t1, t2);
     assert!(s1 == s2, "the states differ between one and two threads");
     assert_eq!(e1, e2);

@@ -296,6 +296,18 @@ impl Model {
         self.friction = friction;
     }
 
+    /// The volume pass's pair geometry 3 d/(r_i + r_j)³ per neighbour-list entry (0 for a
+    /// pair out of contact) when it was computed at `pos` for the current lists, else empty.
+    pub fn pair_geometry(&self, pos: &[Vector3<f64>]) -> &[f64] {
+        let fresh = self.slots.geom_for == Some((pos.as_ptr() as usize, pos.len()))
+            && self.slots.geom.len() == self.search.lists().list.len();
+        if fresh {
+            &self.slots.geom
+        } else {
+            &[]
+        }
+    }
+
     /// The tangential law, when the scene has friction or spin.
     pub fn friction(&self) -> Option<&crate::friction::Friction> {
         self.friction.as_ref()

@@ -118,7 +118,14 @@ impl Kdk {
                 t_report,
                 ev,
             )?;
-            tangential(model, st, ev, (h, t_report), q_in_records, &mut self.friction)?;
+            tangential(
+                model,
+                st,
+                ev,
+                (h, t_report),
+                q_in_records,
+                &mut self.friction,
+            )?;
         } else {
             model.isentrope_forces(
                 &st.position,
@@ -172,6 +179,7 @@ fn tangential(
             builds: model.search().builds(),
             walls: model.walls(),
             props: &model.props,
+            geom: model.pair_geometry(&st.position),
             pool: model.pool(),
         };
         let out = PassOutput {
