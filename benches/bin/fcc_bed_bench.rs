@@ -211,11 +211,9 @@ fn main() {
         stepper: StepperKind::Verlet,
         dt: Some(dt),
         t_end: dt * steps as f64,
-        record_every: if contact_frames > 0 {
-            (steps / contact_frames).max(1)
-        } else {
-            u64::MAX
-        },
+        record_every: steps
+            .checked_div(contact_frames)
+            .map_or(u64::MAX, |every| every.max(1)),
         energy_tolerance: None,
         threads: Some(threads),
         ..RunSettings::default()
