@@ -65,8 +65,11 @@ pub struct Work {
     /// Whether every entry has its mirror (a list of candidates is symmetric); if not, the
     /// second sweep runs as a serial scatter.
     symmetric: bool,
-    /// The records of the pairs with a force, packed from the first entry of their chunk.
+    /// The records of the pairs with a force, packed from their chunk's first (a chunk has
+    /// room for a record per entry to a higher slot: `chunk_up`).
     terms: Vec<PairTerms>,
+    /// Per chunk of [`CHUNK`] slots, its entries to a higher slot.
+    chunk_up: Vec<u32>,
     /// Per entry to a higher slot: its record in `terms`, or [`NONE`].
     index: Vec<u32>,
     /// Per slot: the sums over the pairs in which it is the lower slot.
@@ -91,11 +94,16 @@ impl Work {
         self.mirror.resize(list.len(), u32::MAX);
         let (mut up, mut down) = (0usize, 0usize);
         let mut found = true;
+        self.chunk_up.clear();
         for k in 0..n {
+            if k % CHUNK == 0 {
+                self.chunk_up.push(0);
+            }
             for e in start[k] as usize..start[k + 1] as usize {
                 let l = list[e] as usize;
                 if l > k {
                     up += 1;
+                    *self.chunk_up.last_mut().expect("a chunk") += 1;
                     continue;
                 }
                 if l == k || l >= n {
@@ -112,7 +120,7 @@ impl Work {
         }
         self.symmetric = found && up == down;
         self.terms.clear();
-        self.terms.resize(list.len(), PairTerms::default());
+        self.terms.resize(up, PairTerms::default());
         self.index.clear();
         self.index.resize(list.len(), NONE);
         self.own.clear();
@@ -159,13 +167,14 @@ impl Sweep<'_> {
             terms,
             index,
             own,
+            ..
         } = part;
         let (k0, e0) = (slots.start, lists.start[slots.start] as usize);
         let mut out = Out {
             terms,
             index,
             own,
-            e0,
+            t0: part.t0,
             count: 0,
             stored: 0.0,
             heat: 0.0,
@@ -271,6 +280,8 @@ impl Sweep<'_> {
 /// A chunk of slots and its share of the first sweep's arrays.
 struct Part<'s> {
     slots: Range<usize>,
+    /// The chunk's first record in `Work::terms`.
+    t0: usize,
     /// The springs, records and indices of the chunk's entries, and its slots' own sums.
     xi: &'s mut [Vector3<f64>],
     terms: &'s mut [PairTerms],
@@ -283,8 +294,8 @@ struct Out<'s> {
     terms: &'s mut [PairTerms],
     index: &'s mut [u32],
     own: &'s mut [PairTerms],
-    /// The chunk's first entry, and the records written so far.
-    e0: usize,
+    /// The chunk's first record, and the records written so far.
+    t0: usize,
     count: usize,
     stored: f64,
     heat: f64,
@@ -296,7 +307,7 @@ impl Out<'_> {
     #[inline(always)]
     fn put(&mut self, k: usize, e: usize, s: f64, t: PairTerms) {
         self.terms[self.count] = t;
-        self.index[e] = (self.e0 + self.count) as u32;
+        self.index[e] = (self.t0 + self.count) as u32;
         self.count += 1;
         let own = &mut self.own[k];
         own.force += t.force;
@@ -382,21 +393,25 @@ pub(super) fn pair_pass(
     let mut parts = Vec::with_capacity(n.div_ceil(CHUNK));
     let mut xs = &mut springs.pair_xi[..];
     let (mut ts, mut is, mut os) = (&mut work.terms[..], &mut work.index[..], &mut work.own[..]);
-    for k0 in (0..n).step_by(CHUNK) {
+    let mut t0 = 0;
+    for (c, k0) in (0..n).step_by(CHUNK).enumerate() {
         let k1 = (k0 + CHUNK).min(n);
         let len = (start[k1] - start[k0]) as usize;
+        let up = work.chunk_up[c] as usize;
         let (xi, xb) = std::mem::take(&mut xs).split_at_mut(len);
-        let (terms, tb) = std::mem::take(&mut ts).split_at_mut(len);
+        let (terms, tb) = std::mem::take(&mut ts).split_at_mut(up);
         let (index, ib) = std::mem::take(&mut is).split_at_mut(len);
         let (own, ob) = std::mem::take(&mut os).split_at_mut(k1 - k0);
         parts.push(Part {
             slots: k0..k1,
+            t0,
             xi,
             terms,
             index,
             own,
         });
         (xs, ts, is, os) = (xb, tb, ib, ob);
+        t0 += up;
     }
     let sums: Vec<(f64, f64)> = on_pool(input.pool, par, || {
         use rayon::prelude::*;
