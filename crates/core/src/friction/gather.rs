@@ -389,30 +389,14 @@ pub(super) fn pair_pass(
         advance,
     };
     // First sweep, over fixed chunks of slots with their entries.
-    let start = &lists.start;
-    let mut parts = Vec::with_capacity(n.div_ceil(CHUNK));
-    let mut xs = &mut springs.pair_xi[..];
-    let (mut ts, mut is, mut os) = (&mut work.terms[..], &mut work.index[..], &mut work.own[..]);
-    let mut t0 = 0;
-    for (c, k0) in (0..n).step_by(CHUNK).enumerate() {
-        let k1 = (k0 + CHUNK).min(n);
-        let len = (start[k1] - start[k0]) as usize;
-        let up = work.chunk_up[c] as usize;
-        let (xi, xb) = std::mem::take(&mut xs).split_at_mut(len);
-        let (terms, tb) = std::mem::take(&mut ts).split_at_mut(up);
-        let (index, ib) = std::mem::take(&mut is).split_at_mut(len);
-        let (own, ob) = std::mem::take(&mut os).split_at_mut(k1 - k0);
-        parts.push(Part {
-            slots: k0..k1,
-            t0,
-            xi,
-            terms,
-            index,
-            own,
-        });
-        (xs, ts, is, os) = (xb, tb, ib, ob);
-        t0 += up;
-    }
+    let parts = split(
+        &lists.start,
+        &mut springs.pair_xi,
+        &mut work.terms,
+        &mut work.index,
+        &mut work.own,
+        &work.chunk_up,
+    );
     let sums: Vec<(f64, f64)> = on_pool(input.pool, par, || {
         use rayon::prelude::*;
         if par {
@@ -506,6 +490,41 @@ impl Records<'_> {
         let r = self.index[e];
         (r != NONE).then(|| &self.terms[r as usize])
     }
+}
+
+/// The first sweep's chunks of [`CHUNK`] slots, each with its share of the springs `xs`,
+/// the records `ts` (`chunk_up` of them a chunk), the indices `is` and the own sums `os`.
+fn split<'s>(
+    start: &[u32],
+    mut xs: &'s mut [Vector3<f64>],
+    mut ts: &'s mut [PairTerms],
+    mut is: &'s mut [u32],
+    mut os: &'s mut [PairTerms],
+    chunk_up: &[u32],
+) -> Vec<Part<'s>> {
+    let n = os.len();
+    let mut parts = Vec::with_capacity(n.div_ceil(CHUNK));
+    let mut t0 = 0;
+    for (c, k0) in (0..n).step_by(CHUNK).enumerate() {
+        let k1 = (k0 + CHUNK).min(n);
+        let len = (start[k1] - start[k0]) as usize;
+        let up = chunk_up[c] as usize;
+        let (xi, xb) = std::mem::take(&mut xs).split_at_mut(len);
+        let (terms, tb) = std::mem::take(&mut ts).split_at_mut(up);
+        let (index, ib) = std::mem::take(&mut is).split_at_mut(len);
+        let (own, ob) = std::mem::take(&mut os).split_at_mut(k1 - k0);
+        parts.push(Part {
+            slots: k0..k1,
+            t0,
+            xi,
+            terms,
+            index,
+            own,
+        });
+        (xs, ts, is, os) = (xb, tb, ib, ob);
+        t0 += up;
+    }
+    parts
 }
 
 /// What the second sweep reads.
