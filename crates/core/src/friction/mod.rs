@@ -34,6 +34,8 @@
 //! initial spin ([`Friction::of_scene`] returns `None` otherwise): a frictionless scene runs
 //! the engine's normal path, bit for bit.
 
+mod gather;
+mod lanes;
 mod pass;
 // RK4 with friction: the tangential law in rate form.
 pub mod rate;
@@ -186,6 +188,7 @@ impl Friction {
     }
 }
 
+pub use gather::Work;
 pub use pass::{tangential_pass, wall_tangential_power, PassInput, PassOutput};
 
 #[cfg(test)]

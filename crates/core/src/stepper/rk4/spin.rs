@@ -50,6 +50,9 @@ fn input<'a>(
         builds: model.search().builds(),
         walls: model.walls(),
         props: &model.props,
+        // The rate form visits every list entry itself; it needs no contact geometry.
+        geom: &[],
+        pool: model.pool(),
     }
 }
 
