@@ -22,6 +22,8 @@ pub struct State {
     /// Work done on the particles by the moving walls since t = 0 [J] (0 with fixed walls):
     /// the energy budget is E − W_wall = E0.
     pub wall_work: f64,
+    /// Each piston's displacement and velocity, in wall order (empty without pistons).
+    pub pistons: Vec<crate::scene::PistonState>,
 }
 
 impl Clone for State {
@@ -32,6 +34,7 @@ impl Clone for State {
             internal_energy: self.internal_energy.clone(),
             rotation: self.rotation.clone(),
             wall_work: self.wall_work,
+            pistons: self.pistons.clone(),
         }
     }
 
@@ -43,6 +46,7 @@ impl Clone for State {
         self.internal_energy.clone_from(&src.internal_energy);
         self.rotation.clone_from(&src.rotation);
         self.wall_work = src.wall_work;
+        self.pistons.clone_from(&src.pistons);
     }
 }
 
@@ -68,6 +72,8 @@ pub struct Properties {
     /// The scene's uniform gravity g [m/s²] (issue 21), `None` without: the kicks add m g,
     /// and the energy has the potential −Σ m g·c.
     pub gravity: Option<Vector3<f64>>,
+    /// The pistons' masses M [kg] in wall order (issue 21; empty without pistons).
+    pub piston_mass: Vec<f64>,
 }
 
 impl Properties {
@@ -93,6 +99,7 @@ impl Properties {
                 .collect(),
             material_eos: mats.iter().map(|m| m.eos()).collect(),
             gravity: scene.gravity(),
+            piston_mass: scene.pistons().iter().map(|(_, p)| p.mass).collect(),
         }
     }
 
@@ -158,6 +165,7 @@ impl State {
             internal_energy: vec![0.0; scene.len()],
             rotation: None,
             wall_work: 0.0,
+            pistons: vec![Default::default(); scene.pistons().len()],
         }
     }
 
@@ -169,6 +177,7 @@ impl State {
             internal_energy: vec![0.0; n],
             rotation: None,
             wall_work: 0.0,
+            pistons: Vec::new(),
         }
     }
 

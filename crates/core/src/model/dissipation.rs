@@ -65,7 +65,8 @@ impl Model {
     /// force of the viscous pressures alone, and the kinetic energy this removes handed to the
     /// particles as heat in proportion to their dissipation rates -q V'. Kinetic plus internal
     /// energy is conserved to round-off by construction. `ev` must hold volumes, pressures and
-    /// contacts at `pos`; `scratch` is a work buffer. Returns whether anything dissipated.
+    /// contacts at `pos`; `scratch` is a work buffer. Returns whether anything dissipated, and
+    /// the pistons' change of kinetic energy (each piston is kicked by the viscous reaction).
     pub fn dissipate(
         &mut self,
         pos: &[Vector3<f64>],
@@ -74,10 +75,11 @@ impl Model {
         h: f64,
         ev: &mut Eval,
         scratch: &mut Eval,
-    ) -> bool {
+        pistons: &mut [crate::scene::PistonState],
+    ) -> (bool, f64) {
         if !self.dissipative() || ev.particles_in_contact == 0 {
             ev.viscous.fill(0.0);
-            return false;
+            return (false, 0.0);
         }
         scratch.volume.clone_from(&ev.volume);
         scratch.pressure.clone_from(&ev.pressure);
@@ -89,9 +91,35 @@ impl Model {
         let rates = std::mem::take(&mut scratch.volume_rate);
         scratch.pressure.clone_from(&scratch.viscous);
         self.forces(pos, mom, false, scratch);
-        let done = apply_dissipation(&self.props, mom, u, h, &scratch.force, &ev.viscous, &rates);
+        // Pistons (issue 21): the viscous reaction kicks each piston too, and its change of
+        // kinetic energy is part of the heat, so that K + U + Σ ½ M u² is conserved.
+        let mut piston_dke = 0.0;
+        let mut kicked = Vec::new();
+        if !pistons.is_empty() {
+            let mut r = Vec::new();
+            self.piston_viscous(pos, &ev.viscous, &mut r);
+            for ((s, r), m) in pistons.iter().zip(&r).zip(self.piston_masses()) {
+                let u = s.velocity + r * (h / m);
+                piston_dke += 0.5 * m * (u.norm_squared() - s.velocity.norm_squared());
+                kicked.push(u);
+            }
+        }
+        let done = apply_dissipation_with(
+            &self.props,
+            mom,
+            u,
+            h,
+            (&scratch.force, &ev.viscous, &rates),
+            piston_dke,
+        );
         scratch.volume_rate = rates;
-        done
+        if done && !pistons.is_empty() {
+            for (s, u) in pistons.iter_mut().zip(kicked) {
+                s.velocity = u;
+            }
+            return (true, piston_dke);
+        }
+        (done, 0.0)
     }
 }
 
@@ -107,11 +135,24 @@ pub(crate) fn apply_dissipation(
     q: &[f64],
     rate: &[f64],
 ) -> bool {
+    apply_dissipation_with(props, mom, u, h, (f_q, q, rate), 0.0)
+}
+
+/// [`apply_dissipation`] with `extra_dke`, a change of kinetic energy outside the particles
+/// (the pistons') that the heat pays for as well.
+fn apply_dissipation_with(
+    props: &Properties,
+    mom: &mut [Vector3<f64>],
+    u: &mut [f64],
+    h: f64,
+    (f_q, q, rate): (&[Vector3<f64>], &[f64], &[f64]),
+    extra_dke: f64,
+) -> bool {
     let w_sum: f64 = q.iter().zip(rate).map(|(q, r)| (-q * r).max(0.0)).sum();
     if w_sum <= 0.0 {
         return false;
     }
-    let mut dke = 0.0;
+    let mut dke = extra_dke;
     for i in 0..mom.len() {
         if f_q[i] != Vector3::zeros() {
             let p_new = mom[i] + f_q[i] * h;

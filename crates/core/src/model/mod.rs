@@ -113,6 +113,8 @@ pub struct Model {
     wall_points0: Vec<Vector3<f64>>,
     /// Work buffer of [`Model::wall_power`].
     wall_reaction: Vec<Vector3<f64>>,
+    /// The pistons (wall index, piston), in wall order.
+    pistons: Vec<(usize, crate::scene::Piston)>,
 }
 
 impl Model {
@@ -154,6 +156,10 @@ impl Model {
             wall_motion: scene.wall_motion.clone(),
             wall_points0: scene.walls().iter().map(|w| w.point).collect(),
             wall_reaction: Vec::new(),
+            pistons: crate::scene::pistons_of(&scene.wall_motion)
+                .into_iter()
+                .map(|(w, p)| (w, p.clone()))
+                .collect(),
         }
     }
 

@@ -224,17 +224,18 @@ impl super::Model {
     /// every wall is fixed.
     pub fn move_walls(&mut self, t: f64) {
         for (w, m) in self.wall_motion.iter().enumerate() {
-            if let Some(m) = m {
+            if let Some(m) = m.as_ref().filter(|m| m.piston().is_none()) {
                 self.walls[w].point = self.wall_points0[w] + m.displacement(t);
                 self.walls[w].velocity = m.velocity(t);
             }
         }
     }
 
-    /// The power the walls put into the particles, Σ_w F_w·v_w with F_w = −R_w the walls'
-    /// push ([`wall_reactions`]), at positions `pos` and the pressures in `ev` (plus its
-    /// viscous ones with `viscous`), the walls where [`Model::move_walls`] put them. 0 when
-    /// every wall is fixed.
+    /// The power the prescribed walls put into the particles, Σ_w F_w·v_w with F_w = −R_w
+    /// the walls' push ([`wall_reactions`]), at positions `pos` and the pressures in `ev`
+    /// (plus its viscous ones with `viscous`), the walls where [`Model::move_walls`] put
+    /// them. 0 when every wall is fixed. The reactions stay for [`Model::piston_forces`];
+    /// the pistons' own power is not in the sum.
     pub fn wall_power(&mut self, pos: &[Vector3<f64>], ev: &super::Eval, viscous: bool) -> f64 {
         if !self.has_moving_walls() {
             return 0.0;
@@ -242,13 +243,76 @@ impl super::Model {
         let mut r = std::mem::take(&mut self.wall_reaction);
         let visc = (viscous && self.dissipative()).then_some(&ev.viscous[..]);
         wall_reactions(&self.walls, pos, &self.props, &ev.pressure, visc, &mut r);
+        let piston = |w: usize| self.pistons.iter().any(|&(k, _)| k == w);
         let p = self
             .walls
             .iter()
             .zip(&r)
-            .map(|(w, f)| -f.dot(&w.velocity))
+            .enumerate()
+            .map(|(k, (w, f))| if piston(k) { 0.0 } else { -f.dot(&w.velocity) })
             .sum();
         self.wall_reaction = r;
         p
+    }
+}
+
+// Pistons (issue 21).
+impl super::Model {
+    /// Whether any wall is a piston.
+    #[inline]
+    pub fn has_pistons(&self) -> bool {
+        !self.pistons.is_empty()
+    }
+
+    /// The pistons' masses [kg], in wall order.
+    pub fn piston_masses(&self) -> impl Iterator<Item = f64> + '_ {
+        self.pistons.iter().map(|(_, p)| p.mass)
+    }
+
+    /// Puts each piston wall where `pistons` says: its point displaced from the scene's, its
+    /// velocity the piston's.
+    pub fn place_pistons(&mut self, pistons: &[crate::scene::PistonState]) {
+        for (&(w, _), s) in self.pistons.iter().zip(pistons) {
+            self.walls[w].point = self.wall_points0[w] + s.displacement;
+            self.walls[w].velocity = s.velocity;
+        }
+    }
+
+    /// The force on each piston at time `t` with the reactions of the last
+    /// [`Model::wall_power`], F(t) + M g + R, into `out`; returns the power the pistons put
+    /// into the particles, Σ −R·u at the pistons' placed velocities.
+    pub fn piston_forces(&self, t: f64, out: &mut Vec<Vector3<f64>>) -> f64 {
+        out.clear();
+        let g = self.props.gravity.unwrap_or_else(Vector3::zeros);
+        let mut power = 0.0;
+        for (w, p) in &self.pistons {
+            let r = self.wall_reaction[*w];
+            out.push(p.force(t) + g * p.mass + r);
+            power -= r.dot(&self.walls[*w].velocity);
+        }
+        power
+    }
+
+    /// ∫ (F + M g) dt over [t0, t1] for each piston, into `out`.
+    pub fn piston_impulses(&self, t0: f64, t1: f64, out: &mut Vec<Vector3<f64>>) {
+        out.clear();
+        let g = self.props.gravity.unwrap_or_else(Vector3::zeros);
+        for (_, p) in &self.pistons {
+            out.push((p.impulse(t1) - p.impulse(t0)) + g * (p.mass * (t1 - t0)));
+        }
+    }
+
+    /// The viscous reactions on each piston at positions `pos` with the viscous pressures
+    /// `q`, into `out` (for the dissipative sub-flow).
+    pub(super) fn piston_viscous(
+        &self,
+        pos: &[Vector3<f64>],
+        q: &[f64],
+        out: &mut Vec<Vector3<f64>>,
+    ) {
+        let mut r = Vec::new();
+        wall_reactions(&self.walls, pos, &self.props, q, None, &mut r);
+        out.clear();
+        out.extend(self.pistons.iter().map(|&(w, _)| r[w]));
     }
 }

@@ -43,6 +43,9 @@ pub(crate) struct Tracker {
     /// The sweep's constants when every particle has the same ones (one material, radius and
     /// initial temperature): then it reads them once rather than five arrays per particle.
     uniform: Option<UniformConstants>,
+    /// The largest kinetic energy of the pistons so far (issue 21), a scale of the energy
+    /// error with pistons.
+    piston_scale: f64,
 }
 
 /// The errors' origin: E − E0 is (E − `energy`) + `energy_offset`, and Σp − Σp0 likewise.
@@ -214,6 +217,7 @@ impl Tracker {
             },
             inv_heat,
             uniform,
+            piston_scale: 0.0,
         }
     }
 
@@ -250,8 +254,10 @@ impl Tracker {
         let b = &self.base;
         let de = ((total - wall_work) - b.energy) + b.energy_offset;
         // The walls' work is a scale too: a piston compressing a bed at rest has E_ref = 0.
-        // With fixed walls (W = 0) this is E_ref itself.
-        let e_ref = self.e_ref.max(wall_work.abs());
+        // With fixed walls (W = 0) this is E_ref itself. So is the largest kinetic energy
+        // of the pistons so far (0 without): W = W_F − Δ(½ M u²) is a difference of two
+        // that grow while a piston falls freely, and both return to 0 when it bounces back.
+        let e_ref = self.e_ref.max(wall_work.abs()).max(self.piston_scale);
         if e_ref != 0.0 {
             (de / e_ref).abs()
         } else {
@@ -371,7 +377,10 @@ impl Tracker {
             potential,
             wall_work: st.wall_work,
             total,
-            relative_error: self.energy_error(total, st.wall_work),
+            relative_error: {
+                self.note_pistons(st, props);
+                self.energy_error(total, st.wall_work)
+            },
         };
         self.note_errors(e, p_sum, t, props);
         Ok((e, too_long))
@@ -427,9 +436,28 @@ impl Tracker {
         }
         let mut e = energy(st, props);
         self.note_spin(st);
+        self.note_pistons(st, props);
         e.relative_error = self.energy_error(e.total, e.wall_work);
         self.note_errors(e, total_momentum(&st.momentum), t, props);
         e
+    }
+}
+
+// Pistons (issue 21).
+impl Tracker {
+    /// Raises the largest kinetic energy of the pistons, Σ ½ M u², to `st`'s (a no-op
+    /// without pistons).
+    fn note_pistons(&mut self, st: &State, props: &Properties) {
+        if st.pistons.is_empty() {
+            return;
+        }
+        let k: f64 = st
+            .pistons
+            .iter()
+            .zip(&props.piston_mass)
+            .map(|(s, m)| 0.5 * m * s.velocity.norm_squared())
+            .sum();
+        self.piston_scale = self.piston_scale.max(k);
     }
 }
 
@@ -560,6 +588,7 @@ impl Tracker {
             ("energy.relative_error", e.relative_error),
             ("energy.potential", e.potential),
             ("energy.wall_work", e.wall_work),
+            ("piston_scale", self.piston_scale),
         ]
     }
 
@@ -610,6 +639,9 @@ impl Tracker {
             potential: get("energy.potential")?,
             wall_work: get("energy.wall_work")?,
         };
+        if !st.pistons.is_empty() {
+            t.piston_scale = get("piston_scale")?;
+        }
         Ok(t)
     }
 }

@@ -75,6 +75,7 @@ impl Relabelling {
                 r
             }),
             wall_work: st.wall_work,
+            pistons: st.pistons.clone(),
         };
         let eval = Eval {
             volume: back(&ev.volume, original),

@@ -112,6 +112,57 @@ pub(super) struct WallEntry {
     /// A piecewise-linear velocity history [[t, vx, vy, vz], ...].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) velocity_history: Option<Vec<[f64; 4]>>,
+    // Pistons (issue 21).
+    /// A piston's mass [kg] (with it the wall is a piston).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) mass: Option<f64>,
+    /// A piston's constant external force [N] (0 by default).
+    #[serde(
+        default,
+        deserialize_with = "opt_vec3",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub(super) force: Option<[f64; 3]>,
+    /// A piston's piecewise-linear force history [[t, Fx, Fy, Fz], ...].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) force_history: Option<Vec<[f64; 4]>>,
+}
+
+impl WallEntry {
+    /// Makes wall `k` of `s` a piston when the entry has a mass, force or force history.
+    fn piston(&self, s: &mut Scene, k: usize) -> Result<()> {
+        let given = |x: bool, name: &'static str| if x { Some(name) } else { None };
+        let Some(mass) = self.mass else {
+            if let Some(name) = given(self.force.is_some(), "force")
+                .or(given(self.force_history.is_some(), "force_history"))
+            {
+                return Err(Error::invalid(
+                    format!("walls[{k}].mass"),
+                    "missing",
+                    format!("a wall with a {name} is a piston and needs a mass [kg]"),
+                ));
+            }
+            return Ok(());
+        };
+        if let Some(name) = given(self.velocity.is_some(), "velocity")
+            .or(given(self.velocity_history.is_some(), "velocity_history"))
+        {
+            return Err(Error::invalid(
+                format!("walls[{k}].{name}"),
+                "with a mass",
+                "a piston moves under its force: give a velocity or a mass and force, not both",
+            ));
+        }
+        match (self.force, &self.force_history) {
+            (Some(_), Some(_)) => Err(Error::invalid(
+                format!("walls[{k}].force"),
+                "both",
+                "give force or force_history, not both",
+            )),
+            (f, None) => s.set_wall_piston(k, mass, f.unwrap_or([0.0; 3])),
+            (None, Some(h)) => s.set_wall_piston_history(k, mass, h),
+        }
+    }
 }
 
 /// The periodic axes of a scene file, each `[lo, hi]`.
@@ -211,7 +262,7 @@ impl SceneFile {
             if w.friction != 0.0 {
                 s.set_wall_friction(k, w.friction)?;
             }
-            match (w.velocity, w.velocity_history) {
+            match (w.velocity, &w.velocity_history) {
                 (Some(_), Some(_)) => {
                     return Err(Error::invalid(
                         format!("walls[{k}].velocity"),
@@ -220,9 +271,10 @@ impl SceneFile {
                     ))
                 }
                 (Some(v), None) => s.set_wall_velocity(k, v)?,
-                (None, Some(h)) => s.set_wall_velocity_history(k, &h)?,
+                (None, Some(h)) => s.set_wall_velocity_history(k, h)?,
                 (None, None) => {}
             }
+            w.piston(&mut s, k)?;
         }
         if let Some(g) = self.scene.gravity {
             s.set_gravity(g)?;

@@ -18,7 +18,8 @@ mod file;
 mod friction;
 mod motion;
 
-pub use motion::WallMotion;
+pub(crate) use motion::pistons_of;
+pub use motion::{Piston, PistonState, WallMotion};
 
 /// A fully validated scene. Particle data are held as structure-of-arrays.
 #[derive(Debug, Clone, PartialEq)]
@@ -384,9 +385,19 @@ impl Scene {
                 .enumerate()
                 .map(|(k, w)| {
                     let (velocity, velocity_history) = match self.wall_motion(k) {
-                        None => (None, None),
+                        None | Some(WallMotion::Piston(_)) => (None, None),
                         Some(WallMotion::Velocity(v)) => (Some((*v).into()), None),
                         Some(m) => (None, Some(m.knots())),
+                    };
+                    // Pistons (issue 21).
+                    let piston = self.wall_motion(k).and_then(|m| m.piston());
+                    let (force, force_history) = match piston {
+                        None => (None, None),
+                        Some(p) if p.constant_force() => {
+                            let f = p.force_knots()[0];
+                            (Some([f[1], f[2], f[3]]), None)
+                        }
+                        Some(p) => (None, Some(p.force_knots())),
                     };
                     WallEntry {
                         point: w.point.into(),
@@ -394,6 +405,9 @@ impl Scene {
                         friction: self.wall_friction(k),
                         velocity,
                         velocity_history,
+                        mass: piston.map(|p| p.mass),
+                        force,
+                        force_history,
                     }
                 })
                 .collect(),

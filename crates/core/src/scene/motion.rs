@@ -19,6 +19,52 @@ pub enum WallMotion {
         /// The displacement at each knot from t = 0 [m].
         offset: Vec<Vector3<f64>>,
     },
+    /// A piston (issue 21): a wall of mass M under an external force, whose velocity follows
+    /// M du/dt = F(t) + M g + R, R the particles' reaction. Its displacement and velocity are
+    /// state ([`crate::state::State::pistons`]); `velocity` and `displacement` below are 0.
+    Piston(Piston),
+}
+
+/// A piston wall: its mass and the external force on it (`docs/MODEL.md` §Pistons).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Piston {
+    /// Mass M [kg].
+    pub mass: f64,
+    /// The external force F(t) [N], a constant or a piecewise-linear history (the same
+    /// piecewise-linear machinery as a velocity history: its "velocity" is the force and its
+    /// "displacement" the impulse ∫F dt).
+    force: Box<WallMotion>,
+}
+
+impl Piston {
+    /// The external force at time `t` [N] (without gravity).
+    pub fn force(&self, t: f64) -> Vector3<f64> {
+        self.force.velocity(t)
+    }
+
+    /// The impulse ∫₀ᵗ F dt of the external force [N s] (without gravity).
+    pub fn impulse(&self, t: f64) -> Vector3<f64> {
+        self.force.displacement(t)
+    }
+
+    /// The force's knots [t, Fx, Fy, Fz] (a constant force: one knot at t = 0).
+    pub fn force_knots(&self) -> Vec<[f64; 4]> {
+        self.force.knots()
+    }
+
+    /// Whether the force is a constant one.
+    pub fn constant_force(&self) -> bool {
+        matches!(*self.force, WallMotion::Velocity(_))
+    }
+}
+
+/// A piston's state: its displacement from the wall's point at t = 0 and its velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PistonState {
+    /// Displacement x [m].
+    pub displacement: Vector3<f64>,
+    /// Velocity u [m/s].
+    pub velocity: Vector3<f64>,
 }
 
 impl WallMotion {
@@ -47,10 +93,11 @@ impl WallMotion {
         m
     }
 
-    /// The wall's velocity at time `t` [m/s].
+    /// The wall's velocity at time `t` [m/s] (0 for a piston: its velocity is state).
     pub fn velocity(&self, t: f64) -> Vector3<f64> {
         match self {
             WallMotion::Velocity(v) => *v,
+            WallMotion::Piston(_) => Vector3::zeros(),
             WallMotion::History { knots, .. } => {
                 let k = knots.partition_point(|&(tk, _)| tk <= t);
                 if k == 0 {
@@ -65,10 +112,12 @@ impl WallMotion {
         }
     }
 
-    /// The wall's displacement from its position at t = 0, at time `t` [m].
+    /// The wall's displacement from its position at t = 0, at time `t` [m] (0 for a
+    /// piston: its displacement is state).
     pub fn displacement(&self, t: f64) -> Vector3<f64> {
         match self {
             WallMotion::Velocity(v) => v * t,
+            WallMotion::Piston(_) => Vector3::zeros(),
             WallMotion::History { knots, offset } => {
                 let k = knots.partition_point(|&(tk, _)| tk <= t);
                 if k == 0 {
@@ -90,6 +139,15 @@ impl WallMotion {
             WallMotion::History { knots, .. } => {
                 knots.iter().map(|(t, v)| [*t, v.x, v.y, v.z]).collect()
             }
+            WallMotion::Piston(p) => p.force_knots(),
+        }
+    }
+
+    /// The piston of a piston wall.
+    pub fn piston(&self) -> Option<&Piston> {
+        match self {
+            WallMotion::Piston(p) => Some(p),
+            _ => None,
         }
     }
 }
@@ -152,7 +210,68 @@ impl Scene {
     /// (times strictly increasing, at least one knot).
     pub fn set_wall_velocity_history(&mut self, w: usize, knots: &[[f64; 4]]) -> Result<()> {
         self.check_wall(w)?;
-        let field = format!("walls[{w}].velocity_history");
+        let m = validated_history(&format!("walls[{w}].velocity_history"), knots)?;
+        self.set_motion(w, Some(m));
+        Ok(())
+    }
+
+    // Pistons (issue 21).
+    /// Makes wall `w` a piston of mass `mass` [kg] under the constant external force `force`
+    /// [N] (and the scene's gravity, M g), starting at rest where the wall is.
+    pub fn set_wall_piston(&mut self, w: usize, mass: f64, force: [f64; 3]) -> Result<()> {
+        self.check_wall(w)?;
+        require_finite_vec(&format!("walls[{w}].force"), force)?;
+        let force = WallMotion::Velocity(Vector3::from(force));
+        self.set_piston(w, mass, force)
+    }
+
+    /// Makes wall `w` a piston of mass `mass` [kg] under the piecewise-linear external force
+    /// history `knots` = [t, Fx, Fy, Fz] (times strictly increasing, at least one knot).
+    pub fn set_wall_piston_history(
+        &mut self,
+        w: usize,
+        mass: f64,
+        knots: &[[f64; 4]],
+    ) -> Result<()> {
+        self.check_wall(w)?;
+        let force = validated_history(&format!("walls[{w}].force_history"), knots)?;
+        self.set_piston(w, mass, force)
+    }
+
+    fn set_piston(&mut self, w: usize, mass: f64, force: WallMotion) -> Result<()> {
+        if !(mass.is_finite() && mass > 0.0) {
+            return Err(Error::invalid(
+                format!("walls[{w}].mass"),
+                mass,
+                "a piston's mass must be finite and > 0 [kg]",
+            ));
+        }
+        let piston = Piston {
+            mass,
+            force: Box::new(force),
+        };
+        self.set_motion(w, Some(WallMotion::Piston(piston)));
+        Ok(())
+    }
+
+    /// The walls that are pistons, in wall order, with their pistons.
+    pub fn pistons(&self) -> Vec<(usize, &Piston)> {
+        pistons_of(&self.wall_motion)
+    }
+}
+
+/// The pistons among the walls' motions `m`, in wall order, with their wall index.
+pub(crate) fn pistons_of(m: &[Option<WallMotion>]) -> Vec<(usize, &Piston)> {
+    m.iter()
+        .enumerate()
+        .filter_map(|(w, m)| Some((w, m.as_ref()?.piston()?)))
+        .collect()
+}
+
+/// A piecewise-linear history from rows [t, x, y, z], validated: at least one row, finite,
+/// times strictly increasing; errors name `field`.
+fn validated_history(field: &str, knots: &[[f64; 4]]) -> Result<WallMotion> {
+    {
         if knots.is_empty() {
             return Err(Error::invalid(
                 field,
@@ -179,10 +298,11 @@ impl Scene {
             .iter()
             .map(|r| (r[0], Vector3::new(r[1], r[2], r[3])))
             .collect();
-        self.set_motion(w, Some(WallMotion::history(knots)));
-        Ok(())
+        Ok(WallMotion::history(knots))
     }
+}
 
+impl Scene {
     /// The motion of wall `w`, `None` for a fixed wall.
     pub fn wall_motion(&self, w: usize) -> Option<&WallMotion> {
         self.wall_motion.get(w).and_then(|m| m.as_ref())

@@ -16,6 +16,66 @@ pub struct Rk4 {
     acc_x: Vec<Vector3<f64>>,
     acc_p: Vec<Vector3<f64>>,
     acc_u: Vec<f64>,
+    /// Pistons (issue 21): their state at the step's start, the stage's, the weighted sums
+    /// of (u', x') and the stage's forces.
+    pistons: PistonStages,
+}
+
+/// The RK4 stages of the pistons (issue 21): each piston's (x, u) is two more components of
+/// the state, x' = u and u' = (F(t) + M g + R)/M.
+#[derive(Default)]
+struct PistonStages {
+    base: Vec<crate::scene::PistonState>,
+    stage: Vec<crate::scene::PistonState>,
+    acc: Vec<crate::scene::PistonState>,
+    force: Vec<Vector3<f64>>,
+}
+
+impl PistonStages {
+    /// Starts a step from `st`'s pistons.
+    fn start(&mut self, pistons: &[crate::scene::PistonState]) {
+        self.base.clear();
+        self.base.extend_from_slice(pistons);
+        self.stage.clear();
+        self.acc.clear();
+        self.acc.resize(pistons.len(), Default::default());
+    }
+
+    /// The stage's derivative from the forces of the last `Model::wall_power` at time `t` and
+    /// the stage's velocities (the walls placed there), weighted by `w` into the sums; then
+    /// the next stage, base + h k, placed. Returns the pistons' power into the particles.
+    fn stage(&mut self, model: &mut Model, t: f64, (h, w): (f64, f64)) -> f64 {
+        let power = model.piston_forces(t, &mut self.force);
+        let pistons = &self.base;
+        let current = if self.stage.is_empty() {
+            pistons
+        } else {
+            &self.stage
+        };
+        let mut next = Vec::with_capacity(pistons.len());
+        for (k, m) in model.piston_masses().enumerate() {
+            let (du, dx) = (self.force[k] / m, current[k].velocity);
+            self.acc[k].velocity += du * w;
+            self.acc[k].displacement += dx * w;
+            next.push(crate::scene::PistonState {
+                displacement: pistons[k].displacement + dx * h,
+                velocity: pistons[k].velocity + du * h,
+            });
+        }
+        self.stage = next;
+        model.place_pistons(&self.stage);
+        power
+    }
+
+    /// The step's end: base + dt/6 Σ w k, into `out`, placed.
+    fn finish(&mut self, model: &mut Model, dt: f64, out: &mut [crate::scene::PistonState]) {
+        for ((o, b), a) in out.iter_mut().zip(&self.base).zip(&self.acc) {
+            o.displacement = b.displacement + a.displacement * (dt / 6.0);
+            o.velocity = b.velocity + a.velocity * (dt / 6.0);
+        }
+        self.stage.clear();
+        model.place_pistons(out);
+    }
 }
 
 impl Rk4 {
@@ -60,6 +120,7 @@ impl Stepper for Rk4 {
             acc_x: vec![Vector3::zeros(); n],
             acc_p: vec![Vector3::zeros(); n],
             acc_u: vec![0.0; n],
+            pistons: PistonStages::default(),
         }
     }
 
@@ -79,14 +140,20 @@ impl Stepper for Rk4 {
         // Moving walls (issue 21): the walls are put where they are at each stage's time,
         // and their work W' = Σ F_w·v_w is integrated with the same weights.
         let moving = model.has_moving_walls();
+        let pistons = model.has_pistons();
         let mut power = [0.0; 4];
         if moving {
             power[0] = model.wall_power(&st.position, ev, true);
             model.move_walls(t + dt);
         }
+        if pistons {
+            self.pistons.start(&st.pistons);
+            power[0] += self.pistons.stage(model, t, (0.5 * dt, 1.0));
+        }
         let inv_m = &model.props.inv_mass;
-        // Skip what the scene doesn't need: contact-free at both ends means a straight drift.
-        if ev.particles_in_contact == 0 {
+        // Skip what the scene doesn't need: contact-free at both ends means a straight drift
+        // (not with pistons, whose flight follows their force).
+        if ev.particles_in_contact == 0 && !pistons {
             // Under gravity the flight is a parabola: c + v dt + g dt²/2, p + m g dt.
             let gravity = model.props.gravity;
             for i in 0..n {
@@ -118,6 +185,7 @@ impl Stepper for Rk4 {
             acc_x,
             acc_p,
             acc_u,
+            pistons: piston_stages,
         } = self;
         acc_x.fill(Vector3::zeros());
         acc_p.fill(Vector3::zeros());
@@ -137,6 +205,9 @@ impl Stepper for Rk4 {
         )?;
         if moving {
             power[1] = model.wall_power(&a.position, ev_stage, true);
+        }
+        if pistons {
+            power[1] += piston_stages.stage(model, t + 0.5 * dt, (0.5 * dt, 2.0));
         }
         Self::stage_from(
             model,
@@ -162,6 +233,9 @@ impl Stepper for Rk4 {
             power[2] = model.wall_power(&b.position, ev_stage, true);
             model.move_walls(t + dt);
         }
+        if pistons {
+            power[2] += piston_stages.stage(model, t + 0.5 * dt, (dt, 2.0));
+        }
         Self::stage_from(model, st, b, ev_stage, dt, 2.0, a, acc_x, acc_p, acc_u);
         model.evaluate(
             &a.position,
@@ -173,6 +247,10 @@ impl Stepper for Rk4 {
         )?;
         if moving {
             power[3] = model.wall_power(&a.position, ev_stage, true);
+            if pistons {
+                power[3] += piston_stages.stage(model, t + dt, (0.0, 1.0));
+                piston_stages.finish(model, dt, &mut st.pistons);
+            }
             st.wall_work += (power[0] + 2.0 * (power[1] + power[2]) + power[3]) * (dt / 6.0);
         }
         let inv_m = &model.props.inv_mass;

@@ -30,6 +30,8 @@ struct Kdk {
     /// The cold curve at each particle's last volume, for the next drift.
     cold: IsentropeCache,
     scratch: Eval,
+    /// The pistons' forces or impulses (issue 21).
+    piston_buf: Vec<nalgebra::Vector3<f64>>,
 }
 
 impl Kdk {
@@ -38,6 +40,7 @@ impl Kdk {
             v_old: model.props.rest_volume.clone(),
             cold: IsentropeCache::default(),
             scratch: Eval::new(&model.props),
+            piston_buf: Vec::new(),
         }
     }
 
@@ -57,14 +60,22 @@ impl Kdk {
         t: f64,
         h: f64,
     ) -> Result<()> {
-        if model.dissipate(
+        let (dissipated, piston_dke) = model.dissipate(
             &st.position,
             &mut st.momentum,
             &mut st.internal_energy,
             h,
             ev,
             &mut self.scratch,
-        ) {
+            &mut st.pistons,
+        );
+        if dissipated {
+            // Pistons (issue 21): what the viscous reaction took from a piston's kinetic
+            // energy went into the particles' heat: work the piston did on them.
+            if !st.pistons.is_empty() {
+                st.wall_work -= piston_dke;
+                model.place_pistons(&st.pistons);
+            }
             model.pressures(&st.internal_energy, t, ev)?;
             model.forces(&st.position, &st.momentum, false, ev);
             add_tangential(st, ev);
@@ -90,6 +101,11 @@ impl Kdk {
             let p = model.wall_power(&st.position, ev, false);
             model.move_walls(t_from + h);
             p
+        } else {
+            0.0
+        };
+        let piston_work = if model.has_pistons() {
+            self.piston_kick_drift(model, st, (t_from, h))
         } else {
             0.0
         };
@@ -120,11 +136,57 @@ impl Kdk {
             let power1 = model.wall_power(&st.position, ev, false);
             st.wall_work += (power0 + power1) * half;
         }
+        if model.has_pistons() {
+            self.piston_kick(model, st, t_from + h, half, piston_work);
+        }
         model.kick(&mut st.momentum, &ev.force, half);
         if let Some(r) = &mut st.rotation {
             r.kick(half);
         }
         Ok(())
+    }
+}
+
+// Pistons (issue 21): each piston is one more body of the Hamiltonian, kicked and drifted
+// with the particles (`docs/MODEL.md` §Pistons).
+impl Kdk {
+    /// The piston half of the opening kick and the drift over [t, t + h], with the reactions
+    /// of the [`Model::wall_power`] just taken at the sub-step's start; the pistons are placed
+    /// at the drift's end. Returns the work of the external forces in the drift, ∫(F + M g)
+    /// dt · u (exactly F·Δx for a constant force), less the pistons' kinetic energy now.
+    fn piston_kick_drift(&mut self, model: &mut Model, st: &mut State, (t, h): (f64, f64)) -> f64 {
+        let mut f = std::mem::take(&mut self.piston_buf);
+        model.piston_forces(t, &mut f);
+        let mut work = 0.0;
+        for ((s, f), m) in st.pistons.iter_mut().zip(&f).zip(model.piston_masses()) {
+            work += 0.5 * m * s.velocity.norm_squared();
+            s.velocity += f * (0.5 * h / m);
+        }
+        model.piston_impulses(t, t + h, &mut f);
+        for (s, j) in st.pistons.iter_mut().zip(&f) {
+            s.displacement += s.velocity * h;
+            work += j.dot(&s.velocity);
+        }
+        model.place_pistons(&st.pistons);
+        self.piston_buf = f;
+        work
+    }
+
+    /// The piston half of the closing kick at time `t`, with the reactions of the
+    /// [`Model::wall_power`] just taken at the drift's end; adds the work the pistons did on
+    /// the particles in the sub-step to `st.wall_work`: the external forces' work less the
+    /// pistons' gain in kinetic energy (`work` from [`Kdk::piston_kick_drift`]).
+    fn piston_kick(&mut self, model: &mut Model, st: &mut State, t: f64, half: f64, work: f64) {
+        let mut f = std::mem::take(&mut self.piston_buf);
+        model.piston_forces(t, &mut f);
+        let mut kinetic = 0.0;
+        for ((s, f), m) in st.pistons.iter_mut().zip(&f).zip(model.piston_masses()) {
+            s.velocity += f * (half / m);
+            kinetic += 0.5 * m * s.velocity.norm_squared();
+        }
+        st.wall_work += work - kinetic;
+        model.place_pistons(&st.pistons);
+        self.piston_buf = f;
     }
 }
 

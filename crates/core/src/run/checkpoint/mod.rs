@@ -112,6 +112,15 @@ impl View<'_> {
         s.f64s("momentum", &flat3(&st.momentum));
         s.f64s("internal_energy", &st.internal_energy);
         s.f64s("wall_work", &[st.wall_work]);
+        // Pistons (issue 21): each one's displacement and velocity.
+        if !st.pistons.is_empty() {
+            let flat: Vec<f64> = st
+                .pistons
+                .iter()
+                .flat_map(|p| p.displacement.iter().chain(p.velocity.iter()).copied())
+                .collect::<Vec<f64>>();
+            s.f64s("pistons", &flat);
+        }
         let ev = self.eval;
         s.f64s("eval.volume", &ev.volume);
         s.f64s("eval.pressure", &ev.pressure);
@@ -236,6 +245,17 @@ impl Checkpoint {
             internal_energy: f.f64s("internal_energy", Some(n))?,
             rotation: None,
             wall_work: f.f64s("wall_work", Some(1))?[0],
+            pistons: if !scene.pistons().is_empty() {
+                f.f64s("pistons", Some(6 * scene.pistons().len()))?
+                    .chunks_exact(6)
+                    .map(|c| crate::scene::PistonState {
+                        displacement: Vector3::new(c[0], c[1], c[2]),
+                        velocity: Vector3::new(c[3], c[4], c[5]),
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
         };
         let eval = Eval {
             volume: f.f64s("eval.volume", Some(n))?,

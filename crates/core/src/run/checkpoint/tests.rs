@@ -517,3 +517,29 @@ fn gravity_and_a_moving_wall_split_equals_the_whole_run() {
     );
     assert!(c.tracked("book.peak_wall_force").unwrap() > 0.0);
 }
+
+/// A piston (issue 21): its displacement and velocity are part of the state, and the
+/// largest kinetic energy it had is part of the books; a bed pressed by a piston under
+/// gravity splits bit for bit, with every stepper.
+#[test]
+fn a_piston_split_equals_the_whole_run() {
+    let mut scene = bed();
+    scene.set_gravity([0.0, 0.0, -1e6]).unwrap();
+    // A lid just above the highest sphere (the projectile, flying down).
+    let top = (0..scene.len())
+        .map(|i| scene.positions()[i].z + scene.radii()[i])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let lid = scene.add_wall([0.0, 0.0, top + 1e-7], [0.0, 0.0, -1.0]).unwrap();
+    scene.set_wall_piston(lid, 1e-3, [0.0, 0.0, -1e3]).unwrap();
+    for (stepper, tag) in [
+        (StepperKind::Verlet, "piston-verlet"),
+        (StepperKind::Rk4, "piston-rk4"),
+        (StepperKind::Yoshida4, "piston-y4"),
+    ] {
+        let s = settings(stepper, 1e-10, 3000, 100);
+        let c = split_equals_whole(&scene, s, 2000, tag);
+        assert_eq!(c.state.pistons.len(), 1);
+        assert!(c.state.pistons[0].velocity.z < 0.0, "{tag}: the piston moves");
+        assert!(c.tracked("piston_scale").unwrap() > 0.0);
+    }
+}
