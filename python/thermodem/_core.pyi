@@ -277,6 +277,13 @@ class Scene:
         """Moves wall `w` at a constant velocity [m/s]."""
     def set_wall_velocity_history(self, w: int, history: Sequence[Sequence[float]]) -> None:
         """Moves wall `w` with a piecewise-linear velocity history, rows [t, vx, vy, vz]."""
+    # Pistons (issue 21).
+    def set_wall_piston(self, w: int, mass: float, force: Sequence[float]) -> None:
+        """Makes wall `w` a piston of mass `mass` [kg] under a constant force [N] (plus M g)."""
+    def set_wall_piston_history(
+        self, w: int, mass: float, history: Sequence[Sequence[float]]
+    ) -> None:
+        """Makes wall `w` a piston under a piecewise-linear force history [t, Fx, Fy, Fz]."""
     def set_pair_friction(self, a: Material, b: Material, friction: float) -> None:
         """Sets the Coulomb coefficient between materials `a` and `b`."""
     def auto_dt(self) -> float:

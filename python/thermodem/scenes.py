@@ -19,12 +19,22 @@ permanent scars.
 
 from __future__ import annotations
 
-from typing import Sequence, Union
+from typing import Dict, Optional, Sequence, Union
 
-from . import _core
-from ._core import DEFAULT_TEMPERATURE, Material, Scene
+from . import _core, _pour
+from ._core import DEFAULT_TEMPERATURE, Material, RunSettings, Scene
+from ._pour import DEFAULT_POUR_DISSIPATION, Pour, packing_fraction, pour
 
-__all__ = ["fcc_bed", "projectile_into_bed", "chain", "granular_gas"]
+__all__ = [
+    "fcc_bed",
+    "projectile_into_bed",
+    "chain",
+    "granular_gas",
+    "poured_bed",
+    "pour",
+    "Pour",
+    "packing_fraction",
+]
 
 _MaterialLike = Union[Material, str]
 
@@ -72,9 +82,17 @@ def projectile_into_bed(
     material: _MaterialLike = "steel-4340",
     projectile_material: _MaterialLike = "steel-4340",
     temperature: float = DEFAULT_TEMPERATURE,
+    bed: Optional[Scene] = None,
 ) -> Scene:
     """A sphere of radius `projectile_radius` fired straight down (−z) at `speed` into an fcc
-    bed of 4·bed_cells[0]·bed_cells[1]·bed_cells[2] spheres (10 192 by default).
+    bed of 4·bed_cells[0]·bed_cells[1]·bed_cells[2] spheres (10 192 by default), or into
+    `bed`, a scene such as `poured_bed` returns.
+
+    Into a given `bed` (its spheres, walls and gravity are copied; `bed_cells`, `radius`,
+    `walls` and `material` are then unused): the projectile starts `gap`·2·projectile_radius
+    above the highest sphere within a projectile radius of the bed's centre line, and the
+    run lasts until it would have moved one of its radii, a frame every 500 steps, Verlet at
+    the automatic step.
 
     Bed spheres start `gap`·2r apart (nothing pre-stressed); the projectile, the last
     particle, starts `gap`·2r above the top-layer sphere nearest the centre of the top face.
@@ -88,6 +106,8 @@ def projectile_into_bed(
     sideways in a cone; as spheres separate the internal energy flows back into motion
     (15 J left at 4 μs) and the temperature field fades.
     """
+    if bed is not None:
+        return _into(bed, projectile_radius, speed, gap, projectile_material, temperature)
     return _core.projectile_into_bed(
         bed_cells=bed_cells,
         radius=radius,
@@ -156,3 +176,100 @@ def granular_gas(
         material=material,
         temperature=temperature,
     )
+
+
+def poured_bed(
+    *,
+    n: int = 200,
+    radius: float = 1e-3,
+    radius_max: Optional[float] = None,
+    width: Optional[float] = None,
+    fill_fraction: float = 0.25,
+    gravity: float = 1e5,
+    material: _MaterialLike = "steel-4340",
+    dissipation: Optional[Dict[str, float]] = DEFAULT_POUR_DISSIPATION,
+    rest_energy: Optional[float] = None,
+    dt: Optional[float] = None,
+    stepper: str = "verlet",
+    check_every: Optional[float] = None,
+    max_time: Optional[float] = None,
+    seed: int = 1,
+    temperature: float = DEFAULT_TEMPERATURE,
+    threads: Optional[int] = None,
+    checkpoint: Optional[str] = None,
+) -> Scene:
+    """A bed poured by the physical route: `n` spheres (radii uniform in [radius,
+    radius_max]) inserted at random, without overlap, into the column [0, width]² above a
+    floor, filled to `fill_fraction`; then settled under gravity |g| = `gravity` [m/s²] (down
+    −z) with `dissipation` (a bulk viscosity {"linear": C_l, "quadratic": C_q} given to the
+    material; None keeps the material's own; friction too when the material has it) until
+    the kinetic energy falls below `rest_energy` [J] (default: 1e-6 of Σ m g z_top, the
+    energy of the pour). Deterministic for a `seed`.
+
+    Returns the settled bed at rest: the spheres where they came to rest (velocities and
+    internal energies 0), in an open-topped box (a floor and four sides), with the gravity
+    on, ready for `projectile_into_bed(bed=...)`. `width` defaults to a bed about as tall as
+    wide; `dt` to 0.02 π r/(3 c_s0) (a bounded, not an accurate, integration; the energy
+    tolerance is off); the rest check runs every `check_every` [s] (a quarter of the fall
+    time from the top) up to `max_time` (40 fall times; past it a `NumericalError`);
+    `checkpoint=PATH` keeps the settling run's last checkpoint there (`td.resume` continues
+    it). `thermodem.scenes.pour(...)` takes the same arguments and returns the scene with
+    the pour's steps, time, wall time, final kinetic energy and packing fraction.
+
+    Why the large default g: the time to settle is a few fall times √(2h/g), while the step
+    is set by the contact, ~r/c_s0, so the steps grow as c_s0 √(h/g)/r. Under g = 9.81 a
+    1 mm sphere bed would take ~10⁹ steps; g is a time scale for a bed at rest (the packing
+    depends on g only through the impact speeds √(2 g h) ≪ c_s0 and the weight's
+    compression, m g ≪ the contact stiffness). docs/SCENES.md has measured pours.
+    """
+    return pour(
+        n=n,
+        radius=radius,
+        radius_max=radius_max,
+        width=width,
+        fill_fraction=fill_fraction,
+        gravity=gravity,
+        material=material,
+        dissipation=dissipation,
+        rest_energy=rest_energy,
+        dt=dt,
+        stepper=stepper,
+        check_every=check_every,
+        max_time=max_time,
+        seed=seed,
+        temperature=temperature,
+        threads=threads,
+        checkpoint=checkpoint,
+    ).scene
+
+
+def _into(
+    bed: Scene,
+    projectile_radius: float,
+    speed: float,
+    gap: float,
+    projectile_material: _MaterialLike,
+    temperature: float,
+) -> Scene:
+    """`bed` with a projectile fired down into it (`projectile_into_bed(bed=...)`)."""
+    import numpy as np
+
+    if not isinstance(bed, Scene):
+        raise TypeError(f"bed: expected a thermodem.Scene, got {type(bed).__name__}")
+    if len(bed) == 0:
+        raise _pour._error("bed", "empty", "the bed has no spheres")
+    for field, v in (("projectile_radius", projectile_radius), ("speed", speed)):
+        if not (np.isfinite(v) and v > 0.0):
+            raise _pour._error(field, v, "must be finite and > 0")
+    s = bed.copy()
+    pos, radii = np.asarray(s.positions), np.asarray(s.radii)
+    centre = 0.5 * (pos[:, :2].min(axis=0) + pos[:, :2].max(axis=0))
+    near = np.hypot(*(pos[:, :2] - centre).T) < projectile_radius + radii
+    top = float(np.max((pos[:, 2] + radii)[near])) if near.any() else float(np.max(pos[:, 2] + radii))
+    m = Material.named(projectile_material) if isinstance(projectile_material, str) else projectile_material
+    z = top + projectile_radius * (1.0 + 2.0 * gap)
+    s.add_particle((centre[0], centre[1], z), (0.0, 0.0, -speed), projectile_radius, m, temperature)
+    s.run = RunSettings(
+        stepper="verlet", dt=None, t_end=projectile_radius / speed, record_every=500
+    )
+    return s

@@ -242,6 +242,36 @@ impl PyScene {
             .map_err(|e| to_pyerr(py, e))
     }
 
+    // Pistons (issue 21).
+    /// Makes wall `w` a piston of mass `mass` [kg] under a constant external force `force`
+    /// [N] (plus the scene's gravity), starting at rest.
+    fn set_wall_piston(
+        &mut self,
+        py: Python<'_>,
+        w: usize,
+        mass: f64,
+        force: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        let f = vec3(py, force, &format!("walls[{w}].force"))?;
+        self.inner
+            .set_wall_piston(w, mass, f)
+            .map_err(|e| to_pyerr(py, e))
+    }
+
+    /// Makes wall `w` a piston of mass `mass` [kg] under a piecewise-linear force history,
+    /// rows [t, Fx, Fy, Fz] with increasing t.
+    fn set_wall_piston_history(
+        &mut self,
+        py: Python<'_>,
+        w: usize,
+        mass: f64,
+        history: Vec<[f64; 4]>,
+    ) -> PyResult<()> {
+        self.inner
+            .set_wall_piston_history(w, mass, &history)
+            .map_err(|e| to_pyerr(py, e))
+    }
+
     /// Sets the Coulomb coefficient between two materials, in place of the smaller of their
     /// own coefficients.
     fn set_pair_friction(

@@ -294,7 +294,12 @@ impl Model {
             self.props.permute(original);
             self.renumbered = true;
         }
-        self.search.restore(search)
+        self.search.restore(search)?;
+        // The slot buffers have the restored lists' length, as after a volume pass: a
+        // dissipative symplectic run's first pass is a force pass without cached geometry,
+        // whose scalar loop walks the (unused) geometry with the lists.
+        self.slots.geom.resize(self.search.lists().list.len(), 0.0);
+        Ok(())
     }
 
     /// Sets the tangential law ([`crate::friction::Friction::of_scene`]).

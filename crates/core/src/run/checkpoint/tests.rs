@@ -529,7 +529,9 @@ fn a_piston_split_equals_the_whole_run() {
     let top = (0..scene.len())
         .map(|i| scene.positions()[i].z + scene.radii()[i])
         .fold(f64::NEG_INFINITY, f64::max);
-    let lid = scene.add_wall([0.0, 0.0, top + 1e-7], [0.0, 0.0, -1.0]).unwrap();
+    let lid = scene
+        .add_wall([0.0, 0.0, top + 1e-7], [0.0, 0.0, -1.0])
+        .unwrap();
     scene.set_wall_piston(lid, 1e-3, [0.0, 0.0, -1e3]).unwrap();
     for (stepper, tag) in [
         (StepperKind::Verlet, "piston-verlet"),
@@ -539,7 +541,55 @@ fn a_piston_split_equals_the_whole_run() {
         let s = settings(stepper, 1e-10, 3000, 100);
         let c = split_equals_whole(&scene, s, 2000, tag);
         assert_eq!(c.state.pistons.len(), 1);
-        assert!(c.state.pistons[0].velocity.z < 0.0, "{tag}: the piston moves");
+        assert!(
+            c.state.pistons[0].velocity.z < 0.0,
+            "{tag}: the piston moves"
+        );
         assert!(c.tracked("piston_scale").unwrap() > 0.0);
     }
+}
+
+/// A dissipative bed under gravity with Verlet: the first pass of a resumed step is the
+/// dissipative sub-flow's force pass, before any volume pass (it panicked on the restored
+/// lists' missing geometry buffer); with a piston, its viscous kick is in the state too.
+#[test]
+fn a_dissipative_bed_with_a_piston_split_equals_the_whole_run() {
+    let mut scene = Scene::new();
+    let steel = Material {
+        name: "steel-viscous".into(),
+        dissipation: Some(crate::material::Dissipation {
+            linear: 1.0,
+            quadratic: 1.5,
+        }),
+        ..Material::steel_4340()
+    };
+    let bed = bed();
+    for i in 0..bed.len() {
+        let v = bed.velocities()[i];
+        scene
+            .add_particle(
+                bed.positions()[i].into(),
+                v.into(),
+                bed.radii()[i],
+                &steel,
+                298.15,
+            )
+            .unwrap();
+    }
+    for w in bed.walls() {
+        scene
+            .add_wall(w.point.into(), w.normal.into_inner().into())
+            .unwrap();
+    }
+    scene.set_gravity([0.0, 0.0, -1e6]).unwrap();
+    let top = (0..scene.len())
+        .map(|i| scene.positions()[i].z + scene.radii()[i])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let lid = scene
+        .add_wall([0.0, 0.0, top + 1e-7], [0.0, 0.0, -1.0])
+        .unwrap();
+    scene.set_wall_piston(lid, 1e-4, [0.0, 0.0, -1e3]).unwrap();
+    let s = settings(StepperKind::Verlet, 1e-10, 3000, 100);
+    let c = split_equals_whole(&scene, s, 2000, "viscous-piston");
+    assert!(c.state.pistons[0].velocity.z != 0.0);
 }

@@ -1,0 +1,48 @@
+"""A poured bed and a projectile fired into it (docs/SCENES.md §Poured bed).
+
+    python benches/pour_bed.py [N] [--threads T]
+
+Pours N spheres (default 10 000; r = 1 mm steel, g = 1e5 m/s², the default bulk viscosity),
+prints the pour's wall time, steps, simulated time, final kinetic energy and the packing
+fraction of the bed's interior, then fires a 3 mm steel sphere at 750 m/s into the bed and
+prints the impact's peak pressure and temperature and its energy error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import thermodem as td
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("n", type=int, nargs="?", default=10_000)
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--speed", type=float, default=750.0)
+    a = ap.parse_args()
+    p = td.scenes.pour(n=a.n, seed=a.seed, threads=a.threads)
+    print("| spheres | wall time [s] | steps | dt [s] | settling time [s] | final K [J] | rest threshold [J] | bed height [m] | packing fraction |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print(
+        f"| {a.n} | {p.wall_time:.1f} | {p.steps} | {p.dt:.3e} | {p.time:.3e} | "
+        f"{p.kinetic_energy:.3e} | {p.rest_energy:.3e} | {p.height:.4f} | {p.packing_fraction:.3f} |"
+    )
+    print("(random loose packing ≈ 0.55-0.60, random close packing ≈ 0.64)")
+    scene = td.scenes.projectile_into_bed(bed=p.scene, speed=a.speed)
+    t0 = time.perf_counter()
+    run = td.simulate(scene, threads=a.threads, energy_tolerance=None)
+    s = run.summary
+    print()
+    print("| impact | wall time [s] | steps | peak pressure [GPa] | max T rise [K] | max energy error |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    print(
+        f"| 3 mm steel at {a.speed:g} m/s | {time.perf_counter() - t0:.1f} | {s['steps']} | "
+        f"{s['peak_pressure'] / 1e9:.1f} | {s['max_temperature_rise']:.0f} | {s['max_energy_error']:.2e} |"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,263 @@
+"""Poured beds (issue 21): random insertion above a box floor, settling under gravity with
+dissipation until the kinetic energy falls below a threshold (`docs/SCENES.md` §Poured bed).
+
+The settling is a run of the core (`thermodem.simulate`, continued with `thermodem.resume`
+from a checkpoint between rest checks), so it lives here above the core rather than in the
+Rust scene builders, which only place particles.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import time as _time
+from dataclasses import dataclass
+from typing import Dict, Optional, Union
+
+import numpy as np
+
+from . import _core
+from ._core import DEFAULT_TEMPERATURE, Material, RunSettings, Scene
+
+_MaterialLike = Union[Material, str]
+
+#: The default bulk viscosity of the pour [C_l, C_q] (`docs/MODEL.md` §Dissipation): the
+#: linear term damps every contact from its onset, so that a bed comes to rest within a few
+#: of its settling times.
+DEFAULT_POUR_DISSIPATION: Dict[str, float] = {"linear": 1.0, "quadratic": 1.5}
+
+
+@dataclass
+class Pour:
+    """A poured bed and what its pour took."""
+
+    scene: Scene  #: the settled bed, at rest (velocities 0), open-topped box, gravity on
+    steps: int  #: steps of the settling run
+    time: float  #: simulated settling time [s]
+    wall_time: float  #: wall-clock time of the settling [s]
+    kinetic_energy: float  #: kinetic energy at the end [J]
+    rest_energy: float  #: the threshold it fell below [J]
+    packing_fraction: float  #: solid fraction of the bed's interior (`packing_fraction`)
+    height: float  #: the bed's height, the highest sphere top above the floor [m]
+    dt: float  #: the step [s]
+    checkpoint: Optional[str]  #: the settling run's last checkpoint, when kept
+
+
+def _error(field: str, value: object, why: str) -> Exception:
+    err = _core.SceneError(f"invalid {field} = {value!r}: {why}")
+    err.field, err.value = field, repr(value)
+    return err
+
+
+def insert_spheres(
+    n: int,
+    radius: float,
+    radius_max: float,
+    width: float,
+    fill_fraction: float,
+    seed: int,
+) -> np.ndarray:
+    """`n` non-overlapping sphere centres and radii, (n, 4), by random sequential addition in
+    the column [0, width]² × [0, H] above a floor at z = 0, H such that the column is filled
+    to `fill_fraction`; radii uniform in [radius, radius_max]. Deterministic for a `seed`."""
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(radius, radius_max, n) if radius_max > radius else np.full(n, radius)
+    volume = float(np.sum(4.0 / 3.0 * math.pi * radii**3))
+    height = volume / (fill_fraction * width * width)
+    cell = 2.0 * radius_max
+    grid: Dict[tuple, list] = {}
+    out = np.empty((n, 4))
+    for i in range(n):
+        r = radii[i]
+        for _attempt in range(100_000):
+            x = rng.uniform(r, width - r, 2)
+            z = rng.uniform(r, max(height, 2.0 * r) + r)
+            c = (int(x[0] // cell), int(x[1] // cell), int(z // cell))
+            ok = True
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    for dz in (-1, 0, 1):
+                        for j in grid.get((c[0] + dx, c[1] + dy, c[2] + dz), ()):
+                            d2 = (out[j, 0] - x[0]) ** 2 + (out[j, 1] - x[1]) ** 2
+                            d2 += (out[j, 2] - z) ** 2
+                            if d2 < (out[j, 3] + r) ** 2 * (1.0 + 1e-9):
+                                ok = False
+                                break
+                        if not ok:
+                            break
+                    if not ok:
+                        break
+                if not ok:
+                    break
+            if ok:
+                out[i] = (x[0], x[1], z, r)
+                grid.setdefault(c, []).append(i)
+                break
+        else:  # pragma: no cover - only for fill fractions far above the default
+            raise _error("fill_fraction", fill_fraction, "too dense to insert the spheres")
+    return out
+
+
+def packing_fraction(positions: np.ndarray, radii: np.ndarray, width: float) -> float:
+    """The solid fraction of a bed's interior: the volume of the spheres whose centres lie in
+    the inner box (2 r_max from the side walls and the floor, 4 r_max below the bed's top)
+    over the box's volume (an unbiased estimate for a box many spheres wide)."""
+    rm = float(np.max(radii))
+    top = float(np.max(positions[:, 2] + radii))
+    lo = np.array([2.0 * rm, 2.0 * rm, 2.0 * rm])
+    hi = np.array([width - 2.0 * rm, width - 2.0 * rm, top - 4.0 * rm])
+    if np.any(hi <= lo):
+        return math.nan
+    inside = np.all((positions >= lo) & (positions < hi), axis=1)
+    solid = float(np.sum(4.0 / 3.0 * math.pi * radii[inside] ** 3))
+    return solid / float(np.prod(hi - lo))
+
+
+def _material(material: _MaterialLike, dissipation: Optional[Dict[str, float]]) -> Material:
+    m = Material.named(material) if isinstance(material, str) else material
+    if not isinstance(m, Material):
+        raise TypeError(f"material: expected a Material or a name, got {type(m).__name__}")
+    if dissipation is not None and dissipation != m.dissipation:
+        # Another name: a library material's name stands for its own values.
+        m = m.replace(name=f"{m.name}-viscous", dissipation=dissipation)
+    if m.dissipation is None and m.friction == 0.0:
+        raise _error(
+            "dissipation",
+            None,
+            f"material {m.name!r} has neither a bulk viscosity nor friction: a pour would "
+            "never come to rest",
+        )
+    return m
+
+
+def _box(scene: Scene, width: float) -> None:
+    """The floor and four side walls of the open-topped box [0, width]² × [0, ∞)."""
+    scene.add_wall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    scene.add_wall((0.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    scene.add_wall((width, 0.0, 0.0), (-1.0, 0.0, 0.0))
+    scene.add_wall((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    scene.add_wall((0.0, width, 0.0), (0.0, -1.0, 0.0))
+
+
+def pour(
+    *,
+    n: int = 200,
+    radius: float = 1e-3,
+    radius_max: Optional[float] = None,
+    width: Optional[float] = None,
+    fill_fraction: float = 0.25,
+    gravity: float = 1e5,
+    material: _MaterialLike = "steel-4340",
+    dissipation: Optional[Dict[str, float]] = DEFAULT_POUR_DISSIPATION,
+    rest_energy: Optional[float] = None,
+    dt: Optional[float] = None,
+    stepper: str = "verlet",
+    check_every: Optional[float] = None,
+    max_time: Optional[float] = None,
+    seed: int = 1,
+    temperature: float = DEFAULT_TEMPERATURE,
+    threads: Optional[int] = None,
+    checkpoint: Optional[str] = None,
+) -> Pour:
+    """Pours a bed and returns it with its statistics (`poured_bed` returns the scene alone).
+
+    See `thermodem.scenes.poured_bed` for the arguments.
+    """
+    if not (isinstance(n, int) and n >= 1):
+        raise _error("n", n, "must be an integer >= 1")
+    for field, v in (("radius", radius), ("gravity", gravity)):
+        if not (math.isfinite(v) and v > 0.0):
+            raise _error(field, v, "must be finite and > 0")
+    r_max = radius if radius_max is None else radius_max
+    if not (math.isfinite(r_max) and r_max >= radius):
+        raise _error("radius_max", radius_max, f"must be finite and >= radius ({radius})")
+    if not (0.0 < fill_fraction <= 0.35):
+        raise _error("fill_fraction", fill_fraction, "must be in (0, 0.35]")
+    mat = _material(material, dissipation)
+    volume = n * 4.0 / 3.0 * math.pi * ((radius + r_max) / 2.0) ** 3
+    # A bed about as tall as it is wide at random close packing, unless told.
+    w = (volume / 0.62) ** (1.0 / 3.0) if width is None else width
+    if not (math.isfinite(w) and w > 4.0 * r_max):
+        raise _error("width", width, f"must be finite and > 4 radius_max ({4.0 * r_max})")
+    spheres = insert_spheres(n, radius, r_max, w, fill_fraction, seed)
+    scene = Scene()
+    scene.add_particles(
+        spheres[:, :3], None, radii=spheres[:, 3], material=mat, temperatures=temperature
+    )
+    _box(scene, w)
+    scene.set_gravity((0.0, 0.0, -gravity))
+    top = float(np.max(spheres[:, 2]))
+    fall = math.sqrt(2.0 * top / gravity)
+    mass = mat.density * 4.0 / 3.0 * math.pi * spheres[:, 3] ** 3
+    # At rest: the kinetic energy a millionth of the bed's potential energy from its top.
+    rest = 1e-6 * float(np.sum(mass)) * gravity * top if rest_energy is None else rest_energy
+    if not (math.isfinite(rest) and rest > 0.0):
+        raise _error("rest_energy", rest_energy, "must be finite and > 0 [J]")
+    # A tenth of the contact half-period π r/(3 c_s0) of the smallest sphere's material at
+    # the impact speed's scale: the pour needs a bounded, not an accurate, integration.
+    step = 0.02 * math.pi * radius / (3.0 * mat.sound_speed) if dt is None else dt
+    every = fall / 4.0 if check_every is None else check_every
+    limit = 40.0 * fall if max_time is None else max_time
+    keep = checkpoint is not None
+    tmp = None
+    if not keep:
+        tmp = tempfile.mkdtemp(prefix="thermodem-pour-")
+        checkpoint = os.path.join(tmp, "pour.ckpt")
+    steps_per = max(1, int(round(every / step)))
+    common = dict(record_every=10**12, energy_tolerance=None, threads=threads)
+    start = _time.perf_counter()
+    try:
+        run = _core_simulate(scene, stepper, step, steps_per * step, checkpoint, common)
+        while True:
+            s = run.summary
+            t, ke = float(run.time[-1]), float(run.kinetic_energy[-1])
+            if (ke < rest and t >= fall) or t >= limit:
+                break
+            run = _resume(checkpoint, t + steps_per * step, common)
+        wall = _time.perf_counter() - start
+        if ke >= rest:
+            raise _core.NumericalError(
+                f"the pour did not come to rest by t = {t:.3e} s (max_time): kinetic energy "
+                f"{ke:.3e} J >= rest_energy {rest:.3e} J"
+            )
+        pos = np.asarray(run.position[-1])
+        bed = Scene()
+        bed.allow_initial_overlap = True
+        bed.add_particles(pos, None, radii=spheres[:, 3], material=mat, temperatures=temperature)
+        _box(bed, w)
+        bed.set_gravity((0.0, 0.0, -gravity))
+        return Pour(
+            scene=bed,
+            steps=int(s["steps"]),
+            time=t,
+            wall_time=wall,
+            kinetic_energy=ke,
+            rest_energy=rest,
+            packing_fraction=packing_fraction(pos, spheres[:, 3], w),
+            height=float(np.max(pos[:, 2] + spheres[:, 3])),
+            dt=step,
+            checkpoint=checkpoint if keep else None,
+        )
+    finally:
+        if tmp is not None:
+            for f in os.listdir(tmp):
+                os.remove(os.path.join(tmp, f))
+            os.rmdir(tmp)
+
+
+def _core_simulate(scene, stepper, dt, t_end, checkpoint, common):  # type: ignore[no-untyped-def]
+    from ._run import simulate
+
+    return simulate(
+        scene, stepper=stepper, dt=dt, t_end=t_end, checkpoint=checkpoint, **common
+    )
+
+
+def _resume(checkpoint, t_end, common):  # type: ignore[no-untyped-def]
+    from ._run import resume
+
+    return resume(checkpoint, t_end=t_end, **common)
+
+
+__all__ = ["Pour", "pour", "insert_spheres", "packing_fraction", "RunSettings"]
