@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 import thermodem as td
 
 
@@ -30,11 +32,13 @@ def main() -> None:
         f"| {a.n} | {p.wall_time:.1f} | {p.steps} | {p.dt:.3e} | {p.time:.3e} | "
         f"{p.kinetic_energy:.3e} | {p.rest_energy:.3e} | {p.height:.4f} | {p.packing_fraction:.3f} |"
     )
-    print("(random loose packing ≈ 0.55-0.60, random close packing ≈ 0.64)")
+    print("(packing fraction: the slab between 2 r above the floor and 3 r below the top, walls")
+    print(" included; random loose packing ≈ 0.55-0.60, random close packing ≈ 0.64)")
+    np.save(f"poured_bed_{a.n}.npy", p.scene.positions)
     scene = td.scenes.projectile_into_bed(bed=p.scene, speed=a.speed)
     t0 = time.perf_counter()
     run = td.simulate(scene, threads=a.threads, energy_tolerance=None)
-    s = run.summary
+    s = run.summary()
     print()
     print("| impact | wall time [s] | steps | peak pressure [GPa] | max T rise [K] | max energy error |")
     print("| --- | --- | --- | --- | --- | --- |")

@@ -100,18 +100,22 @@ def insert_spheres(
 
 
 def packing_fraction(positions: np.ndarray, radii: np.ndarray, width: float) -> float:
-    """The solid fraction of a bed's interior: the volume of the spheres whose centres lie in
-    the inner box (2 r_max from the side walls and the floor, 4 r_max below the bed's top)
-    over the box's volume (an unbiased estimate for a box many spheres wide)."""
+    """The solid fraction of a bed in the box [0, width]²: the sphere volume between the
+    planes z = 2 r_max and z = top − 3 r_max (each sphere cut exactly by the planes, so the
+    layers at the floor and the rough top are left out) over the slab's volume, the walls'
+    looser layers included as a measured bulk density includes them."""
     rm = float(np.max(radii))
-    top = float(np.max(positions[:, 2] + radii))
-    lo = np.array([2.0 * rm, 2.0 * rm, 2.0 * rm])
-    hi = np.array([width - 2.0 * rm, width - 2.0 * rm, top - 4.0 * rm])
-    if np.any(hi <= lo):
+    lo, hi = 2.0 * rm, float(np.max(positions[:, 2] + radii)) - 3.0 * rm
+    if hi <= lo:
         return math.nan
-    inside = np.all((positions >= lo) & (positions < hi), axis=1)
-    solid = float(np.sum(4.0 / 3.0 * math.pi * radii[inside] ** 3))
-    return solid / float(np.prod(hi - lo))
+    z, r = positions[:, 2], radii
+
+    def below(p: float) -> np.ndarray:
+        h = np.clip(p - (z - r), 0.0, 2.0 * r)
+        return math.pi * h * h * (3.0 * r - h) / 3.0
+
+    solid = float(np.sum(below(hi) - below(lo)))
+    return solid / (width * width * (hi - lo))
 
 
 def _material(material: _MaterialLike, dissipation: Optional[Dict[str, float]]) -> Material:
@@ -210,7 +214,7 @@ def pour(
     try:
         run = _core_simulate(scene, stepper, step, steps_per * step, checkpoint, common)
         while True:
-            s = run.summary
+            s = run.summary()
             t, ke = float(run.time[-1]), float(run.kinetic_energy[-1])
             if (ke < rest and t >= fall) or t >= limit:
                 break

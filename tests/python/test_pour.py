@@ -10,9 +10,11 @@ import thermodem as td
 
 @pytest.fixture(scope="module")
 def small_pour():
+    # 200 spheres: about 6e5 steps, ~45 s on a 2-vCPU VM.
     return td.scenes.pour(n=200, seed=3)
 
 
+@pytest.mark.slow
 def test_a_small_pour_comes_to_rest_without_overlaps_beyond_the_models(small_pour):
     p = small_pour
     bed = p.scene
@@ -35,20 +37,33 @@ def test_a_small_pour_comes_to_rest_without_overlaps_beyond_the_models(small_pou
     assert 0.45 < p.packing_fraction < 0.66, p.packing_fraction
 
 
+def test_insertion_is_deterministic_and_without_overlap():
+    a = td.scenes._pour.insert_spheres(300, 1e-3, 1.5e-3, 0.02, 0.25, seed=5)
+    b = td.scenes._pour.insert_spheres(300, 1e-3, 1.5e-3, 0.02, 0.25, seed=5)
+    c = td.scenes._pour.insert_spheres(300, 1e-3, 1.5e-3, 0.02, 0.25, seed=6)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    d = np.linalg.norm(a[:, None, :3] - a[None, :, :3], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    assert np.all(d >= a[:, None, 3] + a[None, :, 3])
+    assert np.all(a[:, 2] >= a[:, 3]) and np.all(a[:, :2] >= a[:, 3:4])
+    assert np.all(a[:, :2] <= 0.02 - a[:, 3:4])
+
+
+@pytest.mark.slow
 def test_a_pour_is_deterministic(small_pour):
     again = td.scenes.pour(n=200, seed=3)
     assert np.array_equal(again.scene.positions, small_pour.scene.positions)
-    other = td.scenes.pour(n=200, seed=4, max_time=1e-3)
-    assert not np.array_equal(other.scene.positions, small_pour.scene.positions)
+    assert again.steps == small_pour.steps
 
 
+@pytest.mark.slow
 def test_a_projectile_is_fired_into_a_poured_bed(small_pour):
     scene = td.scenes.projectile_into_bed(bed=small_pour.scene, speed=200.0, projectile_radius=2e-3)
     assert len(scene) == 201
     assert scene.velocities[-1, 2] == -200.0
     run = td.simulate(scene, t_end=2e-6)
-    assert run.summary["peak_pressure"] > 1e8
-    assert run.summary["max_energy_error"] < 1e-3
+    assert run.summary()["peak_pressure"] > 1e8
+    assert run.summary()["max_energy_error"] < 1e-3
 
 
 def test_bad_pour_input_is_named():
