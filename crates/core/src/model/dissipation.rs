@@ -67,6 +67,7 @@ impl Model {
     /// energy is conserved to round-off by construction. `ev` must hold volumes, pressures and
     /// contacts at `pos`; `scratch` is a work buffer. Returns whether anything dissipated, and
     /// the pistons' change of kinetic energy (each piston is kicked by the viscous reaction).
+    #[allow(clippy::too_many_arguments)]
     pub fn dissipate(
         &mut self,
         pos: &[Vector3<f64>],

@@ -55,6 +55,12 @@ pub(crate) fn potential_energy(st: &State, props: &Properties) -> f64 {
     }
 }
 
+/// The pistons' kinetic energy Σ ½ M u² (issue 21; 0 without pistons).
+pub(crate) fn piston_kinetic(st: &State, props: &Properties) -> f64 {
+    let k = st.pistons.iter().zip(&props.piston_mass);
+    k.map(|(s, m)| 0.5 * m * s.velocity.norm_squared()).sum()
+}
+
 /// The rotational energy Σ ½ I ω² and the stored tangential energy of `st` (zeros without
 /// rotation).
 pub(crate) fn rotation_energies(st: &State) -> (f64, f64) {

@@ -445,19 +445,11 @@ impl Tracker {
 
 // Pistons (issue 21).
 impl Tracker {
-    /// Raises the largest kinetic energy of the pistons, Σ ½ M u², to `st`'s (a no-op
-    /// without pistons).
+    /// Raises the largest kinetic energy of the pistons to `st`'s.
     fn note_pistons(&mut self, st: &State, props: &Properties) {
-        if st.pistons.is_empty() {
-            return;
-        }
-        let k: f64 = st
-            .pistons
-            .iter()
-            .zip(&props.piston_mass)
-            .map(|(s, m)| 0.5 * m * s.velocity.norm_squared())
-            .sum();
-        self.piston_scale = self.piston_scale.max(k);
+        self.piston_scale = self
+            .piston_scale
+            .max(super::energy::piston_kinetic(st, props));
     }
 }
 
