@@ -24,10 +24,16 @@ SCENES: Dict[str, Callable[..., td.Scene]] = {
 }
 
 
+#: Keywords of the Python functions that the core's builders do not have (issue 21: firing
+#: into a poured bed, which the Python package makes).
+PYTHON_ONLY = {"projectile_into_bed": {"bed"}}
+
+
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_python_defaults_are_the_cores(name: str) -> None:
     sig = inspect.signature(SCENES[name])
-    ours = {k: p.default for k, p in sig.parameters.items()}
+    extra = PYTHON_ONLY.get(name, set())
+    ours = {k: p.default for k, p in sig.parameters.items() if k not in extra}
     assert all(p.kind is p.KEYWORD_ONLY for p in sig.parameters.values())
     core = _core.scene_defaults(name)
     assert set(ours) == set(core)
