@@ -113,6 +113,8 @@ pub struct Model {
     wall_points0: Vec<Vector3<f64>>,
     /// Work buffer of [`Model::wall_power`].
     wall_reaction: Vec<Vector3<f64>>,
+    /// The pistons (wall index, piston), in wall order.
+    pistons: Vec<(usize, crate::scene::Piston)>,
 }
 
 impl Model {
@@ -154,6 +156,10 @@ impl Model {
             wall_motion: scene.wall_motion.clone(),
             wall_points0: scene.walls().iter().map(|w| w.point).collect(),
             wall_reaction: Vec::new(),
+            pistons: crate::scene::pistons_of(&scene.wall_motion)
+                .into_iter()
+                .map(|(w, p)| (w, p.clone()))
+                .collect(),
         }
     }
 
@@ -288,7 +294,12 @@ impl Model {
             self.props.permute(original);
             self.renumbered = true;
         }
-        self.search.restore(search)
+        self.search.restore(search)?;
+        // The slot buffers have the restored lists' length, as after a volume pass: a
+        // dissipative symplectic run's first pass is a force pass without cached geometry,
+        // whose scalar loop walks the (unused) geometry with the lists.
+        self.slots.geom.resize(self.search.lists().list.len(), 0.0);
+        Ok(())
     }
 
     /// Sets the tangential law ([`crate::friction::Friction::of_scene`]).

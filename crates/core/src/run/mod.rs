@@ -28,7 +28,7 @@ pub use crate::settings::{RunSettings, DEFAULT_ENERGY_TOLERANCE};
 
 use crate::error::{Error, Result};
 use crate::model::Model;
-use crate::scene::Scene;
+use crate::scene::{Scene, WallMotion};
 use crate::settings::StepperKind;
 use crate::stepper::{Rk4, Verlet, Yoshida4};
 
@@ -212,6 +212,17 @@ fn check_periodic(
 /// Gravity and moving walls (issue 21) run at a fixed step: the event-driven loop drifts
 /// free flight in straight lines to onsets found against fixed walls.
 fn check_motion(scene: &Scene, settings: &RunSettings, plan: &Plan) -> Result<()> {
+    // A piston moves under the normal reaction only (`docs/MODEL.md` §Pistons): a tangential
+    // force on it would have no body to act on, and its work would leave the budget.
+    let piston = |w: usize| matches!(scene.wall_motion(w), Some(WallMotion::Piston(_)));
+    if let Some(w) = (0..scene.walls().len()).find(|&w| piston(w) && scene.wall_friction(w) > 0.0) {
+        return Err(Error::invalid(
+            format!("walls[{w}].friction"),
+            scene.wall_friction(w),
+            "a piston wall is frictionless (it moves under the normal reaction only); \
+             give the friction to a wall with a prescribed velocity",
+        ));
+    }
     if matches!(plan, Plan::Events) {
         let what = format!("{} with events", settings.stepper);
         let reason = "runs at a fixed step (events = false, stepper rk4, verlet or yoshida4): \
