@@ -11,6 +11,17 @@ with `cargo build --release` (the profile the extension is built with). The two 
 rounds so that both see the same machine load; each side's median over all its runs is
 reported with the ratio, and the script exits 1 when the ratio exceeds --max-ratio.
 
+    python benches/python_overhead.py --one-step [--samples 15]
+
+The fixed cost of a call, in parts: `td.simulate(scene, t_end=dt, dt=dt)` of the paper's scene
+for one RK4 step (dt = 1 ns), end to end, and what it is made of, each the median of
+1000 x --samples single calls (GC off): `RunSettings.replace` of
+the two keywords, `_core.run` (the extension: the run plus the numpy arrays and the summary
+dict), the wrapper (the rest of `td.simulate`: keywords, `Run`); and from Rust
+(`paper_timing --one-step`, the same release build): `Model::new`, the run into a
+`NoObserver`, and into a `Recorder`. The bindings' share is `_core.run` less the Rust run into
+a `Recorder`.
+
     python benches/python_overhead.py --abi3 [--rounds 5] [--samples 7]     # make bench-abi3
 
 What the stable ABI costs per call: the extension is built twice with maturin in release, as the
@@ -180,6 +191,58 @@ def abi3_main(rounds: int, samples: int) -> int:
     return 0
 
 
+def per_call(f: Callable[[], object], calls: int) -> float:
+    """The median time of `calls` single calls of f (after calls/10 untimed ones): on a
+    loaded machine, a call that a preemption lands in is an outlier the median drops."""
+    for _ in range(calls // 10):
+        f()
+    times = []
+    clock = time.perf_counter
+    for _ in range(calls):
+        t0 = clock()
+        f()
+        times.append(clock() - t0)
+    return statistics.median(times)
+
+
+def one_step_main(samples: int) -> int:
+    import thermodem as td
+    from thermodem import _core
+
+    scene = td.Scene.paper()
+    dt = 1e-9
+    settings = scene.run.replace(t_end=dt, dt=dt)
+    parts = {
+        "td.simulate (1 RK4 step, end to end)": lambda: td.simulate(scene, t_end=dt, dt=dt),
+        "RunSettings.replace(t_end, dt)": lambda: scene.run.replace(t_end=dt, dt=dt),
+        "_core.run (extension)": lambda: _core.run(scene, settings),
+    }
+    import gc
+
+    gc.disable()
+    try:
+        got = {name: per_call(f, 1000 * samples) for name, f in parts.items()}
+    finally:
+        gc.enable()
+    names = list(parts)
+    got["wrapper (simulate - replace - _core.run)"] = got[names[0]] - got[names[1]] - got[names[2]]
+    binary = rust_binary()
+    out = subprocess.run([str(binary), "--one-step"], check=True, capture_output=True, text=True)
+    rust = json.loads(out.stdout)
+    got["Rust: Model::new"] = rust["model_new_s"]
+    got["Rust: simulate into NoObserver"] = rust["simulate_no_observer_s"]
+    got["Rust: simulate into Recorder"] = rust["simulate_recorder_s"]
+    got["bindings (_core.run - Rust with Recorder)"] = (
+        got["_core.run (extension)"] - rust["simulate_recorder_s"])
+    print(f"one RK4 step of the paper's scene, median of {1000 * samples} calls each:")
+    print("| part | μs |")
+    print("| --- | ---: |")
+    for name, t in got.items():
+        print(f"| {name} | {t * 1e6:.2f} |")
+    print(json.dumps({k: v for k, v in got.items()}))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=21, help="runs per side per round")
@@ -187,8 +250,11 @@ def main() -> int:
     ap.add_argument("--max-ratio", type=float, default=1.2)
     ap.add_argument("--abi3", action="store_true", help="abi3 against a version-specific build")
     ap.add_argument("--samples", type=int, default=7, help="--abi3: samples per call per round")
+    ap.add_argument("--one-step", action="store_true", help="the fixed cost of a call, in parts")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.one_step:
+        return one_step_main(args.samples)
     if args.worker:
         return worker(args.samples)
     if args.abi3:

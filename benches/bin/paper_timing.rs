@@ -9,11 +9,70 @@
 //! Prints one JSON line: `{"repeats": R, "median_s": ..., "min_s": ..., "frames": ...}`, plus
 //! `"times_s": [...]` with `--all`. `benches/python_overhead.py` compares it with the same run
 //! from Python.
+//!
+//! ```text
+//! cargo run --release --example paper_timing -- --one-step [REPEATS]
+//! ```
+//!
+//! The fixed cost of a call from Rust, in parts: one RK4 step of the paper's scene
+//! (`dt = t_end = 1 ns`), the median of REPEATS (default 20 000) of each of: the model's
+//! set-up (`Model::new`), the run into a `NoObserver`, and into a `Recorder` (the frames
+//! `td.simulate` returns). One JSON line of medians in seconds.
 
 use std::time::Instant;
-use thermodem::{simulate, Recorder, Scene};
+use thermodem::model::Model;
+use thermodem::{simulate, NoObserver, Recorder, Scene};
+
+/// The median of `repeats` timed calls of `f` after `repeats / 10` untimed ones.
+fn median_of(repeats: usize, mut f: impl FnMut()) -> f64 {
+    for _ in 0..repeats / 10 {
+        f();
+    }
+    let mut t: Vec<f64> = (0..repeats)
+        .map(|_| {
+            let t0 = Instant::now();
+            f();
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+/// `--one-step`: the parts of a one-step call.
+fn one_step(repeats: usize) {
+    let scene = Scene::paper();
+    let settings = thermodem::RunSettings {
+        dt: Some(1e-9),
+        t_end: 1e-9,
+        ..scene.run.clone()
+    };
+    let model = median_of(repeats, || {
+        std::hint::black_box(Model::new(&scene));
+    });
+    let bare = median_of(repeats, || {
+        let s = simulate(&scene, &settings, &mut NoObserver).expect("paper step");
+        std::hint::black_box(s);
+    });
+    let recorded = median_of(repeats, || {
+        let mut rec = Recorder::default();
+        let s = simulate(&scene, &settings, &mut rec).expect("paper step");
+        std::hint::black_box((s, rec));
+    });
+    println!(
+        "{{\"repeats\": {repeats}, \"model_new_s\": {model:e}, \"simulate_no_observer_s\": {bare:e}, \"simulate_recorder_s\": {recorded:e}}}"
+    );
+}
 
 fn main() {
+    if std::env::args().any(|a| a == "--one-step") {
+        let repeats = std::env::args()
+            .nth(2)
+            .and_then(|a| a.parse().ok())
+            .unwrap_or(20_000);
+        one_step(repeats);
+        return;
+    }
     let all = std::env::args().any(|a| a == "--all");
     let repeats: usize = match std::env::args().nth(1).filter(|a| a != "--all") {
         None => 21,

@@ -59,9 +59,14 @@ LOG_FORMATS = (".npz", ".mcap")
 _NPZ_FORMAT = "thermodem-run-npz/1"
 
 
-def _warn_melted(summary: Dict[str, Any]) -> None:
+def _warn_melted(summary: Any) -> None:
     """One MeltWarning for the particles that passed their melting temperature (on_melt =
-    "warn"): how many, the first, and the largest T/T_m."""
+    "warn"): how many, the first, and the largest T/T_m. `summary`: a dict, or the
+    extension's summary object (`_core._Summary`), converted only when something melted."""
+    if not isinstance(summary, dict):
+        if not summary.melted:
+            return
+        summary = summary.to_dict()
     melted = summary.get("melted") or []
     if not melted:
         return
@@ -148,9 +153,17 @@ class Run:
         # Periodic boundaries (issue 21): image counters, present for a periodic run.
         self._image: Optional[np.ndarray] = arrays.get("image")
         self._walls = {k: arrays[k] for k in WALL_ARRAYS if k in arrays}
-        self._summary = summary
+        # A dict, or the extension's summary (`_core._Summary`), made a dict when first used.
+        self._summary_src: Any = summary
         self.scene = scene
         self.settings = settings
+
+    @property
+    def _summary(self) -> Dict[str, Any]:
+        s = self._summary_src
+        if not isinstance(s, dict):
+            s = self._summary_src = s.to_dict()
+        return s
 
     @property
     def angular_velocity(self) -> np.ndarray:
@@ -257,7 +270,10 @@ class Run:
         max_energy_error (largest |E - E0|/E0), max_momentum_error, initial_energy,
         final_energy [J], steps, dt [s], stepper, wall_time [s] (the stepping loop).
         """
-        return copy.deepcopy(self._summary)
+        s = self._summary_src
+        if not isinstance(s, dict):
+            return s.to_dict()  # a new dict each time, as a deep copy would be
+        return copy.deepcopy(s)
 
     @property
     def metadata(self) -> Optional[Dict[str, Any]]:
@@ -463,26 +479,38 @@ def simulate(
     base = scene.run if settings is None else settings
     if not isinstance(base, RunSettings):
         raise TypeError(f"settings: expected a thermodem.RunSettings, got {type(base).__name__}")
-    changes = {
-        k: v
-        for k, v in (
-            ("t_end", t_end),
-            ("dt", dt),
-            ("stepper", stepper),
-            ("record_every", record_every),
-            ("energy_tolerance", energy_tolerance),
-            ("events", events),
-            ("rtol", rtol),
-        )
-        if v is not SCENE
-    }
-    changes.update(more_settings)
+    # The keywords given, in this order (the first bad one is the one reported).
+    changes: Dict[str, Any] = {}
+    if t_end is not SCENE:
+        changes["t_end"] = t_end
+    if dt is not SCENE:
+        changes["dt"] = dt
+    if stepper is not SCENE:
+        changes["stepper"] = stepper
+    if record_every is not SCENE:
+        changes["record_every"] = record_every
+    if energy_tolerance is not SCENE:
+        changes["energy_tolerance"] = energy_tolerance
+    if events is not SCENE:
+        changes["events"] = events
+    if rtol is not SCENE:
+        changes["rtol"] = rtol
+    if more_settings:
+        changes.update(more_settings)
     if rtol is not SCENE and rtol is not None and dt is SCENE:
         # A tolerance replaces the scene's fixed step (an explicit `dt` still wins).
         changes["dt"] = None
         if stepper is SCENE:
             changes["stepper"] = "dop853"
     run_settings = base.replace(**changes) if changes else base
+    if log is None and log_channels is None and progress is False and \
+            run_settings.checkpoint is None:
+        # The common call, without the options' machinery.
+        data = _core.run(scene, run_settings)
+        summary = data.pop("summary")
+        run = Run(data, summary, scene.copy(), data.pop("settings"))
+        _warn_melted(summary)
+        return run
     return _execute(
         lambda cb, *log_args: _core.run(scene, run_settings, cb, *log_args),
         scene,

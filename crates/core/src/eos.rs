@@ -46,6 +46,27 @@ fn denominator(e: &MieGruneisen, mu: f64) -> (f64, f64) {
     (d, dd)
 }
 
+/// The `mu_max` results of the last few EOSes, keyed by their coefficients' bits.
+mod mu_max_cache {
+    use std::sync::Mutex;
+
+    const SLOTS: usize = 8;
+    static CACHE: Mutex<Vec<([u64; 7], f64)>> = Mutex::new(Vec::new());
+
+    pub(super) fn get(key: &[u64; 7]) -> Option<f64> {
+        let c = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+        c.iter().find(|(k, _)| k == key).map(|&(_, mu)| mu)
+    }
+
+    pub(super) fn put(key: [u64; 7], mu: f64) {
+        let mut c = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+        if c.len() >= SLOTS {
+            c.remove(0);
+        }
+        c.push((key, mu));
+    }
+}
+
 impl MieGruneisen {
     /// rho0 c², the bulk modulus at the reference state [Pa].
     #[inline]
@@ -121,6 +142,28 @@ impl MieGruneisen {
     /// cold curve stops rising (dP_c/dmu = 0, a negative bulk modulus beyond) or its denominator
     /// reaches zero. Infinite if neither happens below mu = 1e3.
     pub fn mu_max(&self) -> f64 {
+        // The scan costs ~200 cold-curve evaluations, and every run's set-up asks for it
+        // once per material (the model, the validation, the melting watch): the last few
+        // EOSes' results are kept, keyed by their coefficients' bits (the same value).
+        let key = self.bits();
+        if let Some(mu) = mu_max_cache::get(&key) {
+            return mu;
+        }
+        let mu = self.mu_max_scan();
+        mu_max_cache::put(key, mu);
+        mu
+    }
+
+    /// The coefficients' bits, the key of the `mu_max` cache.
+    fn bits(&self) -> [u64; 7] {
+        [
+            self.rho0, self.c0, self.gamma0, self.b, self.s1, self.s2, self.s3,
+        ]
+        .map(f64::to_bits)
+    }
+
+    /// [`MieGruneisen::mu_max`] without the cache.
+    fn mu_max_scan(&self) -> f64 {
         let bad = |mu: f64| {
             let (d, _) = denominator(self, mu);
             d <= 0.0 || self.cold(mu).1 <= 0.0

@@ -11,6 +11,14 @@ use pyo3::types::{PyBool, PyDict, PyList};
 /// are not real numbers: bools (True would be a radius of 1 m) and numpy arrays or scalars of
 /// bool, complex (the imaginary part would be dropped with a warning), string or object dtype.
 fn check_real(py: Python<'_>, obj: &Bound<'_, PyAny>, field: &str) -> PyResult<()> {
+    // A Python float or int is real: no `dtype` to look up (a failed attribute lookup raises
+    // and clears an AttributeError, the larger part of a keyword's cost in
+    // `RunSettings.replace`).
+    if obj.is_exact_instance_of::<pyo3::types::PyFloat>()
+        || obj.is_exact_instance_of::<pyo3::types::PyInt>()
+    {
+        return Ok(());
+    }
     if obj.is_instance_of::<PyBool>() {
         return Err(scene_error(
             py,
@@ -73,6 +81,9 @@ pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
 
 /// A float argument that names its field when it is not a number.
 pub fn float(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
+    if let Ok(f) = obj.cast_exact::<pyo3::types::PyFloat>() {
+        return Ok(f.value());
+    }
     if obj.is_instance_of::<pyo3::types::PyString>() {
         return Err(PyTypeError::new_err(format!(
             "{field}: expected a number, got str {}",

@@ -123,6 +123,26 @@ impl Observer for PyObserver {
     }
 }
 
+/// A run's summary as the run returns it: converted to a dict (`to_dict`) only when
+/// `Run.summary()` first asks for it, so that a short run does not pay for the conversion.
+#[pyclass(module = "thermodem._core", name = "_Summary", frozen)]
+pub struct PySummary {
+    inner: thermodem_core::Summary,
+}
+
+#[pymethods]
+impl PySummary {
+    /// The summary as a new dict (the fields of the core's `Summary`, SI units).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.inner)
+    }
+    /// Whether a particle passed its melting temperature (the run's `MeltWarning`).
+    #[getter]
+    fn melted(&self) -> bool {
+        !self.inner.melted.is_empty()
+    }
+}
+
 /// The number of steps a run will take, for the progress display only. An event-driven
 /// run's is not known in advance: its first estimate is t_end over the fixed step (which its
 /// contact-free drifts undercut and its root finding exceeds), and it is re-estimated as the
@@ -291,7 +311,7 @@ fn run_from<'py>(
     let rec = std::mem::take(&mut obs.rec);
     let d = PyDict::new(py);
     frames_into(py, &d, rec)?;
-    d.set_item("summary", to_py(py, &summary)?)?;
+    d.set_item("summary", PySummary { inner: summary })?;
     d.set_item("settings", PyRunSettings { inner: settings })?;
     Ok(d)
 }

@@ -2,13 +2,14 @@
 //! estimates) and the symplectic compositions, over the fixed-set right-hand side.
 
 use super::contacts::ContactSet;
+use super::dense::Dense;
 use super::rhs::{Deriv, SetRhs};
 use crate::error::Result;
 use crate::model::{Eval, Model};
 use crate::scene::Scene;
 use crate::settings::{RunSettings, StepperKind};
 use crate::state::State;
-use crate::stepper::tableau::{ErrorEstimate, Tableau, DOP853, DOPRI5, RK4};
+use crate::stepper::tableau::{ErrorEstimate, Tableau, DOP853, DOP853_DENSE, DOPRI5, RK4};
 use crate::stepper::yoshida4_weights;
 use nalgebra::Vector3;
 
@@ -24,6 +25,10 @@ pub(super) struct Integrator<'m> {
     pub(super) method: Method,
     k: Vec<Deriv>,
     k_new: Deriv,
+    /// DOP853's three dense-output stages, and the interpolant of the last step
+    /// ([`Integrator::dense`]); empty for the other methods.
+    extra: Vec<Deriv>,
+    pub(super) dense: Option<Dense>,
     stage: State,
     ev_stage: Eval,
     v_old: Vec<f64>,
@@ -54,6 +59,7 @@ impl<'m> Integrator<'m> {
             .iter()
             .map(|v| v.norm())
             .fold(1.0, f64::max);
+        let dop853 = settings.stepper == StepperKind::Dop853;
         let stages = match &method {
             Method::Rk(t) => t.c.len(),
             Method::Symplectic(_) => 0,
@@ -66,6 +72,8 @@ impl<'m> Integrator<'m> {
             method,
             k: vec![Deriv::zeros(n); stages.max(1)],
             k_new: Deriv::zeros(n),
+            extra: vec![Deriv::zeros(n); if dop853 { 3 } else { 0 }],
+            dense: dop853.then(|| Dense::new(n)),
             stage: State::zeros(n),
             ev_stage: Eval::new(props),
             v_old: props.rest_volume.clone(),
@@ -202,6 +210,105 @@ impl<'m> Integrator<'m> {
                 }
                 Ok(0.0)
             }
+        }
+    }
+
+    /// Builds DOP853's interpolant (`self.dense`) of the step just taken, from (y0, t) by h
+    /// to y1: the step's stages are still in `self.k` and `self.k_new`. Three more
+    /// right-hand-side evaluations. A failing extra stage (a state past the EOS's range) is
+    /// returned as its error, and the interpolant is not to be used.
+    pub(super) fn build_dense(
+        &mut self,
+        set: &ContactSet,
+        y0: &State,
+        y1: &State,
+        t: f64,
+        h: f64,
+    ) -> Result<()> {
+        let Some(mut dense) = self.dense.take() else {
+            return Ok(());
+        };
+        let out = self.fill_dense(set, y0, y1, t, h, &mut dense);
+        self.dense = Some(dense);
+        out
+    }
+
+    fn fill_dense(
+        &mut self,
+        set: &ContactSet,
+        y0: &State,
+        y1: &State,
+        t: f64,
+        h: f64,
+        dense: &mut Dense,
+    ) -> Result<()> {
+        let n = y0.len();
+        let tab = &DOP853_DENSE;
+        // Stage j of the extended scheme: 0..12 the step's, 12 the FSAL f(t + h, y1), 13..16
+        // the extra ones.
+        for r in 0..3 {
+            let row = &tab.a_extra[r];
+            for i in 0..n {
+                let (mut dx, mut dp, mut du) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+                for (j, &a) in row.iter().enumerate().take(13 + r) {
+                    if a != 0.0 {
+                        let k = self.extended(j);
+                        dx += k.dx[i] * a;
+                        dp += k.dp[i] * a;
+                        du += k.du[i] * a;
+                    }
+                }
+                self.stage.position[i] = y0.position[i] + dx * h;
+                self.stage.momentum[i] = y0.momentum[i] + dp * h;
+                self.stage.internal_energy[i] = y0.internal_energy[i] + du * h;
+            }
+            self.rhs
+                .eval(set, &self.stage, t + tab.c_extra[r] * h, &mut self.ev_stage)?;
+            self.evaluations += 1;
+            self.extra[r].set_from(self.rhs.model, &self.stage, &self.ev_stage);
+        }
+        let (k0, k12) = (&self.k[0], &self.k_new);
+        let [f0, f1, f2, rest @ ..] = &mut dense.f[..] else {
+            unreachable!("seven rows")
+        };
+        for i in 0..n {
+            let dx = y1.position[i] - y0.position[i];
+            let dp = y1.momentum[i] - y0.momentum[i];
+            let du = y1.internal_energy[i] - y0.internal_energy[i];
+            (f0.dx[i], f0.dp[i], f0.du[i]) = (dx, dp, du);
+            f1.dx[i] = k0.dx[i] * h - dx;
+            f1.dp[i] = k0.dp[i] * h - dp;
+            f1.du[i] = k0.du[i] * h - du;
+            f2.dx[i] = dx * 2.0 - (k12.dx[i] + k0.dx[i]) * h;
+            f2.dp[i] = dp * 2.0 - (k12.dp[i] + k0.dp[i]) * h;
+            f2.du[i] = 2.0 * du - (k12.du[i] + k0.du[i]) * h;
+        }
+        for (r, fr) in rest.iter_mut().enumerate() {
+            for i in 0..n {
+                let (mut dx, mut dp, mut du) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+                for (j, &d) in tab.d[r].iter().enumerate() {
+                    if d != 0.0 {
+                        let k = self.extended(j);
+                        dx += k.dx[i] * d;
+                        dp += k.dp[i] * d;
+                        du += k.du[i] * d;
+                    }
+                }
+                fr.dx[i] = dx * h;
+                fr.dp[i] = dp * h;
+                fr.du[i] = du * h;
+            }
+        }
+        dense.h = h;
+        Ok(())
+    }
+
+    /// Stage `j` of DOP853's extended scheme (see [`Integrator::build_dense`]).
+    fn extended(&self, j: usize) -> &Deriv {
+        match j {
+            0..=11 => &self.k[j],
+            12 => &self.k_new,
+            _ => &self.extra[j - 13],
         }
     }
 

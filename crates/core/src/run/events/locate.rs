@@ -1,5 +1,7 @@
 //! Locating an event: the step size that lands on the earliest event of a step, by Illinois
-//! (modified regula falsi) on the event function of the retaken step.
+//! (modified regula falsi) on the event function. With DOP853 the root is found on the
+//! step's dense output (its 7th-order interpolant, three more evaluations) and the step is
+//! retaken once to land there; the other methods retake the step at every iterate.
 
 use super::contacts::{detect, gap, is_active, Candidates, ContactSet, EventKind};
 use super::integrator::Integrator;
@@ -7,9 +9,10 @@ use crate::error::Result;
 use crate::model::{Eval, Model};
 use crate::state::State;
 
-/// Finds the step size that lands on the earliest event of `events` (Illinois on the event
-/// function of the retaken step), leaves in `events` the events that happen there and in
-/// (y1, ev1) the landing state, and returns the step size.
+/// Finds the step size that lands on the earliest event of `events`, leaves in `events` the
+/// events that happen there and in (y1, ev1) the landing state (a genuine step of the method
+/// from y0), and returns the step size. On entry (y1, ev1) is the step of size `h` whose end
+/// showed the events, and the integrator still holds its stages.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn locate(
     it: &mut Integrator<'_>,
@@ -24,6 +27,9 @@ pub(super) fn locate(
     y1: &mut State,
     ev1: &mut Eval,
 ) -> Result<f64> {
+    // The interpolant, when the method has one and its extra stages evaluate.
+    let dense = it.dense.is_some() && it.build_dense(set, y0, y1, t, h).is_ok();
+    let mut interp = Interp::new(y0.len(), &model.props);
     let mut h_hi = h;
     let mut restarted = false;
     let mut scratch_events = Vec::new();
@@ -37,45 +43,24 @@ pub(super) fn locate(
         // An active couple starts on the contact side even when its gap at its onset is a
         // round-off positive (see `detect`).
         let g0 = if is_active(set, e) { g0.min(0.0) } else { g0 };
-        // Bracket [lo, hi] with sign(g(lo)) = sign(g0), sign(g(hi)) opposite.
-        let (mut lo, mut hi) = (0.0, h_hi);
-        let (mut glo, mut ghi) = (g0, {
+        let hi = if dense {
+            land_dense(it, &mut interp, model, set, (y0, ev0), t, (h_hi, h), e, g0, (y1, ev1))?
+        } else {
+            let ghi = {
+                it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
+                gap(model, y1, e, ev1)
+            };
+            let retaken = |x: f64| -> Result<f64> {
+                it.step(set, y0, ev0, t, x, y1, ev1)?;
+                Ok(gap(model, y1, e, ev1))
+            };
+            illinois((0.0, g0), (h_hi, ghi), t, retaken)?
+        };
+        // Land on the far side of the root, so the event has happened in the landing state
+        // (`land_dense` leaves its landing step in y1).
+        if !dense {
             it.step(set, y0, ev0, t, hi, y1, ev1)?;
-            gap(model, y1, e, ev1)
-        });
-        let mut side = 0i8;
-        for _ in 0..100 {
-            if hi - lo <= 4.0 * f64::EPSILON * (t + hi).abs().max(hi) {
-                break;
-            }
-            let mut x = (lo * ghi - hi * glo) / (ghi - glo);
-            if !(x > lo && x < hi) {
-                x = 0.5 * (lo + hi);
-            }
-            it.step(set, y0, ev0, t, x, y1, ev1)?;
-            let gx = gap(model, y1, e, ev1);
-            if gx == 0.0 {
-                hi = x;
-                break;
-            }
-            if (gx > 0.0) == (glo > 0.0) {
-                lo = x;
-                glo = gx;
-                if side == -1 {
-                    ghi *= 0.5;
-                }
-                side = -1;
-            } else {
-                hi = x;
-                ghi = gx;
-                if side == 1 {
-                    glo *= 0.5;
-                }
-                side = 1;
-            }
         }
-        // Land on the far side of the root, so the event has happened in the landing state.
-        it.step(set, y0, ev0, t, hi, y1, ev1)?;
         detect(
             model,
             cand,
@@ -137,4 +122,164 @@ pub(super) fn locate(
         );
         events.retain(|&(f, _)| f != e);
     }
+}
+
+/// Illinois on `g` over the bracket [lo, hi] (g(lo) on g0's side, g(hi) on the other), down
+/// to the resolution of `t + x`: returns the end of the final bracket on the far side.
+fn illinois(
+    (mut lo, mut glo): (f64, f64),
+    (mut hi, mut ghi): (f64, f64),
+    t: f64,
+    mut g: impl FnMut(f64) -> Result<f64>,
+) -> Result<f64> {
+    let mut side = 0i8;
+    for _ in 0..100 {
+        if hi - lo <= 4.0 * f64::EPSILON * (t + hi).abs().max(hi) {
+            break;
+        }
+        let mut x = (lo * ghi - hi * glo) / (ghi - glo);
+        if !(x > lo && x < hi) {
+            x = 0.5 * (lo + hi);
+        }
+        let gx = g(x)?;
+        if gx == 0.0 {
+            return Ok(x);
+        }
+        if (gx > 0.0) == (glo > 0.0) {
+            lo = x;
+            glo = gx;
+            if side == -1 {
+                ghi *= 0.5;
+            }
+            side = -1;
+        } else {
+            hi = x;
+            ghi = gx;
+            if side == 1 {
+                glo *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    Ok(hi)
+}
+
+/// A point of the dense output and its event function.
+struct Interp {
+    y: State,
+    ev: Eval,
+}
+
+impl Interp {
+    fn new(n: usize, props: &crate::state::Properties) -> Self {
+        Interp {
+            y: State::zeros(n),
+            ev: Eval::new(props),
+        }
+    }
+
+    /// Event `e`'s function at `t0 + x` on the interpolant of the step from `y0`: the gap
+    /// from the positions, or the volume rate from the positions and momenta.
+    fn gap(
+        &mut self,
+        it: &Integrator<'_>,
+        model: &Model,
+        set: &ContactSet,
+        y0: &State,
+        x: f64,
+        e: EventKind,
+    ) -> f64 {
+        let dense = it.dense.as_ref().expect("built");
+        dense.at(y0, x, &mut self.y);
+        if matches!(e, EventKind::Peak(_)) {
+            it.rhs.rates(set, &self.y, &mut self.ev);
+        }
+        gap(model, &self.y, e, &self.ev)
+    }
+}
+
+/// The landing step of event `e` (initial value `g0`) inside [0, h_hi] of the step of size
+/// `h` whose interpolant the integrator holds: the root of the interpolated event function
+/// to the resolution of t, then the genuine step there. When that step is still short of
+/// the event (the interpolant's error, ~ the step's local error), a second one lands past it
+/// by the secant's estimate; failing that, Illinois on retaken steps finishes. Returns the
+/// step size, with the step of that size in (y1, ev1).
+#[allow(clippy::too_many_arguments)]
+fn land_dense(
+    it: &mut Integrator<'_>,
+    interp: &mut Interp,
+    model: &Model,
+    set: &ContactSet,
+    (y0, ev0): (&State, &Eval),
+    t: f64,
+    (h_hi, h): (f64, f64),
+    e: EventKind,
+    g0: f64,
+    (y1, ev1): (&mut State, &mut Eval),
+) -> Result<f64> {
+    let g_hi = if h_hi == h {
+        gap(model, y1, e, ev1)
+    } else {
+        interp.gap(it, model, set, y0, h_hi, e)
+    };
+    if (g_hi > 0.0) == (g0 > 0.0) {
+        // The interpolant does not show the crossing at h_hi: retake the steps.
+        it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
+        let ghi = gap(model, y1, e, ev1);
+        let retaken = |x: f64| -> Result<f64> {
+            it.step(set, y0, ev0, t, x, y1, ev1)?;
+            Ok(gap(model, y1, e, ev1))
+        };
+        let hi = illinois((0.0, g0), (h_hi, ghi), t, retaken)?;
+        it.step(set, y0, ev0, t, hi, y1, ev1)?;
+        return Ok(hi);
+    }
+    let x = {
+        let it_ref: &Integrator<'_> = it;
+        illinois((0.0, g0), (h_hi, g_hi), t, |x| {
+            Ok(interp.gap(it_ref, model, set, y0, x, e))
+        })?
+    };
+    let past = |g: f64| g == 0.0 || (g > 0.0) != (g0 > 0.0);
+    it.step(set, y0, ev0, t, x, y1, ev1)?;
+    let gx = gap(model, y1, e, ev1);
+    if past(gx) || x >= h_hi {
+        return Ok(x);
+    }
+    // Short of the event by gx: the interpolant's slope there gives the distance; go twice
+    // as far.
+    let d = 1e-6 * h;
+    let (a, b) = ((x - d).max(0.0), (x + d).min(h));
+    let slope = {
+        let it_ref: &Integrator<'_> = it;
+        (interp.gap(it_ref, model, set, y0, b, e) - interp.gap(it_ref, model, set, y0, a, e))
+            / (b - a)
+    };
+    let x2 = (x - 2.0 * gx / slope).min(h_hi);
+    if x2 > x && x2.is_finite() {
+        it.step(set, y0, ev0, t, x2, y1, ev1)?;
+        let g2 = gap(model, y1, e, ev1);
+        if past(g2) {
+            return Ok(x2);
+        }
+        // Still short: Illinois on retaken steps over [x2, h_hi].
+        it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
+        let ghi = gap(model, y1, e, ev1);
+        let retaken = |x: f64| -> Result<f64> {
+            it.step(set, y0, ev0, t, x, y1, ev1)?;
+            Ok(gap(model, y1, e, ev1))
+        };
+        let hi = illinois((x2, g2), (h_hi, ghi), t, retaken)?;
+        it.step(set, y0, ev0, t, hi, y1, ev1)?;
+        return Ok(hi);
+    }
+    it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
+    let ghi = gap(model, y1, e, ev1);
+    let retaken = |x: f64| -> Result<f64> {
+        it.step(set, y0, ev0, t, x, y1, ev1)?;
+        Ok(gap(model, y1, e, ev1))
+    };
+    let hi = illinois((x, gx), (h_hi, ghi), t, retaken)?;
+    it.step(set, y0, ev0, t, hi, y1, ev1)?;
+    Ok(hi)
 }

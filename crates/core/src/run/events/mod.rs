@@ -30,6 +30,7 @@
 //! * `step_control`: the episode's first step, adaptive accept/reject, the Zeno guard.
 
 mod contacts;
+mod dense;
 mod integrator;
 mod locate;
 mod rhs;
