@@ -70,6 +70,28 @@ fn dop853_matches_the_reference_on_the_paper_example() {
     assert!(s.evaluations < 1000, "{} evaluations", s.evaluations);
 }
 
+/// DOP853 locates its events on its dense output: the paper's two events (the pressure
+/// peak and the separation) cost 3 interpolant stages and 2 retaken steps each, where
+/// Illinois on retaken steps took ~6 steps each (348 evaluations at rtol = 1e-9).
+#[test]
+fn dop853_locates_events_on_its_dense_output() {
+    for (rtol, most) in [
+        (1e-9, 13 * 12 + 2 * 27 + 12),
+        (1e-10, 16 * 12 + 2 * 27 + 12),
+    ] {
+        let s = run(&Scene::paper(), StepperKind::Dop853, None, Some(rtol), true);
+        println!(
+            "dop853 rtol {rtol:e}: {} steps, {} evaluations, v err {:e}",
+            s.steps,
+            s.evaluations,
+            rel(s.final_velocities[1][0], PAPER_V)
+        );
+        assert!(s.evaluations <= most, "{} evaluations", s.evaluations);
+        assert!(rel(s.final_velocities[1][0], PAPER_V) < 10.0 * rtol);
+        assert!((s.contact_end.unwrap() - PAPER_CONTACT_END).abs() < 1e-6 * 4.4e-6);
+    }
+}
+
 #[test]
 fn multi_contact_chain_with_force_jumps_matches_the_reference() {
     // The middle sphere is already compressed when it touches the third: the new contact's

@@ -157,7 +157,13 @@ impl MieGruneisen {
     /// The coefficients' bits, the key of the `mu_max` cache.
     fn bits(&self) -> [u64; 7] {
         [
-            self.rho0, self.c0, self.gamma0, self.b, self.s1, self.s2, self.s3,
+            self.rho0,
+            self.c0,
+            self.gamma0,
+            self.b,
+            self.s1,
+            self.s2,
+            self.s3,
         ]
         .map(f64::to_bits)
     }

@@ -203,4 +203,23 @@ mod tests {
             }
         }
     }
+
+    /// The dense output's extra stages are consistent (row sums equal their nodes), and its
+    /// rows D are orthogonal to a constant derivative (the F3..F6 terms vanish when every
+    /// stage is the same, as for y' = const, where the interpolant is the straight line).
+    #[test]
+    fn dop853_dense_output_is_consistent() {
+        let d = &DOP853_DENSE;
+        for (r, row) in d.a_extra.iter().enumerate() {
+            let sa: f64 = row.iter().sum();
+            assert!(
+                (sa - d.c_extra[r]).abs() < 1e-14,
+                "extra row {r}: Σa = {sa}"
+            );
+        }
+        for (r, row) in d.d.iter().enumerate() {
+            let sd: f64 = row.iter().sum();
+            assert!(sd.abs() < 1e-12, "D row {r}: Σd = {sd}");
+        }
+    }
 }

@@ -29,7 +29,8 @@ impl Dense {
         let w = [s, s1, s, s1, s, s1, s];
         let f = &self.f;
         for i in 0..y0.len() {
-            let (mut px, mut pp, mut pu) = (f[6].dx[i] * w[6], f[6].dp[i] * w[6], f[6].du[i] * w[6]);
+            let (mut px, mut pp, mut pu) =
+                (f[6].dx[i] * w[6], f[6].dp[i] * w[6], f[6].du[i] * w[6]);
             for r in (0..6).rev() {
                 px = (px + f[r].dx[i]) * w[r];
                 pp = (pp + f[r].dp[i]) * w[r];

@@ -1,7 +1,7 @@
 //! Locating an event: the step size that lands on the earliest event of a step, by Illinois
 //! (modified regula falsi) on the event function. With DOP853 the root is found on the
-//! step's dense output (its 7th-order interpolant, three more evaluations) and the step is
-//! retaken once to land there; the other methods retake the step at every iterate.
+//! step's dense output (its 7th-order interpolant, three more evaluations), and two retaken
+//! steps land there (`land_dense`); the other methods retake the step at every iterate.
 
 use super::contacts::{detect, gap, is_active, Candidates, ContactSet, EventKind};
 use super::integrator::Integrator;
@@ -44,7 +44,18 @@ pub(super) fn locate(
         // round-off positive (see `detect`).
         let g0 = if is_active(set, e) { g0.min(0.0) } else { g0 };
         let hi = if dense {
-            land_dense(it, &mut interp, model, set, (y0, ev0), t, (h_hi, h), e, g0, (y1, ev1))?
+            land_dense(
+                it,
+                &mut interp,
+                model,
+                set,
+                (y0, ev0),
+                t,
+                (h_hi, h),
+                e,
+                g0,
+                (y1, ev1),
+            )?
         } else {
             let ghi = {
                 it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
@@ -198,12 +209,14 @@ impl Interp {
     }
 }
 
-/// The landing step of event `e` (initial value `g0`) inside [0, h_hi] of the step of size
-/// `h` whose interpolant the integrator holds: the root of the interpolated event function
-/// to the resolution of t, then the genuine step there. When that step is still short of
-/// the event (the interpolant's error, ~ the step's local error), a second one lands past it
-/// by the secant's estimate; failing that, Illinois on retaken steps finishes. Returns the
-/// step size, with the step of that size in (y1, ev1).
+/// The landing of event `e` (initial value `g0`) inside [0, h_hi] of the step of size `h`
+/// whose interpolant the integrator holds. The root of the interpolated event function, to
+/// the resolution of t, is within the interpolant's error (~ the step's local error) of the
+/// root of the retaken step's; the retaken step there gives that difference, and Newton
+/// corrections with the interpolant's slope (one, rarely more) land a retaken step just
+/// past the root, as Illinois on retaken steps would, in two retaken steps instead of ~6.
+/// Failing that, Illinois on retaken steps finishes. Returns the step size, with the
+/// retaken step of that size in (y1, ev1).
 #[allow(clippy::too_many_arguments)]
 fn land_dense(
     it: &mut Integrator<'_>,
@@ -217,69 +230,70 @@ fn land_dense(
     g0: f64,
     (y1, ev1): (&mut State, &mut Eval),
 ) -> Result<f64> {
+    let past = |g: f64| g == 0.0 || (g > 0.0) != (g0 > 0.0);
     let g_hi = if h_hi == h {
         gap(model, y1, e, ev1)
     } else {
         interp.gap(it, model, set, y0, h_hi, e)
     };
-    if (g_hi > 0.0) == (g0 > 0.0) {
-        // The interpolant does not show the crossing at h_hi: retake the steps.
-        it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
-        let ghi = gap(model, y1, e, ev1);
-        let retaken = |x: f64| -> Result<f64> {
-            it.step(set, y0, ev0, t, x, y1, ev1)?;
-            Ok(gap(model, y1, e, ev1))
+    // The retaken steps' bracket: `lo` short of the event, `hi` past it (None: h_hi, not
+    // retaken yet).
+    let mut lo = (0.0, g0);
+    let mut hi: Option<(f64, f64)> = None;
+    if past(g_hi) {
+        let mut x = {
+            let it_ref: &Integrator<'_> = it;
+            illinois((0.0, g0), (h_hi, g_hi), t, |x| {
+                Ok(interp.gap(it_ref, model, set, y0, x, e))
+            })?
         };
-        let hi = illinois((0.0, g0), (h_hi, ghi), t, retaken)?;
-        it.step(set, y0, ev0, t, hi, y1, ev1)?;
-        return Ok(hi);
-    }
-    let x = {
-        let it_ref: &Integrator<'_> = it;
-        illinois((0.0, g0), (h_hi, g_hi), t, |x| {
-            Ok(interp.gap(it_ref, model, set, y0, x, e))
-        })?
-    };
-    let past = |g: f64| g == 0.0 || (g > 0.0) != (g0 > 0.0);
-    it.step(set, y0, ev0, t, x, y1, ev1)?;
-    let gx = gap(model, y1, e, ev1);
-    if past(gx) || x >= h_hi {
-        return Ok(x);
-    }
-    // Short of the event by gx: the interpolant's slope there gives the distance; go twice
-    // as far.
-    let d = 1e-6 * h;
-    let (a, b) = ((x - d).max(0.0), (x + d).min(h));
-    let slope = {
-        let it_ref: &Integrator<'_> = it;
-        (interp.gap(it_ref, model, set, y0, b, e) - interp.gap(it_ref, model, set, y0, a, e))
-            / (b - a)
-    };
-    let x2 = (x - 2.0 * gx / slope).min(h_hi);
-    if x2 > x && x2.is_finite() {
-        it.step(set, y0, ev0, t, x2, y1, ev1)?;
-        let g2 = gap(model, y1, e, ev1);
-        if past(g2) {
-            return Ok(x2);
+        it.step(set, y0, ev0, t, x, y1, ev1)?;
+        let mut gx = gap(model, y1, e, ev1);
+        let d = 1e-6 * h;
+        let (a, b) = ((x - d).max(0.0), (x + d).min(h));
+        let slope = {
+            let it_ref: &Integrator<'_> = it;
+            (interp.gap(it_ref, model, set, y0, b, e) - interp.gap(it_ref, model, set, y0, a, e))
+                / (b - a)
+        };
+        for _ in 0..3 {
+            if past(gx) {
+                hi = Some((x, gx));
+            } else {
+                lo = (x, gx);
+            }
+            let next = x - gx / slope + 2.0 * f64::EPSILON * (t + x).abs();
+            let bound = hi.map_or(h_hi, |b| b.0);
+            if !(next > lo.0 && next <= bound) || next == x {
+                break;
+            }
+            it.step(set, y0, ev0, t, next, y1, ev1)?;
+            let g_next = gap(model, y1, e, ev1);
+            // Past the root from short of it, or past it and converged (Newton's error
+            // squares): landed.
+            if past(g_next) && (!past(gx) || g_next.abs() <= 1e-3 * gx.abs()) {
+                return Ok(next);
+            }
+            (x, gx) = (next, g_next);
         }
-        // Still short: Illinois on retaken steps over [x2, h_hi].
-        it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
-        let ghi = gap(model, y1, e, ev1);
-        let retaken = |x: f64| -> Result<f64> {
-            it.step(set, y0, ev0, t, x, y1, ev1)?;
-            Ok(gap(model, y1, e, ev1))
-        };
-        let hi = illinois((x2, g2), (h_hi, ghi), t, retaken)?;
-        it.step(set, y0, ev0, t, hi, y1, ev1)?;
-        return Ok(hi);
+        if past(gx) {
+            hi = Some((x, gx));
+        } else {
+            lo = (x, gx);
+        }
     }
-    it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
-    let ghi = gap(model, y1, e, ev1);
+    let hi = match hi {
+        Some(b) => b,
+        None => {
+            it.step(set, y0, ev0, t, h_hi, y1, ev1)?;
+            (h_hi, gap(model, y1, e, ev1))
+        }
+    };
     let retaken = |x: f64| -> Result<f64> {
         it.step(set, y0, ev0, t, x, y1, ev1)?;
         Ok(gap(model, y1, e, ev1))
     };
-    let hi = illinois((x, gx), (h_hi, ghi), t, retaken)?;
-    it.step(set, y0, ev0, t, hi, y1, ev1)?;
-    Ok(hi)
+    let x = illinois(lo, hi, t, retaken)?;
+    it.step(set, y0, ev0, t, x, y1, ev1)?;
+    Ok(x)
 }
