@@ -330,8 +330,9 @@ def run(
     log: Optional[str] = None,
     log_channels: Optional[List[str]] = None,
 ) -> Dict[str, Any]:
-    """Runs `scene` with the GIL released; returns the recorded arrays, "summary" and
-    "settings". `log` streams the run to an MCAP file. The public entry point is
+    """Runs `scene` with the GIL released; returns "frames" (the recorded frames, made numpy
+    arrays by their `get(name)` when first asked for), "summary" (its `to_dict()` makes the
+    dict) and "settings". `log` streams the run to an MCAP file. The public entry point is
     `thermodem.simulate`."""
 
 def resume(

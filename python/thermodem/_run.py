@@ -147,16 +147,44 @@ class Run:
         scene: Scene,
         settings: RunSettings,
     ) -> None:
-        for name in ARRAYS:
-            setattr(self, name, arrays[name])
-        self._rotation = {k: arrays[k] for k in ROTATION_ARRAYS if k in arrays}
-        # Periodic boundaries (issue 21): image counters, present for a periodic run.
-        self._image: Optional[np.ndarray] = arrays.get("image")
-        self._walls = {k: arrays[k] for k in WALL_ARRAYS if k in arrays}
+        if isinstance(arrays, dict):
+            self._set_arrays(arrays)
+        else:
+            # The extension's frames (`_core._Frames`): the arrays are made when first used
+            # (`__getattr__`).
+            self._frames: Any = arrays
         # A dict, or the extension's summary (`_core._Summary`), made a dict when first used.
         self._summary_src: Any = summary
         self.scene = scene
         self.settings = settings
+
+    def _set_arrays(self, arrays: Any) -> None:
+        """Sets the arrays from `arrays` (a dict, or the extension's frames: `.get(name)`)."""
+        take = arrays.__getitem__ if isinstance(arrays, dict) else arrays.get
+        for name in ARRAYS:
+            setattr(self, name, take(name))
+        self._rotation = {k: v for k in ROTATION_ARRAYS if (v := arrays.get(k)) is not None}
+        # Periodic boundaries (issue 21): image counters, present for a periodic run.
+        self._image: Optional[np.ndarray] = arrays.get("image")
+        self._walls = {k: v for k in WALL_ARRAYS if (v := arrays.get(k)) is not None}
+
+    def __getattr__(self, name: str) -> Any:
+        # Only for attributes not set yet: the arrays of a run whose frames are made when
+        # first used.
+        frames = self.__dict__.get("_frames")
+        if frames is None or name not in _LAZY:
+            raise AttributeError(f"'Run' object has no attribute {name!r}")
+        del self.__dict__["_frames"]
+        self._set_arrays(frames)
+        return getattr(self, name)
+
+    def __getstate__(self) -> Dict[str, Any]:
+        # Copies and pickles carry the arrays and the summary as such.
+        if "_frames" in self.__dict__:
+            self.time  # noqa: B018 (makes the arrays)
+        state = dict(self.__dict__)
+        state["_summary_src"] = self._summary
+        return state
 
     @property
     def _summary(self) -> Dict[str, Any]:
@@ -359,6 +387,10 @@ class Run:
         return p
 
 
+#: What `Run.__getattr__` makes from the frames.
+_LAZY = frozenset((*ARRAYS, "_rotation", "_image", "_walls"))
+
+
 def _same_summary(a: Dict[str, Any], b: Dict[str, Any]) -> bool:
     ignore = {"wall_time"}
     return {k: v for k, v in a.items() if k not in ignore} == {
@@ -507,8 +539,8 @@ def simulate(
             run_settings.checkpoint is None:
         # The common call, without the options' machinery.
         data = _core.run(scene, run_settings)
-        summary = data.pop("summary")
-        run = Run(data, summary, scene.copy(), data.pop("settings"))
+        summary = data["summary"]
+        run = Run(data["frames"], summary, scene.copy(), data["settings"])
         _warn_melted(summary)
         return run
     return _execute(
@@ -553,9 +585,9 @@ def _execute(
                     data = call(callback)
         else:
             data = call(callback)
-    summary = data.pop("summary")
-    scene = data.pop("scene", scene)
-    run = Run(data, summary, scene.copy(), data.pop("settings"))
+    summary = data["summary"]
+    scene = data.get("scene", scene)
+    run = Run(data["frames"], summary, scene.copy(), data["settings"])
     _warn_melted(summary)
     if mcap:
         run._metadata_file = str(log_path)

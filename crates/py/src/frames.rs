@@ -76,3 +76,36 @@ pub(crate) fn frames_into(py: Python<'_>, d: &Bound<'_, PyDict>, rec: Recorder) 
     }
     Ok(())
 }
+
+/// The recorded frames of a run from `run` or `resume`, made numpy arrays (`frames_into`)
+/// when `get` first asks for one: `thermodem.Run` asks when an array is first used, so that a
+/// call whose arrays are never read does not pay for them.
+#[pyclass(module = "thermodem._core", name = "_Frames")]
+pub(crate) struct PyFrames {
+    rec: Option<Recorder>,
+    arrays: Option<Py<PyDict>>,
+}
+
+impl PyFrames {
+    pub(crate) fn new(rec: Recorder) -> Self {
+        PyFrames {
+            rec: Some(rec),
+            arrays: None,
+        }
+    }
+}
+
+#[pymethods]
+impl PyFrames {
+    /// The array `name` (a key of the dict `read_mcap` returns), or None when the run has
+    /// none of that name.
+    fn get<'py>(&mut self, py: Python<'py>, name: &str) -> PyResult<Option<Bound<'py, PyAny>>> {
+        if self.arrays.is_none() {
+            let d = PyDict::new(py);
+            frames_into(py, &d, self.rec.take().unwrap_or_default())?;
+            self.arrays = Some(d.unbind());
+        }
+        let d = self.arrays.as_ref().expect("made above").bind(py);
+        d.get_item(name)
+    }
+}

@@ -4,7 +4,6 @@
 
 use crate::convert::to_py;
 use crate::errors::to_pyerr;
-use crate::frames::frames_into;
 use crate::scene::PyScene;
 use crate::settings::PyRunSettings;
 use pyo3::prelude::*;
@@ -310,7 +309,8 @@ fn run_from<'py>(
     }
     let rec = std::mem::take(&mut obs.rec);
     let d = PyDict::new(py);
-    frames_into(py, &d, rec)?;
+    // The arrays are made when `thermodem.Run` first uses one.
+    d.set_item("frames", crate::frames::PyFrames::new(rec))?;
     d.set_item("summary", PySummary { inner: summary })?;
     d.set_item("settings", PyRunSettings { inner: settings })?;
     Ok(d)
