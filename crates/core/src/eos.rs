@@ -438,6 +438,18 @@ mod tests {
         }
     }
 
+    /// The cache gives the scan's bits, per EOS: a changed coefficient is a new key.
+    #[test]
+    fn mu_max_cache_gives_the_scan_per_eos() {
+        let a = steel();
+        let b = MieGruneisen { s1: 1.6, ..steel() };
+        for _ in 0..2 {
+            assert_eq!(a.mu_max().to_bits(), a.mu_max_scan().to_bits());
+            assert_eq!(b.mu_max().to_bits(), b.mu_max_scan().to_bits());
+        }
+        assert_ne!(a.mu_max(), b.mu_max());
+    }
+
     #[test]
     fn steel_cold_curve_peaks_near_3_27_rho0() {
         let mu = steel().mu_max();
