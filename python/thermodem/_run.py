@@ -59,9 +59,14 @@ LOG_FORMATS = (".npz", ".mcap")
 _NPZ_FORMAT = "thermodem-run-npz/1"
 
 
-def _warn_melted(summary: Dict[str, Any]) -> None:
+def _warn_melted(summary: Any) -> None:
     """One MeltWarning for the particles that passed their melting temperature (on_melt =
-    "warn"): how many, the first, and the largest T/T_m."""
+    "warn"): how many, the first, and the largest T/T_m. `summary`: a dict, or the
+    extension's summary object (`_core._Summary`), converted only when something melted."""
+    if not isinstance(summary, dict):
+        if not summary.melted:
+            return
+        summary = summary.to_dict()
     melted = summary.get("melted") or []
     if not melted:
         return
@@ -142,15 +147,51 @@ class Run:
         scene: Scene,
         settings: RunSettings,
     ) -> None:
-        for name in ARRAYS:
-            setattr(self, name, arrays[name])
-        self._rotation = {k: arrays[k] for k in ROTATION_ARRAYS if k in arrays}
-        # Periodic boundaries (issue 21): image counters, present for a periodic run.
-        self._image: Optional[np.ndarray] = arrays.get("image")
-        self._walls = {k: arrays[k] for k in WALL_ARRAYS if k in arrays}
-        self._summary = summary
+        if isinstance(arrays, dict):
+            self._set_arrays(arrays)
+        else:
+            # The extension's frames (`_core._Frames`): the arrays are made when first used
+            # (`__getattr__`).
+            self._frames: Any = arrays
+        # A dict, or the extension's summary (`_core._Summary`), made a dict when first used.
+        self._summary_src: Any = summary
         self.scene = scene
         self.settings = settings
+
+    def _set_arrays(self, arrays: Any) -> None:
+        """Sets the arrays from `arrays` (a dict, or the extension's frames: `.get(name)`)."""
+        take = arrays.__getitem__ if isinstance(arrays, dict) else arrays.get
+        for name in ARRAYS:
+            setattr(self, name, take(name))
+        self._rotation = {k: v for k in ROTATION_ARRAYS if (v := arrays.get(k)) is not None}
+        # Periodic boundaries (issue 21): image counters, present for a periodic run.
+        self._image: Optional[np.ndarray] = arrays.get("image")
+        self._walls = {k: v for k in WALL_ARRAYS if (v := arrays.get(k)) is not None}
+
+    def __getattr__(self, name: str) -> Any:
+        # Only for attributes not set yet: the arrays of a run whose frames are made when
+        # first used.
+        frames = self.__dict__.get("_frames")
+        if frames is None or name not in _LAZY:
+            raise AttributeError(f"'Run' object has no attribute {name!r}")
+        del self.__dict__["_frames"]
+        self._set_arrays(frames)
+        return getattr(self, name)
+
+    def __getstate__(self) -> Dict[str, Any]:
+        # Copies and pickles carry the arrays and the summary as such.
+        if "_frames" in self.__dict__:
+            self.time  # noqa: B018 (makes the arrays)
+        state = dict(self.__dict__)
+        state["_summary_src"] = self._summary
+        return state
+
+    @property
+    def _summary(self) -> Dict[str, Any]:
+        s = self._summary_src
+        if not isinstance(s, dict):
+            s = self._summary_src = s.to_dict()
+        return s
 
     @property
     def angular_velocity(self) -> np.ndarray:
@@ -257,7 +298,10 @@ class Run:
         max_energy_error (largest |E - E0|/E0), max_momentum_error, initial_energy,
         final_energy [J], steps, dt [s], stepper, wall_time [s] (the stepping loop).
         """
-        return copy.deepcopy(self._summary)
+        s = self._summary_src
+        if not isinstance(s, dict):
+            return s.to_dict()  # a new dict each time, as a deep copy would be
+        return copy.deepcopy(s)
 
     @property
     def metadata(self) -> Optional[Dict[str, Any]]:
@@ -341,6 +385,10 @@ class Run:
         except OSError as e:
             raise _file_error(p, e) from e
         return p
+
+
+#: What `Run.__getattr__` makes from the frames.
+_LAZY = frozenset((*ARRAYS, "_rotation", "_image", "_walls"))
 
 
 def _same_summary(a: Dict[str, Any], b: Dict[str, Any]) -> bool:
@@ -463,26 +511,38 @@ def simulate(
     base = scene.run if settings is None else settings
     if not isinstance(base, RunSettings):
         raise TypeError(f"settings: expected a thermodem.RunSettings, got {type(base).__name__}")
-    changes = {
-        k: v
-        for k, v in (
-            ("t_end", t_end),
-            ("dt", dt),
-            ("stepper", stepper),
-            ("record_every", record_every),
-            ("energy_tolerance", energy_tolerance),
-            ("events", events),
-            ("rtol", rtol),
-        )
-        if v is not SCENE
-    }
-    changes.update(more_settings)
+    # The keywords given, in this order (the first bad one is the one reported).
+    changes: Dict[str, Any] = {}
+    if t_end is not SCENE:
+        changes["t_end"] = t_end
+    if dt is not SCENE:
+        changes["dt"] = dt
+    if stepper is not SCENE:
+        changes["stepper"] = stepper
+    if record_every is not SCENE:
+        changes["record_every"] = record_every
+    if energy_tolerance is not SCENE:
+        changes["energy_tolerance"] = energy_tolerance
+    if events is not SCENE:
+        changes["events"] = events
+    if rtol is not SCENE:
+        changes["rtol"] = rtol
+    if more_settings:
+        changes.update(more_settings)
     if rtol is not SCENE and rtol is not None and dt is SCENE:
         # A tolerance replaces the scene's fixed step (an explicit `dt` still wins).
         changes["dt"] = None
         if stepper is SCENE:
             changes["stepper"] = "dop853"
     run_settings = base.replace(**changes) if changes else base
+    if log is None and log_channels is None and progress is False and \
+            run_settings.checkpoint is None:
+        # The common call, without the options' machinery.
+        data = _core.run(scene, run_settings)
+        summary = data["summary"]
+        run = Run(data["frames"], summary, scene.copy(), data["settings"])
+        _warn_melted(summary)
+        return run
     return _execute(
         lambda cb, *log_args: _core.run(scene, run_settings, cb, *log_args),
         scene,
@@ -525,9 +585,9 @@ def _execute(
                     data = call(callback)
         else:
             data = call(callback)
-    summary = data.pop("summary")
-    scene = data.pop("scene", scene)
-    run = Run(data, summary, scene.copy(), data.pop("settings"))
+    summary = data["summary"]
+    scene = data.get("scene", scene)
+    run = Run(data["frames"], summary, scene.copy(), data["settings"])
     _warn_melted(summary)
     if mcap:
         run._metadata_file = str(log_path)

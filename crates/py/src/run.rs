@@ -4,7 +4,6 @@
 
 use crate::convert::to_py;
 use crate::errors::to_pyerr;
-use crate::frames::frames_into;
 use crate::scene::PyScene;
 use crate::settings::PyRunSettings;
 use pyo3::prelude::*;
@@ -120,6 +119,26 @@ impl Observer for PyObserver {
             return self.poll_python();
         }
         false
+    }
+}
+
+/// A run's summary as the run returns it: converted to a dict (`to_dict`) only when
+/// `Run.summary()` first asks for it, so that a short run does not pay for the conversion.
+#[pyclass(module = "thermodem._core", name = "_Summary", frozen)]
+pub struct PySummary {
+    inner: thermodem_core::Summary,
+}
+
+#[pymethods]
+impl PySummary {
+    /// The summary as a new dict (the fields of the core's `Summary`, SI units).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.inner)
+    }
+    /// Whether a particle passed its melting temperature (the run's `MeltWarning`).
+    #[getter]
+    fn melted(&self) -> bool {
+        !self.inner.melted.is_empty()
     }
 }
 
@@ -290,8 +309,9 @@ fn run_from<'py>(
     }
     let rec = std::mem::take(&mut obs.rec);
     let d = PyDict::new(py);
-    frames_into(py, &d, rec)?;
-    d.set_item("summary", to_py(py, &summary)?)?;
+    // The arrays are made when `thermodem.Run` first uses one.
+    d.set_item("frames", crate::frames::PyFrames::new(rec))?;
+    d.set_item("summary", PySummary { inner: summary })?;
     d.set_item("settings", PyRunSettings { inner: settings })?;
     Ok(d)
 }

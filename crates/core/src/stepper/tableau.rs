@@ -113,6 +113,32 @@ pub static DOP853: Tableau = Tableau {
     },
 };
 
+/// The continuous extension of DOP853 (Hairer, Nørsett & Wanner, *Solving ODEs I*, 2nd ed.,
+/// §II.6 and the code DOP853's CONTD8): three more stages after an accepted step give a
+/// 7th-order interpolant over the step,
+///
+/// ```text
+/// y(t0 + s h) = y0 + s (F0 + (1-s) (F1 + s (F2 + (1-s) (F3 + s (F4 + (1-s) (F5 + s F6))))))
+/// F0 = y1 - y0, F1 = h k0 - F0, F2 = 2 F0 - h (k12 + k0), F{3+r} = h Σ_j D[r][j] k_j,
+/// ```
+///
+/// with k12 = f(t0 + h, y1) and k13..k15 the extra stages at `c_extra`.
+pub struct DenseOutput {
+    /// Nodes of the extra stages 13, 14, 15.
+    pub c_extra: &'static [f64; 3],
+    /// Their couplings over stages 0..16 (row r: stage 13 + r).
+    pub a_extra: &'static [[f64; 16]; 3],
+    /// The interpolant's rows F3..F6 over stages 0..16.
+    pub d: &'static [[f64; 16]; 4],
+}
+
+/// DOP853's dense output.
+pub static DOP853_DENSE: DenseOutput = DenseOutput {
+    c_extra: &dop853::C_EXTRA,
+    a_extra: &dop853::A_EXTRA,
+    d: &dop853::D,
+};
+
 #[rustfmt::skip]
 mod dop853 {
     // Dormand–Prince 8(5,3) coefficients (Hairer, Nørsett & Wanner, Solving ODEs I, 2nd ed., §II.10;
@@ -136,6 +162,21 @@ mod dop853 {
     pub(super) const B: [f64; 12] = [0.054293734116568765, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, 0.3111643669578199, -0.1521609496625161, 0.20136540080403034, 0.04471061572777259];
     pub(super) const E3: [f64; 13] = [-0.18980075407240762, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, -0.4226823213237919, -0.1521609496625161, 0.20136540080403034, 0.02265179219836082, 0.0];
     pub(super) const E5: [f64; 13] = [0.01312004499419488, 0.0, 0.0, 0.0, 0.0, -1.2251564463762044, -0.4957589496572502, 1.6643771824549864, -0.35032884874997366, 0.3341791187130175, 0.08192320648511571, -0.022355307863886294, 0.0];
+    // The dense output of DOP853 (Hairer's CONTD8; as in scipy's dop853_coefficients): the
+    // three extra stages' nodes and couplings (over stages 0..12, stage 12 the FSAL
+    // f(t + h, y1)), and the four rows D of the 7th-order interpolant's higher terms.
+    pub(super) const C_EXTRA: [f64; 3] = [0.1, 0.2, 0.7777777777777778];
+    pub(super) const A_EXTRA: [[f64; 16]; 3] = [
+        [0.056167502283047954, 0.0, 0.0, 0.0, 0.0, 0.0, 0.25350021021662483, -0.2462390374708025, -0.12419142326381637, 0.15329179827876568, 0.00820105229563469, 0.007567897660545699, -0.008298, 0.0, 0.0, 0.0],
+        [0.03183464816350214, 0.0, 0.0, 0.0, 0.0, 0.028300909672366776, 0.053541988307438566, -0.05492374857139099, 0.0, 0.0, -0.00010834732869724932, 0.0003825710908356584, -0.00034046500868740456, 0.1413124436746325, 0.0, 0.0],
+        [-0.42889630158379194, 0.0, 0.0, 0.0, 0.0, -4.697621415361164, 7.683421196062599, 4.06898981839711, 0.3567271874552811, 0.0, 0.0, 0.0, -0.0013990241651590145, 2.9475147891527724, -9.15095847217987, 0.0],
+    ];
+    pub(super) const D: [[f64; 16]; 4] = [
+        [-8.428938276109013, 0.0, 0.0, 0.0, 0.0, 0.5667149535193777, -3.0689499459498917, 2.38466765651207, 2.117034582445028, -0.871391583777973, 2.2404374302607883, 0.6315787787694688, -0.08899033645133331, 18.148505520854727, -9.194632392478356, -4.436036387594894],
+        [10.427508642579134, 0.0, 0.0, 0.0, 0.0, 242.28349177525817, 165.20045171727028, -374.5467547226902, -22.113666853125306, 7.733432668472264, -30.674084731089398, -9.332130526430229, 15.697238121770845, -31.139403219565178, -9.35292435884448, 35.81684148639408],
+        [19.985053242002433, 0.0, 0.0, 0.0, 0.0, -387.0373087493518, -189.17813819516758, 527.8081592054236, -11.57390253995963, 6.8812326946963, -1.0006050966910838, 0.7777137798053443, -2.778205752353508, -60.19669523126412, 84.32040550667716, 11.99229113618279],
+        [-25.69393346270375, 0.0, 0.0, 0.0, 0.0, -154.18974869023643, -231.5293791760455, 357.6391179106141, 93.40532418362432, -37.45832313645163, 104.0996495089623, 29.8402934266605, -43.53345659001114, 96.32455395918828, -39.17726167561544, -149.72683625798564],
+    ];
 }
 
 #[cfg(test)]
@@ -160,6 +201,25 @@ mod tests {
             if let ErrorEstimate::Embedded(e) = t.error {
                 assert!(e.iter().sum::<f64>().abs() < 1e-14, "{}: Σe", t.kind);
             }
+        }
+    }
+
+    /// The dense output's extra stages are consistent (row sums equal their nodes), and its
+    /// rows D are orthogonal to a constant derivative (the F3..F6 terms vanish when every
+    /// stage is the same, as for y' = const, where the interpolant is the straight line).
+    #[test]
+    fn dop853_dense_output_is_consistent() {
+        let d = &DOP853_DENSE;
+        for (r, row) in d.a_extra.iter().enumerate() {
+            let sa: f64 = row.iter().sum();
+            assert!(
+                (sa - d.c_extra[r]).abs() < 1e-14,
+                "extra row {r}: Σa = {sa}"
+            );
+        }
+        for (r, row) in d.d.iter().enumerate() {
+            let sd: f64 = row.iter().sum();
+            assert!(sd.abs() < 1e-12, "D row {r}: Σd = {sd}");
         }
     }
 }
