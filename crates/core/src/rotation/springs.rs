@@ -117,21 +117,7 @@ impl Springs {
         }
         // The old springs by particle pair (i < j, ξ of i against j).
         let mut old: Map = Map::default();
-        for k in 0..l.order.len() {
-            for e in l.start[k] as usize..l.start[k + 1] as usize {
-                let m = l.list[e] as usize;
-                let xi = self.pair_xi[e];
-                if m <= k || xi == Vector3::zeros() {
-                    continue;
-                }
-                let (a, b) = (l.order[k] as usize, l.order[m] as usize);
-                if a < b {
-                    old.insert(key(a, b), xi);
-                } else {
-                    old.insert(key(b, a), -xi);
-                }
-            }
-        }
+        self.keyed_pairs(&mut old);
         self.pair_xi.clear();
         self.pair_xi.resize(list.len(), Vector3::zeros());
         if !old.is_empty() {
@@ -198,7 +184,8 @@ impl Springs {
         }
     }
 
-    // RK4 with friction: the springs by contact key for the rate form (`friction::rate`).
+    // The springs by contact key: for a list rebuild (`align`) and for RK4's rate form
+    // (`friction::rate`).
     /// The pair springs into `out` by `key(a, b)`, a < b (ξ of a against b).
     pub(crate) fn keyed_pairs(&self, out: &mut Map) {
         out.clear();
