@@ -532,9 +532,13 @@ def _write_json(path: Path, rec: Mapping[str, Any]) -> None:
             f.flush()
             os.replace(tmp, path)
     except OSError as e:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
         raise _run._file_error(path, e) from e
+    finally:
+        # Also on a KeyboardInterrupt between the open and the rename (Ctrl-C or SIGINT lands
+        # in the main thread, which writes the result files): an interrupted sweep leaves no
+        # partial. After the rename `tmp` no longer exists.
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
 
 
 # --------------------------------------------------------------------------------------------

@@ -475,6 +475,20 @@ def test_cli_sweep_interrupted_then_restarted(tmp_path: Path) -> None:
     assert f"120 points: 120 ok, 0 failed; {done} from existing results" in r.stdout
 
 
+def test_a_result_file_interrupted_mid_write_leaves_no_partial(tmp_path: Path, monkeypatch) -> None:
+    # The main thread writes the result files, so Ctrl-C can land between the open of the
+    # partial and its rename: the partial must go with the KeyboardInterrupt.
+    from thermodem import sweep as sw
+
+    def interrupted(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sw.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        sw._write_json(tmp_path / "point-x.json", {"a": 1})
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the drop itself
 def test_sigint_latch_remembers_an_interrupt_python_dropped() -> None:
     # A KeyboardInterrupt raised inside a finaliser is printed and dropped by Python; the
