@@ -478,7 +478,9 @@ def test_cli_sweep_interrupted_then_restarted(tmp_path: Path) -> None:
 def test_a_result_file_interrupted_mid_write_leaves_no_partial(tmp_path: Path, monkeypatch) -> None:
     # The main thread writes the result files, so Ctrl-C can land between the open of the
     # partial and its rename: the partial must go with the KeyboardInterrupt.
-    from thermodem import sweep as sw
+    import importlib
+
+    sw = importlib.import_module("thermodem.sweep")  # `thermodem.sweep` is also the function
 
     def interrupted(src, dst):
         raise KeyboardInterrupt
