@@ -11,6 +11,15 @@
 //! from Python.
 //!
 //! ```text
+//! cargo run --release --example paper_timing -- --events RTOL [REPEATS]
+//! ```
+//!
+//! The event-driven run of the paper's scene with DOP853 at `rtol = RTOL` (events on, the
+//! scene's own frames), into a `Recorder`: the median of REPEATS (default 2000) calls, and the
+//! right-hand-side evaluations and steps of one. What `valgrind --tool=callgrind` is pointed
+//! at to count the instructions of an event-driven call.
+//!
+//! ```text
 //! cargo run --release --example paper_timing -- --one-step [REPEATS]
 //! ```
 //!
@@ -64,7 +73,37 @@ fn one_step(repeats: usize) {
     );
 }
 
+/// `--events RTOL`: one DOP853 call with events at `rtol`.
+fn events(rtol: f64, repeats: usize) {
+    let scene = Scene::paper();
+    let settings = thermodem::RunSettings {
+        stepper: thermodem::StepperKind::Dop853,
+        dt: None,
+        events: true,
+        rtol: Some(rtol),
+        ..scene.run.clone()
+    };
+    let mut summary = None;
+    let median = median_of(repeats, || {
+        let mut rec = Recorder::default();
+        let s = simulate(&scene, &settings, &mut rec).expect("paper run with events");
+        summary = Some(std::hint::black_box(s));
+    });
+    let s = summary.expect("at least one call");
+    println!(
+        "{{\"repeats\": {repeats}, \"rtol\": {rtol:e}, \"median_s\": {median:e}, \"evaluations\": {}, \"steps\": {}}}",
+        s.evaluations, s.steps
+    );
+}
+
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(k) = args.iter().position(|a| a == "--events") {
+        let rtol = args.get(k + 1).and_then(|a| a.parse().ok()).unwrap_or(1e-9);
+        let repeats = args.get(k + 2).and_then(|a| a.parse().ok()).unwrap_or(2000);
+        events(rtol, repeats);
+        return;
+    }
     if std::env::args().any(|a| a == "--one-step") {
         let repeats = std::env::args()
             .nth(2)

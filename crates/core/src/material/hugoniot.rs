@@ -118,12 +118,23 @@ impl Material {
     /// missing field ([`Material::melt_curve`]).
     pub fn melting_curve(&self) -> Result<MeltingCurve> {
         let (tm0, a) = self.melt_curve()?;
-        Ok(MeltingCurve {
+        Ok(self.curve_through(tm0, a))
+    }
+
+    /// Steinberg's melting curve of this material, `None` when it has no `melt_temperature`
+    /// or `melt_a`: what a run asks of every material, without building the error.
+    pub fn melting_curve_if_known(&self) -> Option<MeltingCurve> {
+        let (tm0, a) = self.melt_temperature.zip(self.melt_a)?;
+        Some(self.curve_through(tm0, a))
+    }
+
+    fn curve_through(&self, tm0: f64, a: f64) -> MeltingCurve {
+        MeltingCurve {
             tm0,
             a,
             power: 2.0 * (self.gamma0 - a - 1.0 / 3.0),
             rho0: self.density,
-        })
+        }
     }
 
     /// (T_m0, a), or an error naming the material and the missing field.

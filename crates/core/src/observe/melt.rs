@@ -68,7 +68,7 @@ impl MeltWatch {
             return None;
         }
         let curves: Vec<Option<MeltingCurve>> =
-            materials.iter().map(|m| m.melting_curve().ok()).collect();
+            materials.iter().map(Material::melting_curve_if_known).collect();
         if curves.iter().all(Option::is_none) {
             return None;
         }
@@ -102,7 +102,7 @@ impl MeltWatch {
     pub(crate) fn unwatched(materials: &[Material]) -> Vec<String> {
         materials
             .iter()
-            .filter(|m| m.melting_curve().is_err())
+            .filter(|m| m.melting_curve_if_known().is_none())
             .map(|m| m.name.clone())
             .collect()
     }

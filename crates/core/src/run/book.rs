@@ -15,13 +15,14 @@ use crate::observe::{
 use crate::scene::Scene;
 use crate::settings::RunSettings;
 use crate::state::{Properties, State};
+use std::sync::Arc;
 
 /// A run's books. `Send`, so that the fixed-step loop can take it into a batch of steps on
 /// the model's pool; the observer, which need not be, is passed in on the calling thread.
 pub(super) struct Book<'s> {
     settings: &'s RunSettings,
     /// The constants in the scene's numbering, which frames and the summary are given in.
-    scene_props: Properties,
+    scene_props: Arc<Properties>,
     /// The particles' numbering while stepping (the scene's, unless the loop renumbers).
     pub(super) numbering: Relabelling,
     tracker: Tracker,
@@ -86,7 +87,7 @@ impl<'s> Book<'s> {
     fn with(
         settings: &'s RunSettings,
         scene: &Scene,
-        scene_props: Properties,
+        scene_props: Arc<Properties>,
         numbering: Relabelling,
         tracker: Tracker,
         melt: Option<MeltWatch>,
@@ -117,7 +118,7 @@ impl<'s> Book<'s> {
     pub(super) fn open(
         settings: &'s RunSettings,
         scene: &Scene,
-        scene_props: Properties,
+        scene_props: Arc<Properties>,
         numbering: Relabelling,
         (st, ev): (&State, &Eval),
         walls: &[Wall],
@@ -147,7 +148,7 @@ impl<'s> Book<'s> {
     pub(super) fn resume(
         settings: &'s RunSettings,
         scene: &Scene,
-        scene_props: Properties,
+        scene_props: Arc<Properties>,
         numbering: Relabelling,
         (tracker, melt_state, peak_wall_force): (
             Tracker,

@@ -117,7 +117,7 @@ fn begin<'s, S: Stepper>(
     observer: &mut dyn Observer,
 ) -> Result<(State, Eval, Book<'s>, (u64, f64))> {
     Book::check_crowding(scene)?;
-    let scene_props = model.props.clone();
+    let scene_props = std::sync::Arc::new(model.props.clone());
     let (mut st, mut ev) = Book::initial_state(scene, model);
     let first = model.evaluate(
         &st.position,
@@ -176,7 +176,7 @@ fn resume_at<'s>(
     model: &mut Model,
     observer: &mut dyn Observer,
 ) -> Result<(State, Eval, Book<'s>, (u64, f64))> {
-    let scene_props = model.props.clone();
+    let scene_props = std::sync::Arc::new(model.props.clone());
     model
         .resume(c.original.as_deref(), c.search.clone())
         .map_err(|why| Error::Io {
@@ -185,7 +185,7 @@ fn resume_at<'s>(
         })?;
     let numbering = Relabelling {
         original: c.original.clone(),
-        props: model.props.clone(),
+        props: std::sync::Arc::new(model.props.clone()),
     };
     let (st, ev) = (c.state.clone(), c.eval.clone());
     let tracker = Tracker::restored(&st, &numbering.props, &ev, &|name| c.tracked(name))?;

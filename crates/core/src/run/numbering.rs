@@ -3,6 +3,7 @@
 use crate::error::Error;
 use crate::model::Eval;
 use crate::state::{Properties, State};
+use std::sync::Arc;
 
 /// The run loop's numbering of the particles. After a neighbour-list build whose slot order
 /// is not the current numbering, the loop renumbers every per-particle array as the slots
@@ -13,21 +14,22 @@ use crate::state::{Properties, State};
 pub(super) struct Relabelling {
     /// The scene's index of each particle, `None` while they are the same.
     pub(super) original: Option<Vec<u32>>,
-    /// The constants in the current numbering.
-    pub(super) props: Properties,
+    /// The constants in the current numbering: the scene's own (one shared copy) until the
+    /// first renumbering.
+    pub(super) props: Arc<Properties>,
 }
 
 impl Relabelling {
-    pub(super) fn new(props: &Properties) -> Relabelling {
+    pub(super) fn new(props: &Arc<Properties>) -> Relabelling {
         Relabelling {
             original: None,
-            props: props.clone(),
+            props: Arc::clone(props),
         }
     }
 
     /// Follows a renumbering: new particle k is old particle `order[k]`.
     pub(super) fn permute(&mut self, order: &[u32]) {
-        self.props.permute(order);
+        Arc::make_mut(&mut self.props).permute(order);
         self.original = Some(match &self.original {
             None => order.to_vec(),
             Some(original) => crate::state::permuted(original, order),

@@ -61,7 +61,7 @@ pub fn run_events(
 ) -> Result<Summary> {
     crate::run::resolution::check_resolution(scene, None, settings.t_end)?;
     Book::check_crowding(scene)?;
-    let props = model.props.clone();
+    let props = std::sync::Arc::new(model.props.clone());
     let rtol = settings.rtol.unwrap_or(DEFAULT_RTOL);
     let it = Integrator::new(&model, settings, scene, rtol);
     let (mut st, mut ev) = Book::initial_state(scene, &model);
