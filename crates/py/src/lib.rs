@@ -16,6 +16,12 @@ mod settings;
 
 use pyo3::prelude::*;
 
+/// Every Rust allocation of the extension goes through mimalloc (see `Cargo.toml`). Python's
+/// own objects keep CPython's allocator; numpy arrays made from Rust vectors are freed by Rust,
+/// through this same allocator.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Names of the time steppers `simulate` accepts.
 #[pyfunction]
 fn steppers() -> Vec<&'static str> {

@@ -67,8 +67,10 @@ impl MeltWatch {
         if on_melt == OnMelt::Ignore {
             return None;
         }
-        let curves: Vec<Option<MeltingCurve>> =
-            materials.iter().map(Material::melting_curve_if_known).collect();
+        let curves: Vec<Option<MeltingCurve>> = materials
+            .iter()
+            .map(Material::melting_curve_if_known)
+            .collect();
         if curves.iter().all(Option::is_none) {
             return None;
         }
