@@ -33,6 +33,7 @@ LAYERS = [
     "material",
     "contact",
     "periodic",
+    "clump",
     "scene",
     "rotation",
     "state",

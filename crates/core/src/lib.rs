@@ -19,6 +19,7 @@
 // Each module uses only the modules below it in the layers of docs/ARCHITECTURE.md, bottom
 // up: error, settings, eos, material, contact, periodic, scene, rotation, state, parallel, neighbours,
 // friction, simd, model, stepper, observe, run, log (`tools/check_layers.py` checks it).
+pub mod clump;
 pub mod contact;
 pub mod eos;
 pub mod error;
