@@ -246,3 +246,67 @@ fn a_kicked_body_gains_the_impulse_and_its_angular_momentum() {
     assert!((b.position - x0 - f * (h * h / m)).norm() < 1e-14);
     assert!((b.world_angular_momentum() - tau * h).norm() < 1e-14);
 }
+
+/// Kick–drift–kick of a clump whose members are tied to fixed anchors by linear springs of
+/// stiffness κ, V = Σ ½ κ |x_k − a_k|²: the torques of the member forces enter through the
+/// kicks of π. Returns max |E − E0|/E0 over the first and the last tenth of `steps`.
+fn tethered(clump: &Clump, dt: f64, steps: usize) -> (f64, f64) {
+    let (m, i, kappa) = (clump.mass(), clump.moments(), 50.0);
+    let mut b = clump.place(
+        Vector3::zeros(),
+        UnitQuaternion::identity(),
+        Vector3::new(0.3, -0.2, 0.1),
+        Vector3::new(0.5, 1.0, -0.7),
+    );
+    let anchors: Vec<_> = (0..clump.members().len())
+        .map(|k| clump.member_motion(&b, k).0 + Vector3::new(0.05 * k as f64, 0.1, -0.02))
+        .collect();
+    let forces = |b: &RigidBody| -> (Vec<Vector3<f64>>, f64) {
+        let mut v = 0.0;
+        let f = anchors
+            .iter()
+            .enumerate()
+            .map(|(k, a)| {
+                let s = clump.member_motion(b, k).0 - a;
+                v += 0.5 * kappa * s.norm_squared();
+                -s * kappa
+            })
+            .collect();
+        (f, v)
+    };
+    let (mut f, v0) = forces(&b);
+    let e0 = b.kinetic_energy(m, i) + v0;
+    let mut err = (0.0f64, 0.0f64);
+    for n in 0..steps {
+        let (ft, tau) = clump.resultant(&b, &f);
+        b.kick(ft, tau, 0.5 * dt);
+        b.drift(m, i, dt);
+        let (f1, v) = forces(&b);
+        f = f1;
+        let (ft, tau) = clump.resultant(&b, &f);
+        b.kick(ft, tau, 0.5 * dt);
+        let de = ((b.kinetic_energy(m, i) + v) / e0 - 1.0).abs();
+        if n < steps / 10 {
+            err.0 = err.0.max(de);
+        } else if n >= steps - steps / 10 {
+            err.1 = err.1.max(de);
+        }
+    }
+    err
+}
+
+#[test]
+fn kick_drift_kick_with_torques_keeps_the_energy_bounded_at_second_order() {
+    let clump = tumbler();
+    let coarse = tethered(&clump, 2e-3, 100_000);
+    let fine = tethered(&clump, 1e-3, 200_000);
+    let order = (coarse.1 / fine.1).log2();
+    eprintln!(
+        "tethered clump: energy error {coarse:?} (dt 2e-3), {fine:?} (dt 1e-3), order {order:.3}"
+    );
+    assert!(
+        coarse.1 < 1.5 * coarse.0 && fine.1 < 1.5 * fine.0,
+        "{coarse:?} {fine:?}"
+    );
+    assert!((order - 2.0).abs() < 0.2, "order {order}");
+}
