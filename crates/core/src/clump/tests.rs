@@ -326,3 +326,31 @@ fn bad_clumps_are_refused_naming_the_field() {
     assert_eq!(field(dimer(1.0, 0.0).unwrap_err()), "clump.spacing");
     assert_eq!(field(trimer(-1.0, 1.0).unwrap_err()), "clump.radius");
 }
+
+#[test]
+fn a_rod_converges_spectrally() {
+    // Spacing 0.8 r: member k is cut by k − 1 and k − 2, and the cut of k − 2 lies inside
+    // that of k − 1, so the panels at the nearest cut follow every kink.
+    let balls: Vec<_> = rod(5, 1.0, 0.8)
+        .unwrap()
+        .iter()
+        .map(|m| (m.offset, m.radius))
+        .collect();
+    let at = |polar: usize| {
+        union_moments(
+            &balls,
+            Resolution {
+                polar,
+                azimuthal: 2 * polar,
+                several: 1,
+            },
+        )
+    };
+    let (a, b) = (at(24), at(48));
+    let dv = (a.volume / b.volume - 1.0).abs();
+    let dj = (a.second - b.second).abs().max() / b.second.max();
+    eprintln!("rod of 5, spacing 0.8 r, 24 vs 48 nodes: volume {dv:e}, J {dj:e}");
+    assert!(dv < 1e-11 && dj < 1e-11, "volume {dv:e}, J {dj:e}");
+    let d = union_moments(&balls, Resolution::default());
+    assert!((d.volume / b.volume - 1.0).abs() < 1e-13);
+}
