@@ -247,10 +247,11 @@ fn a_kicked_body_gains_the_impulse_and_its_angular_momentum() {
     assert!((b.world_angular_momentum() - tau * h).norm() < 1e-14);
 }
 
-/// Kick–drift–kick of a clump whose members are tied to fixed anchors by linear springs of
+/// Kick–drift–kick sub-steps of weights `weights` (one: Verlet; the triple jump: Yoshida's
+/// fourth order) of a clump whose members are tied to fixed anchors by linear springs of
 /// stiffness κ, V = Σ ½ κ |x_k − a_k|²: the torques of the member forces enter through the
 /// kicks of π. Returns max |E − E0|/E0 over the first and the last tenth of `steps`.
-fn tethered(clump: &Clump, dt: f64, steps: usize) -> (f64, f64) {
+fn tethered(clump: &Clump, dt: f64, steps: usize, weights: &[f64]) -> (f64, f64) {
     let (m, i, kappa) = (clump.mass(), clump.moments(), 50.0);
     let mut b = clump.place(
         Vector3::zeros(),
@@ -277,14 +278,17 @@ fn tethered(clump: &Clump, dt: f64, steps: usize) -> (f64, f64) {
     let (mut f, v0) = forces(&b);
     let e0 = b.kinetic_energy(m, i) + v0;
     let mut err = (0.0f64, 0.0f64);
+    let mut v = v0;
     for n in 0..steps {
-        let (ft, tau) = clump.resultant(&b, &f);
-        b.kick(ft, tau, 0.5 * dt);
-        b.drift(m, i, dt);
-        let (f1, v) = forces(&b);
-        f = f1;
-        let (ft, tau) = clump.resultant(&b, &f);
-        b.kick(ft, tau, 0.5 * dt);
+        for w in weights {
+            let h = w * dt;
+            let (ft, tau) = clump.resultant(&b, &f);
+            b.kick(ft, tau, 0.5 * h);
+            b.drift(m, i, h);
+            (f, v) = forces(&b);
+            let (ft, tau) = clump.resultant(&b, &f);
+            b.kick(ft, tau, 0.5 * h);
+        }
         let de = ((b.kinetic_energy(m, i) + v) / e0 - 1.0).abs();
         if n < steps / 10 {
             err.0 = err.0.max(de);
@@ -298,8 +302,8 @@ fn tethered(clump: &Clump, dt: f64, steps: usize) -> (f64, f64) {
 #[test]
 fn kick_drift_kick_with_torques_keeps_the_energy_bounded_at_second_order() {
     let clump = tumbler();
-    let coarse = tethered(&clump, 2e-3, 100_000);
-    let fine = tethered(&clump, 1e-3, 200_000);
+    let coarse = tethered(&clump, 2e-3, 100_000, &[1.0]);
+    let fine = tethered(&clump, 1e-3, 200_000, &[1.0]);
     let order = (coarse.1 / fine.1).log2();
     eprintln!(
         "tethered clump: energy error {coarse:?} (dt 2e-3), {fine:?} (dt 1e-3), order {order:.3}"
@@ -309,4 +313,21 @@ fn kick_drift_kick_with_torques_keeps_the_energy_bounded_at_second_order() {
         "{coarse:?} {fine:?}"
     );
     assert!((order - 2.0).abs() < 0.2, "order {order}");
+}
+
+#[test]
+fn the_triple_jump_of_the_rigid_body_step_is_fourth_order() {
+    // Yoshida (1990): w1 = 1/(2 − 2^(1/3)), w0 = 1 − 2 w1.
+    let w1 = 1.0 / (2.0 - 2f64.cbrt());
+    let weights = [w1, 1.0 - 2.0 * w1, w1];
+    let clump = tumbler();
+    let coarse = tethered(&clump, 2e-2, 10_000, &weights);
+    let fine = tethered(&clump, 1e-2, 20_000, &weights);
+    let order = (coarse.1 / fine.1).log2();
+    eprintln!("tethered clump, triple jump: energy error {coarse:?} (dt 2e-2), {fine:?} (dt 1e-2), order {order:.3}");
+    assert!(
+        coarse.1 < 1.5 * coarse.0 && fine.1 < 1.5 * fine.0,
+        "{coarse:?} {fine:?}"
+    );
+    assert!((order - 4.0).abs() < 0.3, "order {order}");
 }
