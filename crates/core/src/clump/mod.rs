@@ -219,7 +219,7 @@ fn principal_axes(inertia: &Matrix3<f64>) -> Result<(Vector3<f64>, Rotation3<f64
     let mut order = [0usize, 1, 2];
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
     let moments = Vector3::from_fn(|k, _| eig.eigenvalues[order[k]]);
-    if !(moments[0] > 0.0) {
+    if moments[0] <= 0.0 {
         return Err(Error::invalid(
             "clump.inertia",
             shown(),

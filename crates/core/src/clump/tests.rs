@@ -19,12 +19,12 @@ impl Rng {
     }
 }
 
+/// A volume and a second moment J.
+type Estimate = (f64, Matrix3<f64>);
+
 /// Monte Carlo estimates of the volume and of J = ∫ x xᵀ dV about the origin of a union of
 /// balls, from `n` uniform points in its bounding box: (volume, J) and their standard errors.
-fn monte_carlo(
-    balls: &[(Vector3<f64>, f64)],
-    n: usize,
-) -> ((f64, Matrix3<f64>), (f64, Matrix3<f64>)) {
+fn monte_carlo(balls: &[(Vector3<f64>, f64)], n: usize) -> (Estimate, Estimate) {
     let lo = balls
         .iter()
         .fold(Vector3::repeat(f64::INFINITY), |a, (c, r)| {

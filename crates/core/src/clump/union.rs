@@ -161,8 +161,8 @@ fn member_moments(
                     m2 += (s1.powi(5) - s0.powi(5)) / 5.0;
                 }
                 out[0] += w * m0;
-                for d in 0..3 {
-                    out[1 + d] += w * m1 * u[d];
+                for (d, ud) in u.iter().enumerate() {
+                    out[1 + d] += w * m1 * ud;
                 }
                 let uu = [
                     u.x * u.x,
