@@ -30,10 +30,10 @@ def main() -> None:
     ap.add_argument("--history", action="store_true")
     a = ap.parse_args()
     p = td.scenes.pour(n=a.n, seed=a.seed, threads=a.threads)
-    print("| spheres | wall time [s] | steps (pour + rest) | dt pour, rest [s] | settling time [s] | final K [J] | rest threshold [J] | bed height [m] | packing fraction |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| spheres | wall time [s] | CPU time [s] | steps (pour + rest) | dt pour, rest [s] | settling time [s] | final K [J] | rest threshold [J] | bed height [m] | packing fraction |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     print(
-        f"| {a.n} | {p.wall_time:.1f} | {p.pour_steps} + {p.steps - p.pour_steps} | "
+        f"| {a.n} | {p.wall_time:.1f} | {p.cpu_time:.1f} | {p.pour_steps} + {p.steps - p.pour_steps} | "
         f"{p.dt:.3e}, {p.rest_dt:.3e} | {p.time:.3e} | "
         f"{p.kinetic_energy:.3e} | {p.rest_energy:.3e} | {p.height:.4f} | {p.packing_fraction:.3f} |"
     )
@@ -47,14 +47,14 @@ def main() -> None:
     print(" included; random loose packing ≈ 0.55-0.60, random close packing ≈ 0.64)")
     p.scene.to_toml(f"poured_bed_{a.n}.toml")
     scene = td.scenes.projectile_into_bed(bed=p.scene, speed=a.speed)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     run = td.simulate(scene, threads=a.threads, energy_tolerance=None, dt=a.impact_dt)
     s = run.summary()
     print()
-    print("| impact | wall time [s] | steps | dt [s] | peak pressure [GPa] | max T rise [K] | max energy error |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+    print("| impact | wall time [s] | CPU time [s] | steps | dt [s] | peak pressure [GPa] | max T rise [K] | max energy error |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     print(
-        f"| 3 mm steel at {a.speed:g} m/s | {time.perf_counter() - t0:.1f} | {s['steps']} | "
+        f"| 3 mm steel at {a.speed:g} m/s | {time.perf_counter() - t0:.1f} | {time.process_time() - c0:.1f} | {s['steps']} | "
         f"{td.auto_dt(scene, 'verlet') if a.impact_dt is None else a.impact_dt:.3e} | "
         f"{s['peak_pressure'] / 1e9:.1f} | {s['max_temperature_rise']:.0f} | {s['max_energy_error']:.2e} |"
     )

@@ -45,6 +45,10 @@ class Pour:
     checkpoint: Optional[str]  #: the last checkpoint of the settling, when kept
     rest_dt: float = math.nan  #: the rest stage's step [s]
     pour_steps: int = 0  #: steps of the pour stage (the rest are the rest stage's)
+    fall_time: float = math.nan  #: √(2 z_top/g) from the highest inserted sphere [s]
+    #: CPU time of the settling, all threads of the process [s] (on a shared machine the
+    #: wall time also counts the other jobs)
+    cpu_time: float = math.nan
     #: One row per check: time [s], kinetic energy [J], the largest displacement of a sphere
     #: since the previous check over the smallest radius, the step [s], wall time [s].
     history: np.ndarray = _field(default_factory=lambda: np.empty((0, 5)))
@@ -267,7 +271,7 @@ def pour(
     ckpt = os.path.join(tmp, "pour.ckpt") if checkpoint is None else checkpoint
     common = dict(record_every=10**12, energy_tolerance=None, threads=threads)
     rows: list = []
-    start = _time.perf_counter()
+    start, cpu = _time.perf_counter(), _time.process_time()
     try:
         # The pour: the fall and the settling at the coarse step, until over a check no
         # sphere moves `settle_motion` of its radius (or the kinetic energy is at rest).
@@ -317,6 +321,8 @@ def pour(
             dt=coarse,
             rest_dt=fine,
             pour_steps=pour_stage.steps,
+            fall_time=fall,
+            cpu_time=_time.process_time() - cpu,
             checkpoint=checkpoint if keep else None,
             history=np.array(rows),
         )

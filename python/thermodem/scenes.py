@@ -96,8 +96,8 @@ def projectile_into_bed(
     `bed`, a scene such as `poured_bed` returns.
 
     Into a given `bed` (its spheres, walls and gravity are copied; `bed_cells`, `radius`,
-    `walls` and `material` are then unused): the projectile starts `gap`·2·projectile_radius
-    above the highest sphere within a projectile radius of the bed's centre line, and the
+    `walls` and `material` are then unused): the projectile starts on the bed's centre line
+    `gap`·2·projectile_radius above the height where it would first touch a sphere, and the
     run lasts until it would have moved one of its radii, a frame every 500 steps, Verlet at
     the automatic step.
 
@@ -191,12 +191,14 @@ def poured_bed(
     radius: float = 1e-3,
     radius_max: Optional[float] = None,
     width: Optional[float] = None,
-    fill_fraction: float = 0.25,
+    fill_fraction: float = 0.3,
     gravity: float = 1e5,
     material: _MaterialLike = "steel-4340",
     dissipation: Optional[Dict[str, float]] = DEFAULT_POUR_DISSIPATION,
     rest_energy: Optional[float] = None,
+    settle_motion: float = 0.1,
     dt: Optional[float] = None,
+    rest_dt: Optional[float] = None,
     stepper: str = "verlet",
     check_every: Optional[float] = None,
     max_time: Optional[float] = None,
@@ -209,19 +211,26 @@ def poured_bed(
     radius_max]) inserted at random, without overlap, into the column [0, width]² above a
     floor, filled to `fill_fraction`; then settled under gravity |g| = `gravity` [m/s²] (down
     −z) with `dissipation` (a bulk viscosity {"linear": C_l, "quadratic": C_q} given to the
-    material; None keeps the material's own; friction too when the material has it) until
-    the kinetic energy falls below `rest_energy` [J] (default: 1e-6 of Σ m g z_top, the
-    energy of the pour). Deterministic for a `seed`.
+    material for the pour; None keeps the material's own; friction too when the material
+    has it) until the kinetic energy falls below `rest_energy` [J] (default: 1e-6 of
+    Σ m g z_top, the energy of the pour). Deterministic for a `seed`.
+
+    The settling has two stages (Verlet, the energy tolerance off). The pour stage runs at
+    `dt` (default 0.2 π r/(3 c_s0)) until, over one check (every `check_every` [s], default a
+    quarter of the fall time from the top), no sphere moves `settle_motion` (0.1) of its
+    radius. The rest stage starts from the pour stage's positions and velocities with the
+    pour's heat taken out (U = 0) and runs at `rest_dt` (default 0.02 π r/(3 c_s0), times
+    √(20 r/h) for a bed taller than h = 20 r), checked every fortieth of the fall time, until
+    the kinetic energy is below `rest_energy`. Past `max_time` [s] (40 fall times) it raises
+    a `NumericalError`. `checkpoint=PATH` keeps the last stage's checkpoint there.
 
     Returns the settled bed at rest: the spheres where they came to rest (velocities and
-    internal energies 0), in an open-topped box (a floor and four sides), with the gravity
-    on, ready for `projectile_into_bed(bed=...)`. `width` defaults to a bed about as tall as
-    wide; `dt` to 0.02 π r/(3 c_s0) (a bounded, not an accurate, integration; the energy
-    tolerance is off); the rest check runs every `check_every` [s] (a quarter of the fall
-    time from the top) up to `max_time` (40 fall times; past it a `NumericalError`);
-    `checkpoint=PATH` keeps the settling run's last checkpoint there (`td.resume` continues
-    it). `thermodem.scenes.pour(...)` takes the same arguments and returns the scene with
-    the pour's steps, time, wall time, final kinetic energy and packing fraction.
+    internal energies 0) in `material` as given (without the pour's `dissipation`), in an
+    open-topped box (a floor and four sides), with the gravity on, ready for
+    `projectile_into_bed(bed=...)`. `width` defaults to a bed about as tall as wide.
+    `thermodem.scenes.pour(...)` takes the same arguments and returns the scene with the
+    pour's steps, time, wall time, final kinetic energy, packing fraction and the history of
+    its checks.
 
     Why the large default g: the time to settle is a few fall times √(2h/g), while the step
     is set by the contact, ~r/c_s0, so the steps grow as c_s0 √(h/g)/r. Under g = 9.81 a
@@ -239,7 +248,9 @@ def poured_bed(
         material=material,
         dissipation=dissipation,
         rest_energy=rest_energy,
+        settle_motion=settle_motion,
         dt=dt,
+        rest_dt=rest_dt,
         stepper=stepper,
         check_every=check_every,
         max_time=max_time,
@@ -271,10 +282,17 @@ def _into(
     s = bed.copy()
     pos, radii = np.asarray(s.positions), np.asarray(s.radii)
     centre = 0.5 * (pos[:, :2].min(axis=0) + pos[:, :2].max(axis=0))
-    near = np.hypot(*(pos[:, :2] - centre).T) < projectile_radius + radii
-    top = float(np.max((pos[:, 2] + radii)[near])) if near.any() else float(np.max(pos[:, 2] + radii))
+    # The height at which the projectile, coming down the centre line, first touches each
+    # sphere whose footprint it crosses; it starts `gap` above the highest of them.
+    off = np.hypot(*(pos[:, :2] - centre).T)
+    reach = projectile_radius + radii
+    near = off < reach
+    if near.any():
+        touch = float(np.max(pos[near, 2] + np.sqrt(reach[near] ** 2 - off[near] ** 2)))
+    else:
+        touch = float(np.max(pos[:, 2] + radii)) + projectile_radius
     m = Material.named(projectile_material) if isinstance(projectile_material, str) else projectile_material
-    z = top + projectile_radius * (1.0 + 2.0 * gap)
+    z = touch + 2.0 * gap * projectile_radius
     s.add_particle((centre[0], centre[1], z), (0.0, 0.0, -speed), projectile_radius, m, temperature)
     s.run = RunSettings(
         stepper="verlet", dt=None, t_end=projectile_radius / speed, record_every=500

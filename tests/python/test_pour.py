@@ -10,7 +10,7 @@ import thermodem as td
 
 @pytest.fixture(scope="module")
 def small_pour():
-    # 200 spheres: about 6e5 steps, ~45 s on a 2-vCPU VM.
+    # 200 spheres: about 9e4 steps, ~11 s on a 2-vCPU VM.
     return td.scenes.pour(n=200, seed=3)
 
 
@@ -37,6 +37,49 @@ def test_a_small_pour_comes_to_rest_without_overlaps_beyond_the_models(small_pou
     assert 0.45 < p.packing_fraction < 0.66, p.packing_fraction
 
 
+@pytest.mark.slow
+def test_a_pour_settles_at_the_coarse_step_then_comes_to_rest_at_the_fine_one(small_pour):
+    p = small_pour
+    steel = td.Material.named("steel-4340")
+    t_c = math.pi * 1e-3 / (3.0 * steel.sound_speed)
+    h = p.history
+    assert h.shape[1] == 5 and len(h) >= 3
+    assert np.all(np.diff(h[:, 0]) > 0.0) and np.all(np.diff(h[:, 4]) >= 0.0)
+    coarse, fine = h[:, 3] == p.dt, h[:, 3] == p.rest_dt
+    assert p.dt == pytest.approx(td.scenes._pour.POUR_STEP * t_c, rel=1e-12)
+    # A bed under 20 radii tall rests at the base fine step.
+    assert p.height < 20e-3
+    assert p.rest_dt == pytest.approx(td.scenes._pour.REST_STEP * t_c, rel=1e-12)
+    # The pour stage, then the rest stage: no check of one after one of the other.
+    assert coarse.sum() + fine.sum() == len(h) and coarse[0] and fine[-1]
+    assert np.all(np.diff(fine.astype(int)) >= 0)
+    # The pour stage ended when no sphere moved a tenth of its radius over a check, the rest
+    # stage when the kinetic energy fell below the threshold, and not before.
+    t, ke, moved = h[coarse][:, 0], h[coarse][:, 1], h[coarse][:, 2]
+    assert t[-1] >= p.fall_time and (moved[-1] < 0.1 or ke[-1] < p.rest_energy)
+    assert np.all((t[:-1] < p.fall_time) | ((moved[:-1] >= 0.1) & (ke[:-1] >= p.rest_energy)))
+    assert h[-1, 1] == p.kinetic_energy < p.rest_energy
+    assert np.all(h[fine][:-1, 1] >= p.rest_energy)
+    assert p.steps > p.pour_steps > 0
+    assert p.time == pytest.approx(h[-1, 0], rel=1e-9)
+
+
+@pytest.mark.slow
+def test_the_bed_is_returned_in_the_given_material_without_the_pours_viscosity(small_pour):
+    mats = small_pour.scene.materials
+    assert [m.name for m in mats] == ["steel-4340"] and mats[0].dissipation is None
+
+
+def test_a_pours_steps_and_threshold_can_be_given():
+    steel = td.Material.named("steel-4340")
+    t_c = math.pi * 1e-3 / (3.0 * steel.sound_speed)
+    p = td.scenes.pour(n=40, seed=2, dt=0.1 * t_c, rest_dt=0.01 * t_c, rest_energy=1e-4)
+    assert p.dt == 0.1 * t_c and p.rest_dt == 0.01 * t_c
+    assert set(p.history[:, 3]) <= {0.1 * t_c, 0.01 * t_c}
+    assert p.rest_energy == 1e-4 and p.kinetic_energy < 1e-4
+    assert len(p.scene) == 40 and np.all(p.scene.positions[:, 2] > 0.99e-3)
+
+
 def test_insertion_is_deterministic_and_without_overlap():
     a = td.scenes._pour.insert_spheres(300, 1e-3, 1.5e-3, 0.02, 0.25, seed=5)
     b = td.scenes._pour.insert_spheres(300, 1e-3, 1.5e-3, 0.02, 0.25, seed=5)
@@ -61,6 +104,15 @@ def test_a_projectile_is_fired_into_a_poured_bed(small_pour):
     scene = td.scenes.projectile_into_bed(bed=small_pour.scene, speed=200.0, projectile_radius=2e-3)
     assert len(scene) == 201
     assert scene.velocities[-1, 2] == -200.0
+    # It starts gap·2·r_p (gap = 1e-6) above where it first touches a sphere coming down.
+    pos, r = scene.positions, scene.radii
+
+    def clearance(drop):
+        at = pos[-1] - (0.0, 0.0, drop)
+        return np.min(np.linalg.norm(pos[:-1] - at, axis=1) - (r[:-1] + r[-1]))
+
+    assert 0.0 < clearance(0.0) <= 2e-6 * 2e-3
+    assert abs(clearance(2e-6 * 2e-3)) < 1e-13, clearance(2e-6 * 2e-3)
     run = td.simulate(scene, t_end=2e-6)
     assert run.summary()["peak_pressure"] > 1e8
     assert run.summary()["max_energy_error"] < 1e-3
@@ -74,6 +126,10 @@ def test_bad_pour_input_is_named():
         (dict(fill_fraction=0.5), "fill_fraction"),
         (dict(dissipation=None), "dissipation"),
         (dict(rest_energy=-1.0), "rest_energy"),
+        (dict(settle_motion=0.0), "settle_motion"),
+        (dict(settle_motion=float("nan")), "settle_motion"),
+        (dict(dt=-1e-9), "dt"),
+        (dict(rest_dt=float("inf")), "rest_dt"),
     ]:
         with pytest.raises(td.SceneError) as e:
             td.scenes.pour(**kw)
