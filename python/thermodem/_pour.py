@@ -157,6 +157,10 @@ def _box(scene: Scene, width: float) -> None:
 #: The pour's coarse step, a fraction of the contact half-period π r/(3 c_s0): the fall and
 #: the bulk of the settling (`docs/SCENES.md` §Poured bed, why 0.2).
 POUR_STEP = 0.2
+#: The pour stage's longest run, in fall times: about the time a pour at the fine step takes
+#: to come to rest (3.5 fall times for 200 and 1000 spheres); past it the coarse step's noise
+#: keeps a tall bed creeping (`docs/SCENES.md` §Poured bed).
+POUR_FALLS = 4.0
 #: The rest stage's step for a bed 20 radii tall; a taller bed takes √(20 r/h) of it, since
 #: the step's noise floor in kinetic energy over the threshold grows as dt² g h / r².
 REST_STEP = 0.02
@@ -191,7 +195,7 @@ class _Stage:
 
 def _settle(scene, stepper, stage, checkpoint, common, done, limit, rows, start, r):  # type: ignore[no-untyped-def]
     """Runs `scene` at `stage.dt`, a check every `stage.every` steps, until `done(t, ke,
-    moved)` or it has run `limit` [s]; appends a history row per check (its time counted on
+    moved)` or it has run `limit` [s] (to within half a check); appends a history row per check (its time counted on
     from the last row's). Returns the last run."""
     offset = rows[-1][0] if rows else 0.0
     span = stage.every * stage.dt
@@ -202,7 +206,7 @@ def _settle(scene, stepper, stage, checkpoint, common, done, limit, rows, start,
         moved = float(np.max(np.linalg.norm(run.position[-1] - run.position[0], axis=1))) / r
         stage.steps = int(run.summary()["steps"])
         rows.append((offset + t, ke, moved, stage.dt, _time.perf_counter() - start))
-        if done(t, ke, moved) or t - t0 >= limit:
+        if done(t, ke, moved) or t - t0 >= limit - 0.5 * span:
             return run
         run = _resume(checkpoint, t + span, common)
 
@@ -274,14 +278,15 @@ def pour(
     start, cpu = _time.perf_counter(), _time.process_time()
     try:
         # The pour: the fall and the settling at the coarse step, until over a check no
-        # sphere moves `settle_motion` of its radius (or the kinetic energy is at rest).
+        # sphere moves `settle_motion` of its radius (or the kinetic energy is at rest), for
+        # at most POUR_FALLS fall times.
         pour_stage = _Stage(coarse, max(1, int(round(every / coarse))))
         scene = _bed_scene(spheres[:, :3], None, radii, mat, temperature, w, gravity)
         scene.allow_initial_overlap = False
         run = _settle(
             scene, stepper, pour_stage, ckpt, common,
             lambda t, ke, moved: t >= fall and (moved < settle_motion or ke < rest),
-            limit, rows, start, radius,
+            min(limit, POUR_FALLS * fall), rows, start, radius,
         )
         # The rest: from the pour's positions and velocities, its heat taken out (U = 0),
         # at the fine step, checked every fortieth of the fall time, until at rest.

@@ -55,9 +55,11 @@ def test_a_pour_settles_at_the_coarse_step_then_comes_to_rest_at_the_fine_one(sm
     assert np.all(np.diff(fine.astype(int)) >= 0)
     # The pour stage ended when no sphere moved a tenth of its radius over a check, the rest
     # stage when the kinetic energy fell below the threshold, and not before.
+    # ... or it had run POUR_FALLS fall times (to within half a check).
     t, ke, moved = h[coarse][:, 0], h[coarse][:, 1], h[coarse][:, 2]
-    assert t[-1] >= p.fall_time and (moved[-1] < 0.1 or ke[-1] < p.rest_energy)
-    assert np.all((t[:-1] < p.fall_time) | ((moved[:-1] >= 0.1) & (ke[:-1] >= p.rest_energy)))
+    cap = td.scenes._pour.POUR_FALLS * p.fall_time - 0.5 * t[0]
+    ends = (t >= p.fall_time) & ((moved < 0.1) | (ke < p.rest_energy)) | (t >= cap)
+    assert ends[-1] and not ends[:-1].any()
     assert h[-1, 1] == p.kinetic_energy < p.rest_energy
     assert np.all(h[fine][:-1, 1] >= p.rest_energy)
     assert p.steps > p.pour_steps > 0
@@ -76,6 +78,8 @@ def test_a_pours_steps_and_threshold_can_be_given():
     p = td.scenes.pour(n=40, seed=2, dt=0.1 * t_c, rest_dt=0.01 * t_c, rest_energy=1e-4)
     assert p.dt == 0.1 * t_c and p.rest_dt == 0.01 * t_c
     assert set(p.history[:, 3]) <= {0.1 * t_c, 0.01 * t_c}
+    poured = p.history[p.history[:, 3] == 0.1 * t_c, 0]
+    assert poured[-1] < td.scenes._pour.POUR_FALLS * p.fall_time + 0.5 * poured[0]
     assert p.rest_energy == 1e-4 and p.kinetic_energy < 1e-4
     assert len(p.scene) == 40 and np.all(p.scene.positions[:, 2] > 0.99e-3)
 
