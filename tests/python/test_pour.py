@@ -72,15 +72,16 @@ def test_the_bed_is_returned_in_the_given_material_without_the_pours_viscosity(s
     assert [m.name for m in mats] == ["steel-4340"] and mats[0].dissipation is None
 
 
-def test_a_pours_steps_and_threshold_can_be_given():
+def test_a_pours_two_steps_can_be_given():
     steel = td.Material.named("steel-4340")
     t_c = math.pi * 1e-3 / (3.0 * steel.sound_speed)
-    p = td.scenes.pour(n=40, seed=2, dt=0.1 * t_c, rest_dt=0.01 * t_c, rest_energy=1e-4)
-    assert p.dt == 0.1 * t_c and p.rest_dt == 0.01 * t_c
-    assert set(p.history[:, 3]) <= {0.1 * t_c, 0.01 * t_c}
-    poured = p.history[p.history[:, 3] == 0.1 * t_c, 0]
+    p = td.scenes.pour(n=40, seed=2, dt=0.1 * t_c, rest_dt=0.03 * t_c)
+    assert p.dt == 0.1 * t_c and p.rest_dt == 0.03 * t_c
+    steps = p.history[:, 3]
+    assert set(steps) == {0.1 * t_c, 0.03 * t_c} and p.steps > p.pour_steps
+    poured = p.history[steps == 0.1 * t_c, 0]
     assert poured[-1] < td.scenes._pour.POUR_FALLS * p.fall_time + 0.5 * poured[0]
-    assert p.rest_energy == 1e-4 and p.kinetic_energy < 1e-4
+    assert p.kinetic_energy < p.rest_energy
     assert len(p.scene) == 40 and np.all(p.scene.positions[:, 2] > 0.99e-3)
 
 
