@@ -158,8 +158,8 @@ def _box(scene: Scene, width: float) -> None:
 #: the bulk of the settling (`docs/SCENES.md` §Poured bed, why 0.2).
 POUR_STEP = 0.2
 #: The pour stage's longest run, in fall times: about the time a pour at the fine step takes
-#: to come to rest (3.5 fall times for 200 and 1000 spheres); past it the coarse step's noise
-#: keeps a tall bed creeping (`docs/SCENES.md` §Poured bed).
+#: to come to rest (3.75 and 3.6 fall times for 200 and 1000 spheres); past it the coarse
+#: step's noise keeps a tall bed creeping (`docs/SCENES.md` §Poured bed).
 POUR_FALLS = 4.0
 #: The rest stage's step for a bed 20 radii tall; a taller bed takes √(20 r/h) of it, since
 #: the step's noise floor in kinetic energy over the threshold grows as dt² g h / r².
