@@ -157,10 +157,6 @@ def _box(scene: Scene, width: float) -> None:
 #: The pour's coarse step, a fraction of the contact half-period π r/(3 c_s0): the fall and
 #: the bulk of the settling (`docs/SCENES.md` §Poured bed, why 0.2).
 POUR_STEP = 0.2
-#: The pour stage's longest run, in fall times: about the time a pour at the fine step takes
-#: to come to rest (3.75 and 3.6 fall times for 200 and 1000 spheres); past it the coarse
-#: step's noise keeps a tall bed creeping (`docs/SCENES.md` §Poured bed).
-POUR_FALLS = 4.0
 #: The rest stage's step for a bed 20 radii tall; a taller bed takes √(20 r/h) of it, since
 #: the step's noise floor in kinetic energy over the threshold grows as dt² g h / r².
 REST_STEP = 0.02
@@ -278,15 +274,14 @@ def pour(
     start, cpu = _time.perf_counter(), _time.process_time()
     try:
         # The pour: the fall and the settling at the coarse step, until over a check no
-        # sphere moves `settle_motion` of its radius (or the kinetic energy is at rest), for
-        # at most POUR_FALLS fall times.
+        # sphere moves `settle_motion` of its radius (or the kinetic energy is at rest).
         pour_stage = _Stage(coarse, max(1, int(round(every / coarse))))
         scene = _bed_scene(spheres[:, :3], None, radii, mat, temperature, w, gravity)
         scene.allow_initial_overlap = False
         run = _settle(
             scene, stepper, pour_stage, ckpt, common,
             lambda t, ke, moved: t >= fall and (moved < settle_motion or ke < rest),
-            min(limit, POUR_FALLS * fall), rows, start, radius,
+            limit, rows, start, radius,
         )
         # The rest: from the pour's positions and velocities, its heat taken out (U = 0),
         # at the fine step, checked every fortieth of the fall time, until at rest.

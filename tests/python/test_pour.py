@@ -55,10 +55,8 @@ def test_a_pour_settles_at_the_coarse_step_then_comes_to_rest_at_the_fine_one(sm
     assert np.all(np.diff(fine.astype(int)) >= 0)
     # The pour stage ended when no sphere moved a tenth of its radius over a check, the rest
     # stage when the kinetic energy fell below the threshold, and not before.
-    # ... or it had run POUR_FALLS fall times (to within half a check).
     t, ke, moved = h[coarse][:, 0], h[coarse][:, 1], h[coarse][:, 2]
-    cap = td.scenes._pour.POUR_FALLS * p.fall_time - 0.5 * t[0]
-    ends = (t >= p.fall_time) & ((moved < 0.1) | (ke < p.rest_energy)) | (t >= cap)
+    ends = (t >= p.fall_time) & ((moved < 0.1) | (ke < p.rest_energy))
     assert ends[-1] and not ends[:-1].any()
     assert h[-1, 1] == p.kinetic_energy < p.rest_energy
     assert np.all(h[fine][:-1, 1] >= p.rest_energy)
@@ -79,8 +77,8 @@ def test_a_pours_two_steps_can_be_given():
     assert p.dt == 0.1 * t_c and p.rest_dt == 0.03 * t_c
     steps = p.history[:, 3]
     assert set(steps) == {0.1 * t_c, 0.03 * t_c} and p.steps > p.pour_steps
-    poured = p.history[steps == 0.1 * t_c, 0]
-    assert poured[-1] < td.scenes._pour.POUR_FALLS * p.fall_time + 0.5 * poured[0]
+    poured = p.history[steps == 0.1 * t_c]
+    assert poured[-1, 2] < 0.1 or poured[-1, 1] < p.rest_energy
     assert p.kinetic_energy < p.rest_energy
     assert len(p.scene) == 40 and np.all(p.scene.positions[:, 2] > 0.99e-3)
 
