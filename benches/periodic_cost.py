@@ -1,6 +1,7 @@
 """Cost of periodic boundaries over walls on the same fcc bed, per particle-step.
 
     python3 benches/periodic_cost.py [--cells 20] [--steps 200] [--repeats 5] [--threads 1]
+        [--friction MU]
 
 Runs `fcc_bed_bench` (velocity Verlet, a pre-compressed fcc bed of 4·cells³ spheres)
 alternately with `--walls` (a six-wall box) and `--periodic` (periodic along x, y and z),
@@ -8,6 +9,8 @@ alternately with `--walls` (a six-wall box) and `--periodic` (periodic along x, 
 stepping loop and CPU time) and their ratio, periodic / walls. The periodic bed has no
 surface, so every sphere has 12 neighbours where a walled bed's surface spheres have fewer:
 the ratio includes that extra contact work, as a user comparing the two boxes sees it.
+`--friction MU` gives both beds Coulomb friction (`fcc_bed_bench --friction`: the spheres
+and the walls, steel's G0 and nu, a 0.1 m/s jitter that loads the springs).
 """
 
 from __future__ import annotations
@@ -28,11 +31,14 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--friction", type=float, default=0.0)
     a = ap.parse_args()
     subprocess.run(["cargo", "build", "--release", "--example", "fcc_bed_bench"],
                    cwd=ROOT, check=True)
     exe = ROOT / "target" / "release" / "examples" / "fcc_bed_bench"
     common = ["--cells", str(a.cells), "--steps", str(a.steps), "--threads", str(a.threads)]
+    if a.friction > 0:
+        common += ["--friction", str(a.friction)]
     runs: dict = {"walls": [], "periodic": []}
     for _ in range(a.repeats):
         for mode in runs:
@@ -47,6 +53,7 @@ def main() -> int:
         "particles": runs["walls"][0]["particles"],
         "steps": a.steps,
         "repeats": a.repeats,
+        "friction": a.friction,
         "walls": med["walls"],
         "periodic": med["periodic"],
         "ratio_wall_time": med["periodic"]["ns_per_particle_step"]

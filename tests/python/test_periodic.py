@@ -89,3 +89,34 @@ def test_event_driven_runs_refuse_a_periodic_box() -> None:
         td.simulate(head_on(0.1), events=True, t_end=1e-6)
     with pytest.raises(td.SceneError, match="periodic"):
         td.simulate(head_on(0.1), stepper="dopri5", t_end=1e-6)
+
+
+def oblique(at: tuple[float, float, float]) -> td.Scene:
+    """A frictional oblique impact (steel, mu = 0.3, the first sphere spun) with the second
+    sphere's centre at `at`, in a box periodic along x, y, z over [0, 0.1)."""
+    steel = td.Material.named("steel-4340").replace(
+        name="steel-mu0.3", shear_modulus=77e9, poisson_ratio=0.29, friction=0.3)
+    s = td.Scene()
+    a = (at[0] - 0.0201, at[1] + 0.004, at[2])
+    s.add_particle([c % 0.1 for c in a], [200.0, 0.0, 30.0], 0.01, steel)
+    s.add_particle([c % 0.1 for c in at], [-100.0, 20.0, 0.0], 0.01, steel)
+    s.set_angular_velocity(0, [3e3, -2e3, 1e3])
+    for axis in "xyz":
+        s.set_periodic(axis, 0.0, 0.1)
+    return s
+
+
+def test_a_frictional_impact_across_the_faces_equals_one_in_the_middle() -> None:
+    kw = dict(stepper="verlet", dt=1e-9, t_end=1e-5, record_every=1000)
+    mid = td.simulate(oblique((0.06, 0.05, 0.05)), **kw)
+    edge = td.simulate(oblique((0.01, 0.098, 0.1 - 6e-5)), **kw)
+    assert edge.frictional_heat[-1] > 0 and edge.tangential_energy.max() > 0
+    np.testing.assert_allclose(edge.velocity, mid.velocity, rtol=0, atol=1e-9 * 200)
+    np.testing.assert_allclose(edge.angular_velocity, mid.angular_velocity, rtol=0,
+                               atol=1e-9 * 1e5)
+    scale = mid.total_energy[0]
+    for name in ("frictional_heat", "tangential_energy", "rotational_energy", "total_energy"):
+        np.testing.assert_allclose(getattr(edge, name), getattr(mid, name), rtol=0,
+                                   atol=1e-9 * scale, err_msg=name)
+    # The first sphere crossed the face z = 0.1 while the two touched.
+    assert edge.image[-1, 0].tolist()[2] == 1

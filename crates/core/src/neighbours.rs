@@ -90,6 +90,22 @@ impl NeighbourLists {
             None => l as usize,
         }
     }
+    /// The whole boxes S between slot `k` and its partner slot `p` as the pair passes see
+    /// them: c_k − c_p = (x_i − x_j) − S for the particles' own (unwrapped) positions, S =
+    /// offset_k − offset_l + the ghost's shift (l the real slot of p). Zero without periodic
+    /// axes.
+    #[inline]
+    pub fn image_shift(&self, k: usize, p: u32) -> [f64; 3] {
+        if self.offset.is_empty() {
+            return [0.0; 3];
+        }
+        let l = self.real_slot(p);
+        let g = (p as usize)
+            .checked_sub(self.order.len())
+            .map_or([0.0; 3], |g| self.ghosts[g].shift);
+        let (a, b) = (self.offset[k], self.offset[l]);
+        [a[0] - b[0] + g[0], a[1] - b[1] + g[1], a[2] - b[2] + g[2]]
+    }
     /// The candidate partners (particle indices) of particle `i`; a periodic image counts
     /// as the particle it is an image of.
     pub fn partners(&self, i: usize) -> impl Iterator<Item = usize> + '_ {

@@ -114,6 +114,32 @@ impl Periodic {
         d
     }
 
+    /// The whole boxes in a shift `s` that is a sum of whole boxes (to round-off): the image
+    /// count per axis, 0 on the open axes. A contact's tangential spring is kept by its pair
+    /// and this count (`docs/MODEL.md` §Periodic boundaries).
+    #[inline]
+    pub fn image_count(&self, s: &[f64; 3]) -> [i32; 3] {
+        let mut n = [0i32; 3];
+        for (a, c) in n.iter_mut().enumerate() {
+            if let Some(l) = self.length(a) {
+                *c = (s[a] / l).round() as i32;
+            }
+        }
+        n
+    }
+
+    /// The shift of `image` whole boxes [m]: image · L per axis.
+    #[inline]
+    pub fn shift(&self, image: [i32; 3]) -> Vector3<f64> {
+        let mut s = Vector3::zeros();
+        for a in 0..3 {
+            if let Some(l) = self.length(a) {
+                s[a] = f64::from(image[a]) * l;
+            }
+        }
+        s
+    }
+
     /// The checks of a scene's periodic box against its particles and walls: every periodic
     /// axis at least [`MIN_BOX_PER_RANGE`] contact ranges long, every particle inside the
     /// box, and every wall's normal perpendicular to the periodic axes (a wall across a

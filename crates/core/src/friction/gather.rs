@@ -100,7 +100,10 @@ impl Work {
                 self.chunk_up.push(0);
             }
             for e in start[k] as usize..start[k + 1] as usize {
-                let l = list[e] as usize;
+                let p = list[e] as usize;
+                // A periodic image (p ≥ n) is the pair of k with its real slot, taken from
+                // the lower slot's side as a real partner is.
+                let l = lists.real_slot(list[e]);
                 if l > k {
                     up += 1;
                     *self.chunk_up.last_mut().expect("a chunk") += 1;
@@ -112,9 +115,14 @@ impl Work {
                 }
                 down += 1;
                 let row = &list[start[l] as usize..start[l + 1] as usize];
-                match row.binary_search(&(k as u32)) {
-                    Ok(p) => self.mirror[e] = start[l] + p as u32,
-                    Err(_) => found = false,
+                let hit = if p < n {
+                    row.binary_search(&(k as u32)).ok()
+                } else {
+                    mirror_image(lists, row, k, p)
+                };
+                match hit {
+                    Some(q) => self.mirror[e] = start[l] + q as u32,
+                    None => found = false,
                 }
             }
         }
@@ -127,6 +135,20 @@ impl Work {
         self.own.resize(n, PairTerms::default());
         self.layout = Some(key);
     }
+}
+
+/// In `row` (the list of slot l), the entry of the image of slot `k` that mirrors k's image
+/// partner `p` (a ghost of l): the ghost of k with the opposite shift.
+fn mirror_image(lists: &NeighbourLists, row: &[u32], k: usize, p: usize) -> Option<usize> {
+    let n = lists.len();
+    let s = lists.ghosts[p - n].shift;
+    let back = [-s[0], -s[1], -s[2]];
+    row.iter().position(|&q| {
+        (q as usize) >= n && {
+            let g = &lists.ghosts[q as usize - n];
+            g.slot as usize == k && g.shift == back
+        }
+    })
 }
 
 /// What the first sweep reads of a slot's particle, packed (one or two cache lines per
@@ -180,13 +202,15 @@ impl Sweep<'_> {
             heat: 0.0,
         };
         let (recs, geom) = (self.recs, self.input.geom);
+        let n = lists.len();
         let mut b = Batch::default();
         for k in slots {
             out.own[k - k0] = PairTerms::default();
             let ri = &recs[k];
             for e in lists.start[k] as usize..lists.start[k + 1] as usize {
                 let l = lists.list[e] as usize;
-                if l <= k {
+                // A periodic image's pair is taken from its real slots' lower one.
+                if l <= k || (l >= n && lists.real_slot(l as u32) <= k) {
                     continue;
                 }
                 // Out of contact by the volume pass and without a spring: no record, and no
@@ -201,8 +225,9 @@ impl Sweep<'_> {
                 let rs = ri.r + rj.r;
                 let mu = self.friction.pair_mu(ri.material, rj.material);
                 let Some(h) = self.advance.filter(|_| d2 < rs * rs && mu > 0.0) else {
-                    let (i, j) = (lists.order[k] as usize, lists.order[l] as usize);
-                    match self.pair(i, j, &mut xi[e - e0]) {
+                    let i = lists.order[k] as usize;
+                    let j = lists.order[lists.real_slot(l as u32)] as usize;
+                    match self.pair(i, j, dx, &mut xi[e - e0]) {
                         Some((s, t)) => out.put(k - k0, e - e0, s, t),
                         None => out.index[e - e0] = NONE,
                     }
@@ -220,26 +245,44 @@ impl Sweep<'_> {
                 b.kv[n] = ri.kv + rj.kv;
                 b.len += 1;
                 if b.len == LANES {
-                    out.flush(&mut b, h, xi);
+                    out.flush(&mut b, (h, self.back(h)), xi);
                 }
             }
         }
         if let (Some(h), true) = (self.advance, b.len > 0) {
-            out.flush(&mut b, h, xi);
+            out.flush(&mut b, (h, self.back(h)), xi);
         }
         (out.stored, out.heat)
+    }
+
+    /// How far behind the positions the middle of the step's drift lies, in units of the
+    /// relative velocity: h/2 after a drift of h, 0 when the positions did not move
+    /// ([`PassInput::mid_drift`]).
+    #[inline(always)]
+    fn back(&self, h: f64) -> f64 {
+        if self.input.mid_drift {
+            0.5 * h
+        } else {
+            0.0
+        }
     }
 
     /// Pair (i, j) with spring `spring` (ξ of i against j), for what the batches do not
     /// take: a pair out of contact (whose spring, if any, gives its energy up as heat when
     /// advancing), a frictionless pair, and without `advance` the forces of the current
-    /// springs. The pair's stored energy and record, `None` for a pair without either.
+    /// springs (`dx`: c_i − c_j as the pass sees them). The pair's stored energy and record,
+    /// `None` for a pair without either.
     #[inline(always)]
-    fn pair(&self, i: usize, j: usize, spring: &mut Vector3<f64>) -> Option<(f64, PairTerms)> {
+    fn pair(
+        &self,
+        i: usize,
+        j: usize,
+        dx: Vector3<f64>,
+        spring: &mut Vector3<f64>,
+    ) -> Option<(f64, PairTerms)> {
         let input = self.input;
         let props = input.props;
         let (ri, rj) = (props.radius[i], props.radius[j]);
-        let dx = input.position[i] - input.position[j];
         let d2 = dx.norm_squared();
         let rs = ri + rj;
         let old = *spring;
@@ -317,11 +360,12 @@ impl Out<'_> {
         self.heat += t.heat;
     }
 
-    /// Runs the law over batch `b` (step `h`) and writes its lanes' springs and records.
+    /// Runs the law over batch `b` (step `h`, the drift's middle `back` behind, as
+    /// [`Batch::run`]) and writes its lanes' springs and records.
     #[inline(always)]
-    fn flush(&mut self, b: &mut Batch, h: f64, xi: &mut [Vector3<f64>]) {
+    fn flush(&mut self, b: &mut Batch, (h, back): (f64, f64), xi: &mut [Vector3<f64>]) {
         b.pad();
-        let d = b.run(h);
+        let d = b.run(h, back);
         for m in 0..b.len {
             let (k, e) = b.entry[m];
             xi[e] = Done::get(&d.xi, m);
@@ -358,6 +402,7 @@ pub(super) fn pair_pass(
     let par = runs_parallel(input.pool, n);
     work.recs.resize(n, Rec::default());
     let props = input.props;
+    let offset = &lists.offset;
     on_pool(input.pool, par, || {
         par::chunks1(
             par,
@@ -366,8 +411,14 @@ pub(super) fn pair_pass(
                 for (m, rec) in chunk.iter_mut().enumerate() {
                     let i = lists.order[o + m] as usize;
                     let (r, material) = (props.radius[i], props.material[i]);
+                    // With periodic axes, the position wrapped as at the list build (as the
+                    // model's pair passes see it, `model/slots.rs`).
+                    let x = match offset.get(o + m) {
+                        Some(s) => input.position[i] - Vector3::from(*s),
+                        None => input.position[i],
+                    };
                     *rec = Rec {
-                        x: input.position[i],
+                        x,
                         v: input.momentum[i] * props.inv_mass[i],
                         spin: input.angular_velocity[i] * r,
                         q: input.q(i),
@@ -381,6 +432,13 @@ pub(super) fn pair_pass(
             |_, _| (),
         )
     });
+    // The periodic images: their real slot's record, shifted by whole boxes.
+    work.recs.truncate(n);
+    for g in &lists.ghosts {
+        let mut rec = work.recs[g.slot as usize];
+        rec.x += Vector3::from(g.shift);
+        work.recs.push(rec);
+    }
     let sweep = Sweep {
         friction,
         input,
@@ -557,7 +615,8 @@ impl Rows<'_> {
                     let k = o + m;
                     let own = &self.own[k];
                     let (mut sf, mut sa, mut sq) = (own.force, own.arm, own.heat);
-                    for e in start[k] as usize..start[k + 1] as usize {
+                    let row = start[k] as usize..start[k + 1] as usize;
+                    for e in row.clone() {
                         if list[e] as usize >= k {
                             break;
                         }
@@ -565,6 +624,21 @@ impl Rows<'_> {
                             sf -= p.force;
                             sa += p.arm;
                             sq += p.heat;
+                        }
+                    }
+                    // Periodic images (the row's tail, slots ≥ n) of lower real slots.
+                    if !self.lists.ghosts.is_empty() {
+                        let n = order.len();
+                        for e in row {
+                            let p = list[e];
+                            if (p as usize) < n || self.lists.real_slot(p) >= k {
+                                continue;
+                            }
+                            if let Some(p) = self.records.of(self.mirror[e] as usize) {
+                                sf -= p.force;
+                                sa += p.arm;
+                                sq += p.heat;
+                            }
                         }
                     }
                     *f = sf;
@@ -591,7 +665,7 @@ fn scatter(
     for k in 0..lists.len() {
         let i = lists.order[k] as usize;
         for e in lists.start[k] as usize..lists.start[k + 1] as usize {
-            let l = lists.list[e] as usize;
+            let l = lists.real_slot(lists.list[e]);
             if l <= k {
                 continue;
             }

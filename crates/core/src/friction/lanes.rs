@@ -95,12 +95,14 @@ impl Batch {
         }
     }
 
-    /// The law over the four lanes, for a step `h`: in stages, each a loop over the lanes
-    /// (few live values per stage, so the lanes stay in vector registers).
+    /// The law over the four lanes, for a step `h` whose drift's middle lies `back` times
+    /// the relative velocity behind d (h/2 after a drift, 0 for positions that did not
+    /// move): in stages, each a loop over the lanes (few live values per stage, so the lanes
+    /// stay in vector registers).
     #[inline(always)]
-    pub fn run(&self, h: f64) -> Done {
+    pub fn run(&self, h: f64, back: f64) -> Done {
         let mut o = Done::default();
-        let hh = 0.5 * h;
+        let hh = back;
         let (mut inv_rs, mut k_t, mut limit, mut inv_d2, mut inv_m2) = (
             [0.0; LANES],
             [0.0; LANES],

@@ -189,13 +189,18 @@ impl Friction {
 }
 
 pub use gather::Work;
+pub(crate) use pass::spring_layout;
 pub use pass::{tangential_pass, wall_tangential_power, PassInput, PassOutput};
 
 #[cfg(test)]
 mod bed_tests;
+#[cfg(test)]
+mod periodic_tests;
 #[cfg(test)]
 mod rk4_tests;
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
 mod wall_tests;
+#[cfg(test)]
+mod yoshida_tests;

@@ -5,7 +5,8 @@ use super::gather::{pair_pass, Work};
 use super::Friction;
 use crate::contact::Wall;
 use crate::neighbours::NeighbourLists;
-use crate::rotation::{key, Springs, TangentialEnergy};
+use crate::periodic::Periodic;
+use crate::rotation::{key, Layout, Springs, TangentialEnergy};
 use crate::state::Properties;
 use nalgebra::Vector3;
 use rayon::ThreadPool;
@@ -36,6 +37,13 @@ pub struct PassInput<'a> {
     pub geom: &'a [f64],
     /// The model's thread pool ([`crate::parallel`]): the pair contacts run on it.
     pub pool: &'a Option<Arc<ThreadPool>>,
+    /// The periodic box (no axes without periodic boundaries): a spring is kept by its pair
+    /// and the whole boxes between them.
+    pub periodic: &'a Periodic,
+    /// Whether `position` is the end of a drift of the step `advance` with `momentum` (the
+    /// relative tangential velocity is then taken at the drift's middle), or positions that
+    /// did not move over the step (the tangential flow of Yoshida4's splitting).
+    pub mid_drift: bool,
 }
 
 impl PassInput<'_> {
@@ -139,7 +147,8 @@ pub fn tangential_pass(
         dq
     };
     if advance.is_some() {
-        let orphans = springs.align(&lists.order, &lists.start, &lists.list, builds);
+        let layout = || spring_layout(lists, builds, input.periodic);
+        let orphans = springs.align(builds, lists.list.len(), layout);
         for (i, j, xi) in orphans {
             heat += release(u, i, j, &xi);
         }
@@ -152,6 +161,29 @@ pub fn tangential_pass(
     heat += walls_energy.heat;
     energy.heat = heat;
     energy
+}
+
+/// The springs' layout of `lists` (built `builds` times): with periodic axes, each ghost's
+/// real slot and each entry's whole boxes ([`crate::neighbours::NeighbourLists::image_shift`]
+/// counted by [`Periodic::image_count`]).
+pub(crate) fn spring_layout(lists: &NeighbourLists, builds: u64, periodic: &Periodic) -> Layout {
+    let mut image = Vec::new();
+    if !lists.offset.is_empty() {
+        image.reserve(lists.list.len());
+        for k in 0..lists.len() {
+            for &p in lists.of_slot(k) {
+                image.push(periodic.image_count(&lists.image_shift(k, p)));
+            }
+        }
+    }
+    Layout {
+        builds,
+        order: lists.order.clone(),
+        start: lists.start.clone(),
+        list: lists.list.clone(),
+        ghost_slot: lists.ghosts.iter().map(|g| g.slot).collect(),
+        image,
+    }
 }
 
 /// The spring of key `k` from `map` (zero for a new contact), taken out of it when `remove`
@@ -256,7 +288,10 @@ fn wall_pass(
             // The contact point's velocity against the wall's (moving walls: the wall's
             // velocity at the drift's end, where the stepper put it).
             let v = p[i] * props.inv_mass[i] - wall.velocity;
-            let h_mid = advance.map_or(h, |step| h - 0.5 * step * v.dot(&n));
+            let h_mid = match advance {
+                Some(step) if input.mid_drift => h - 0.5 * step * v.dot(&n),
+                _ => h,
+            };
             let v_rel = v - (w[i] * h_mid).cross(&n);
             let v_t = v_rel - n * n.dot(&v_rel);
             let k = key(i, wi);

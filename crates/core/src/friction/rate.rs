@@ -18,17 +18,42 @@
 
 use super::pass::{pair_stiffness, wall_stiffness};
 use super::{Friction, PassInput};
-use crate::rotation::{key, SpringMap};
+use crate::rotation::{key, pair_key, pair_of, PairMap, SpringMap};
+use std::collections::HashMap;
+use std::hash::{BuildHasher, Hash};
 use nalgebra::Vector3;
 
-/// The springs of every frictional contact by key: pairs `key(i, j)` with i < j (ξ of i
-/// against j), walls `key(i, w)`.
+/// The springs of every frictional contact by key: pairs [`pair_key`] (the lower particle
+/// first, ξ of it against the other, with the whole periodic boxes between them), walls
+/// `key(i, w)`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct KeyedSprings {
     /// Pair springs.
-    pub pairs: SpringMap,
+    pub pairs: PairMap,
     /// Wall springs.
     pub walls: SpringMap,
+}
+
+/// `mine = base + h * rate` over the union of the contacts.
+fn stage_of<K: Copy + Eq + Hash, S: BuildHasher>(
+    mine: &mut HashMap<K, Vector3<f64>, S>,
+    base: &HashMap<K, Vector3<f64>, S>,
+    rate: &HashMap<K, Vector3<f64>, S>,
+    h: f64,
+) {
+    mine.extend(base.iter().map(|(&k, &x)| (k, x)));
+    add_scaled(mine, rate, h);
+}
+
+/// `mine += w * rate` (a spring absent from `mine` is 0 there).
+fn add_scaled<K: Copy + Eq + Hash, S: BuildHasher>(
+    mine: &mut HashMap<K, Vector3<f64>, S>,
+    rate: &HashMap<K, Vector3<f64>, S>,
+    w: f64,
+) {
+    for (&k, &dx) in rate {
+        *mine.entry(k).or_insert_with(Vector3::zeros) += dx * w;
+    }
 }
 
 impl KeyedSprings {
@@ -42,28 +67,26 @@ impl KeyedSprings {
     /// is 0 there).
     pub fn set_stage(&mut self, base: &KeyedSprings, rate: &KeyedSprings, h: f64) {
         self.clear();
-        for (mine, b, r) in [
-            (&mut self.pairs, &base.pairs, &rate.pairs),
-            (&mut self.walls, &base.walls, &rate.walls),
-        ] {
-            mine.extend(b.iter().map(|(&k, &x)| (k, x)));
-            for (&k, &dx) in r {
-                *mine.entry(k).or_insert_with(Vector3::zeros) += dx * h;
-            }
-        }
+        stage_of(&mut self.pairs, &base.pairs, &rate.pairs, h);
+        stage_of(&mut self.walls, &base.walls, &rate.walls, h);
     }
 
     /// `self += w * rate`.
     pub fn accumulate(&mut self, rate: &KeyedSprings, w: f64) {
-        for (mine, r) in [
-            (&mut self.pairs, &rate.pairs),
-            (&mut self.walls, &rate.walls),
-        ] {
-            for (&k, &dx) in r {
-                *mine.entry(k).or_insert_with(Vector3::zeros) += dx * w;
-            }
-        }
+        add_scaled(&mut self.pairs, &rate.pairs, w);
+        add_scaled(&mut self.walls, &rate.walls, w);
     }
+}
+
+/// c_a − c_b − image · L: the displacement of the contact of pair (a, b) across `image`
+/// whole periodic boxes (the particles' own positions are unwrapped).
+#[inline]
+fn displacement(input: &PassInput, a: usize, b: usize, image: [i32; 3]) -> Vector3<f64> {
+    let d = input.position[a] - input.position[b];
+    if image == [0; 3] {
+        return d;
+    }
+    d - input.periodic.shift(image)
 }
 
 /// The right-hand side of the tangential law at one state, with [`rate_pass`]'s output.
@@ -131,13 +154,17 @@ pub fn rate_pass(friction: &Friction, xi: &KeyedSprings, input: &PassInput, out:
     for k in 0..lists.len() {
         let i = lists.order[k] as usize;
         for e in lists.start[k] as usize..lists.start[k + 1] as usize {
-            let l = lists.list[e] as usize;
+            // A periodic image's contact is taken from its real slots' lower one.
+            let l = lists.real_slot(lists.list[e]);
             if l <= k {
                 continue;
             }
             let j = lists.order[l] as usize;
+            let image = input
+                .periodic
+                .image_count(&lists.image_shift(k, lists.list[e]));
             let (ri, rj) = (props.radius[i], props.radius[j]);
-            let dx = x[i] - x[j];
+            let dx = displacement(input, i, j, image);
             let d2 = dx.norm_squared();
             let rs = ri + rj;
             if d2 >= rs * rs {
@@ -149,9 +176,9 @@ pub fn rate_pass(friction: &Friction, xi: &KeyedSprings, input: &PassInput, out:
             }
             // The spring is kept as ξ of the lower-numbered particle against the other.
             let (kk, sign) = if i < j {
-                (key(i, j), 1.0)
+                (pair_key(i, j, image), 1.0)
             } else {
-                (key(j, i), -1.0)
+                (pair_key(j, i, image.map(|c| -c)), -1.0)
             };
             let s = xi.pairs.get(&kk).copied().unwrap_or_else(Vector3::zeros) * sign;
             let d = d2.sqrt();
@@ -230,9 +257,9 @@ pub fn project(
     } = *input;
     let mut heat = 0.0;
     xi.pairs.retain(|&kk, s| {
-        let (i, j) = ((kk >> 32) as usize, (kk & 0xffff_ffff) as usize);
+        let (i, j, image) = pair_of(kk);
         let (ri, rj) = (props.radius[i], props.radius[j]);
-        let dx = x[i] - x[j];
+        let dx = displacement(input, i, j, image);
         let d2 = dx.norm_squared();
         let rs = ri + rj;
         let inv_rs = 1.0 / rs;

@@ -106,6 +106,8 @@ pub struct Model {
     friction: Option<crate::friction::Friction>,
     /// Periodic boundaries (issue 21): the search refused the scene's box.
     periodic_refused: bool,
+    /// The scene's periodic box (no axes without periodic boundaries).
+    periodic: crate::periodic::Periodic,
     // Moving walls (issue 21).
     /// Each wall's motion (empty: every wall fixed).
     wall_motion: Vec<Option<crate::scene::WallMotion>>,
@@ -153,6 +155,7 @@ impl Model {
             renumbered: false,
             friction: None,
             periodic_refused,
+            periodic,
             wall_motion: scene.wall_motion.clone(),
             wall_points0: scene.walls().iter().map(|w| w.point).collect(),
             wall_reaction: Vec::new(),
@@ -317,6 +320,11 @@ impl Model {
         } else {
             &[]
         }
+    }
+
+    /// The scene's periodic box.
+    pub fn periodic(&self) -> &crate::periodic::Periodic {
+        &self.periodic
     }
 
     /// The tangential law, when the scene has friction or spin.

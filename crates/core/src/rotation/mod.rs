@@ -5,8 +5,8 @@
 
 mod springs;
 
-pub(crate) use springs::key;
-pub use springs::{Map as SpringMap, Springs};
+pub(crate) use springs::{key, pair_key, pair_of, Layout};
+pub use springs::{Map as SpringMap, PairMap, Springs};
 
 use crate::scene::Scene;
 use nalgebra::{UnitQuaternion, Vector3};

@@ -25,9 +25,19 @@ impl Hasher for KeyHasher {
         let h = k.wrapping_mul(0x9E37_79B9_7F4A_7C15);
         self.0 = h ^ (h >> 29);
     }
+    fn write_u128(&mut self, k: u128) {
+        // A pair key: its low half as `write_u64`, its image counts (high half, 0 without
+        // periodic axes) mixed in with a second odd multiplier.
+        let (lo, hi) = (k as u64, (k >> 64) as u64);
+        let h = lo.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ hi.wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        self.0 = h ^ (h >> 29);
+    }
 }
 
+/// Springs by [`key`] (walls).
 pub type Map = HashMap<u64, Vector3<f64>, BuildHasherDefault<KeyHasher>>;
+/// Springs by [`pair_key`] (pairs).
+pub type PairMap = HashMap<u128, Vector3<f64>, BuildHasherDefault<KeyHasher>>;
 
 /// The key of pair (i, j), i < j, or of particle i at wall w.
 #[inline]
@@ -35,14 +45,76 @@ pub(crate) fn key(i: usize, j: usize) -> u64 {
     ((i as u64) << 32) | j as u64
 }
 
+/// Bits per axis of a pair key's image count: counts in ±2²⁰ boxes are distinct.
+const IMAGE_BITS: u32 = 21;
+
+/// The key of pair (a, b) across `image` whole periodic boxes: the contact of a with the
+/// image of b at x_b + image · L (`[0; 3]` without periodic axes, which leaves the key and
+/// its hash those of [`key`]). Two images of one pair are two contacts.
+#[inline]
+pub(crate) fn pair_key(a: usize, b: usize, image: [i32; 3]) -> u128 {
+    let mask = (1u64 << IMAGE_BITS) - 1;
+    let packed = image
+        .iter()
+        .enumerate()
+        .fold(0u64, |acc, (k, &c)| {
+            acc | ((c as i64 as u64) & mask) << (IMAGE_BITS * k as u32)
+        });
+    u128::from(key(a, b)) | u128::from(packed) << 64
+}
+
+/// The pair and image of a [`pair_key`].
+#[inline]
+pub(crate) fn pair_of(k: u128) -> (usize, usize, [i32; 3]) {
+    let (lo, hi) = (k as u64, (k >> 64) as u64);
+    let shift = 64 - IMAGE_BITS;
+    let count = |a: u32| (((hi >> (IMAGE_BITS * a)) << shift) as i64 >> shift) as i32;
+    (
+        (lo >> 32) as usize,
+        (lo & 0xffff_ffff) as usize,
+        [count(0), count(1), count(2)],
+    )
+}
+
 /// The neighbour lists' layout the pair springs are stored in: the lists' build count, and a
-/// copy of their slot order and rows, to carry the springs over to the next layout.
+/// copy of their slot order and rows, to carry the springs over to the next layout. With
+/// periodic axes also the real slot of each ghost partner slot N + g and, per entry, the
+/// whole boxes between the entry's two particles (`NeighbourLists::image_shift` counted in
+/// boxes); both empty without.
 #[derive(Debug, Clone, Default, PartialEq)]
-struct Layout {
-    builds: u64,
-    order: Vec<u32>,
-    start: Vec<u32>,
-    list: Vec<u32>,
+pub(crate) struct Layout {
+    pub(crate) builds: u64,
+    pub(crate) order: Vec<u32>,
+    pub(crate) start: Vec<u32>,
+    pub(crate) list: Vec<u32>,
+    pub(crate) ghost_slot: Vec<u32>,
+    pub(crate) image: Vec<[i32; 3]>,
+}
+
+impl Layout {
+    /// Calls `f(e, key, sign)` for every entry e that carries a spring: the entry of slot k
+    /// whose partner's real slot is above k (each contact once). `key` is the pair's
+    /// [`pair_key`], lower particle first; `sign` is 1 when the entry's ξ is that particle's
+    /// against the other, −1 when the other way round.
+    fn each_key(&self, mut f: impl FnMut(usize, u128, f64)) {
+        let n = self.order.len();
+        for k in 0..n {
+            for e in self.start[k] as usize..self.start[k + 1] as usize {
+                let p = self.list[e] as usize;
+                let m = p.checked_sub(n).map_or(p, |g| self.ghost_slot[g] as usize);
+                if m <= k {
+                    continue;
+                }
+                let img = self.image.get(e).copied().unwrap_or([0; 3]);
+                let (a, b) = (self.order[k] as usize, self.order[m] as usize);
+                if a < b {
+                    f(e, pair_key(a, b, img), 1.0);
+                } else {
+                    f(e, pair_key(b, a, img.map(|c| -c)), -1.0);
+                }
+            }
+        }
+    }
 }
 
 /// The springs of the pair contacts and of the wall contacts.
@@ -76,76 +148,58 @@ impl Springs {
         self.len() == 0
     }
     /// The spring of pair (i, j): the displacement of i's contact point against j's, if the
-    /// pair is in contact.
+    /// pair is in contact (across any periodic image).
     pub fn pair(&self, i: usize, j: usize) -> Option<Vector3<f64>> {
-        let l = &self.layout;
-        for k in 0..l.order.len() {
-            for e in l.start[k] as usize..l.start[k + 1] as usize {
-                let m = l.list[e] as usize;
-                if m <= k || self.pair_xi[e] == Vector3::zeros() {
-                    continue;
-                }
-                let (a, b) = (l.order[k] as usize, l.order[m] as usize);
+        let mut found = None;
+        self.layout.each_key(|e, k, sign| {
+            let (a, b, _) = pair_of(k);
+            if self.pair_xi[e] != Vector3::zeros() && found.is_none() {
                 if (a, b) == (i, j) {
-                    return Some(self.pair_xi[e]);
-                }
-                if (a, b) == (j, i) {
-                    return Some(-self.pair_xi[e]);
+                    found = Some(self.pair_xi[e] * sign);
+                } else if (a, b) == (j, i) {
+                    found = Some(-self.pair_xi[e] * sign);
                 }
             }
-        }
-        None
+        });
+        found
     }
     /// The spring of particle `i` at wall `w`, if in contact.
     pub fn wall(&self, i: usize, w: usize) -> Option<Vector3<f64>> {
         self.walls.get(&key(i, w)).copied()
     }
 
-    /// Moves the pair springs into the layout of `lists` (built `builds` times) if they are
-    /// not in it: returns the springs of pairs that are no longer candidates, as (i, j, ξ),
-    /// for their energy to be released.
+    /// Moves the pair springs into the layout of lists of `entries` entries built `builds`
+    /// times (`layout` makes it) if they are not in it: returns the springs of contacts that
+    /// are no longer candidates, as (i, j, ξ), for their energy to be released.
     pub(crate) fn align(
         &mut self,
-        order: &[u32],
-        start: &[u32],
-        list: &[u32],
         builds: u64,
+        entries: usize,
+        layout: impl FnOnce() -> Layout,
     ) -> Vec<(usize, usize, Vector3<f64>)> {
         let l = &self.layout;
-        if l.builds == builds && l.list.len() == list.len() && self.pair_xi.len() == list.len() {
+        if l.builds == builds && l.list.len() == entries && self.pair_xi.len() == entries {
             return Vec::new();
         }
-        // The old springs by particle pair (i < j, ξ of i against j).
-        let mut old: Map = Map::default();
+        // The old springs by contact (ξ of the lower particle against the other).
+        let mut old = PairMap::default();
         self.keyed_pairs(&mut old);
+        self.layout = layout();
         self.pair_xi.clear();
-        self.pair_xi.resize(list.len(), Vector3::zeros());
+        self.pair_xi.resize(entries, Vector3::zeros());
         if !old.is_empty() {
-            for k in 0..order.len() {
-                for e in start[k] as usize..start[k + 1] as usize {
-                    let m = list[e] as usize;
-                    if m <= k {
-                        continue;
-                    }
-                    let (a, b) = (order[k] as usize, order[m] as usize);
-                    if a < b {
-                        if let Some(xi) = old.remove(&key(a, b)) {
-                            self.pair_xi[e] = xi;
-                        }
-                    } else if let Some(xi) = old.remove(&key(b, a)) {
-                        self.pair_xi[e] = -xi;
-                    }
+            let xi = &mut self.pair_xi;
+            self.layout.each_key(|e, k, sign| {
+                if let Some(x) = old.remove(&k) {
+                    xi[e] = x * sign;
                 }
-            }
+            });
         }
-        self.layout = Layout {
-            builds,
-            order: order.to_vec(),
-            start: start.to_vec(),
-            list: list.to_vec(),
-        };
         old.into_iter()
-            .map(|(k, xi)| ((k >> 32) as usize, (k & 0xffff_ffff) as usize, xi))
+            .map(|(k, xi)| {
+                let (a, b, _) = pair_of(k);
+                (a, b, xi)
+            })
             .collect()
     }
 
@@ -156,11 +210,9 @@ impl Springs {
         self.next_walls.clear();
     }
 
-    /// The springs' layout for a checkpoint: the build count, slot order, row starts and
-    /// partner slots they are stored in.
-    pub(crate) fn layout(&self) -> (u64, &[u32], &[u32], &[u32]) {
-        let l = &self.layout;
-        (l.builds, &l.order, &l.start, &l.list)
+    /// The springs' layout, for a checkpoint.
+    pub(crate) fn layout(&self) -> &Layout {
+        &self.layout
     }
 
     /// Springs of a checkpoint: `pair_xi` in the layout given as [`Springs::layout`] gives
@@ -168,17 +220,12 @@ impl Springs {
     /// formed for `pair_xi` (`neighbours::SearchSnapshot::check`).
     pub(crate) fn restored(
         pair_xi: Vec<Vector3<f64>>,
-        (builds, order, start, list): (u64, Vec<u32>, Vec<u32>, Vec<u32>),
+        layout: Layout,
         walls: impl Iterator<Item = (u64, Vector3<f64>)>,
     ) -> Springs {
         Springs {
             pair_xi,
-            layout: Layout {
-                builds,
-                order,
-                start,
-                list,
-            },
+            layout,
             walls: walls.collect(),
             next_walls: Map::default(),
         }
@@ -186,63 +233,41 @@ impl Springs {
 
     // The springs by contact key: for a list rebuild (`align`) and for RK4's rate form
     // (`friction::rate`).
-    /// The pair springs into `out` by `key(a, b)`, a < b (ξ of a against b).
-    pub(crate) fn keyed_pairs(&self, out: &mut Map) {
+    /// The pair springs into `out` by [`pair_key`], lower particle first (ξ of it against
+    /// the other).
+    pub(crate) fn keyed_pairs(&self, out: &mut PairMap) {
         out.clear();
-        let l = &self.layout;
-        for k in 0..l.order.len() {
-            for e in l.start[k] as usize..l.start[k + 1] as usize {
-                let m = l.list[e] as usize;
-                let xi = self.pair_xi[e];
-                if m <= k || xi == Vector3::zeros() {
-                    continue;
-                }
-                let (a, b) = (l.order[k] as usize, l.order[m] as usize);
-                if a < b {
-                    out.insert(key(a, b), xi);
-                } else {
-                    out.insert(key(b, a), -xi);
-                }
+        let xi = &self.pair_xi;
+        self.layout.each_key(|e, k, sign| {
+            if xi[e] != Vector3::zeros() {
+                out.insert(k, xi[e] * sign);
             }
-        }
+        });
     }
 
-    /// Replaces the springs by `pairs` (by `key(a, b)`, a < b) in the layout of the lists
-    /// `order`, `start`, `list` (built `builds` times), and the wall springs by `walls`. Every
-    /// pair in `pairs` must be a candidate of the lists.
+    /// Replaces the springs by `pairs` (by [`pair_key`]) in the layout of lists of `entries`
+    /// entries built `builds` times (`layout` makes it, if the springs are not in it), and
+    /// the wall springs by `walls`. Every contact in `pairs` must be a candidate of the
+    /// lists.
     pub(crate) fn set_keyed(
         &mut self,
-        pairs: &Map,
+        pairs: &PairMap,
         walls: &Map,
-        (order, start, list, builds): (&[u32], &[u32], &[u32], u64),
+        (builds, entries): (u64, usize),
+        layout: impl FnOnce() -> Layout,
     ) {
-        self.pair_xi.clear();
-        self.pair_xi.resize(list.len(), Vector3::zeros());
-        if !pairs.is_empty() {
-            for k in 0..order.len() {
-                for e in start[k] as usize..start[k + 1] as usize {
-                    let m = list[e] as usize;
-                    if m <= k {
-                        continue;
-                    }
-                    let (a, b) = (order[k] as usize, order[m] as usize);
-                    if a < b {
-                        if let Some(xi) = pairs.get(&key(a, b)) {
-                            self.pair_xi[e] = *xi;
-                        }
-                    } else if let Some(xi) = pairs.get(&key(b, a)) {
-                        self.pair_xi[e] = -xi;
-                    }
-                }
-            }
+        if self.layout.builds != builds || self.layout.list.len() != entries {
+            self.layout = layout();
         }
-        if self.layout.builds != builds || self.layout.list.len() != list.len() {
-            self.layout = Layout {
-                builds,
-                order: order.to_vec(),
-                start: start.to_vec(),
-                list: list.to_vec(),
-            };
+        self.pair_xi.clear();
+        self.pair_xi.resize(entries, Vector3::zeros());
+        if !pairs.is_empty() {
+            let xi = &mut self.pair_xi;
+            self.layout.each_key(|e, k, sign| {
+                if let Some(x) = pairs.get(&k) {
+                    xi[e] = x * sign;
+                }
+            });
         }
         self.walls.clone_from(walls);
         self.next_walls.clear();

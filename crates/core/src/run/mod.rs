@@ -144,7 +144,7 @@ fn run_plan(
              only",
         ));
     }
-    check_periodic(scene, &model, settings, friction.is_some())?;
+    check_periodic(scene, &model, settings)?;
     model.set_friction(friction);
     check_motion(scene, settings, &plan)?;
     match plan {
@@ -157,15 +157,10 @@ fn run_plan(
 
 // Periodic boundaries (issue 21).
 /// The scene's periodic box against its particles and walls ([`Scene::check_periodic`]),
-/// and what runs with one: the fixed-step loops, without friction, on a search that takes
-/// the box. The event-driven loop's contact set and the tangential springs follow pairs by
-/// the particles' own positions, without images: both are refused, naming `periodic`.
-fn check_periodic(
-    scene: &Scene,
-    model: &Model,
-    settings: &RunSettings,
-    friction: bool,
-) -> Result<()> {
+/// and what runs with one: the fixed-step loops (with or without friction) on a search that
+/// takes the box. The event-driven loop's contact set follows pairs by the particles' own
+/// positions, without images: it is refused, naming `periodic`.
+fn check_periodic(scene: &Scene, model: &Model, settings: &RunSettings) -> Result<()> {
     if scene.periodic().is_none() {
         return Ok(());
     }
@@ -188,14 +183,6 @@ fn check_periodic(
                  or yoshida4): the event-driven loop ({}) does not take periodic images",
                 settings.stepper
             ),
-        ));
-    }
-    if friction {
-        return Err(Error::invalid(
-            "periodic",
-            what(),
-            "a periodic scene runs without friction or spin: the tangential springs do not \
-             take periodic images",
         ));
     }
     if model.periodic_refused() {

@@ -34,6 +34,9 @@ struct Kdk {
     friction: crate::friction::Work,
     /// The pistons' forces or impulses (issue 21).
     piston_buf: Vec<nalgebra::Vector3<f64>>,
+    /// Whether the tangential law runs as its own flow outside the sub-steps
+    /// ([`Kdk::tangential_flow`]; Yoshida4): the sub-steps then carry the normal forces only.
+    tangential_outside: bool,
 }
 
 impl Kdk {
@@ -44,6 +47,7 @@ impl Kdk {
             scratch: Eval::new(&model.props),
             friction: crate::friction::Work::default(),
             piston_buf: Vec::new(),
+            tangential_outside: false,
         }
     }
 
@@ -81,7 +85,9 @@ impl Kdk {
             }
             model.pressures(&st.internal_energy, t, ev)?;
             model.forces(&st.position, &st.momentum, false, ev);
-            add_tangential(st, ev);
+            if !self.tangential_outside {
+                add_tangential(st, ev);
+            }
         }
         Ok(())
     }
@@ -100,8 +106,17 @@ impl Kdk {
     ) -> Result<()> {
         let half = 0.5 * h;
         let moving = model.has_moving_walls();
+        // The tangential law inside the sub-step, unless it runs as its own flow.
+        let inside = st.rotation.is_some() && !self.tangential_outside;
+        let spring_power = |model: &Model, st: &State| {
+            if inside {
+                wall_spring_power(model, st)
+            } else {
+                0.0
+            }
+        };
         let power0 = if moving {
-            let p = model.wall_power(&st.position, ev, false) + wall_spring_power(model, st);
+            let p = model.wall_power(&st.position, ev, false) + spring_power(model, st);
             model.move_walls(t_from + h);
             p
         } else {
@@ -112,7 +127,7 @@ impl Kdk {
         } else {
             0.0
         };
-        if let Some(r) = &mut st.rotation {
+        if let Some(r) = st.rotation.as_deref_mut().filter(|_| inside) {
             r.kick(half);
         }
         // The volumes before the drift; the volume pass overwrites every entry of `ev.volume`.
@@ -123,7 +138,7 @@ impl Kdk {
         let drifted = model.drift_volumes(x, p, &force, half, h, t_report, ev);
         ev.force = force;
         drifted?;
-        if st.rotation.is_some() {
+        if inside {
             // The tangential pass reads the pressures and heats U; the normal forces follow,
             // once, at the heated U.
             let q_in_records = model.isentrope_pressures(
@@ -154,15 +169,97 @@ impl Kdk {
             )?;
         }
         if moving {
-            let power1 = model.wall_power(&st.position, ev, false) + wall_spring_power(model, st);
+            let power1 = model.wall_power(&st.position, ev, false) + spring_power(model, st);
             st.wall_work += (power0 + power1) * half;
         }
         if model.has_pistons() {
             self.piston_kick(model, st, t_from + h, half, piston_work);
         }
         model.kick(&mut st.momentum, &ev.force, half);
-        if let Some(r) = &mut st.rotation {
+        if let Some(r) = st.rotation.as_deref_mut().filter(|_| inside) {
             r.kick(half);
+        }
+        Ok(())
+    }
+
+    /// The tangential flow T(h) of Yoshida4's splitting T(h/2) ∘ Y(h) ∘ T(h/2)
+    /// (`docs/MODEL.md` §Friction, "Steppers"): with the positions held, a kick–drift–kick
+    /// of the tangential subsystem alone. p and ω are kicked by h/2 with the tangential
+    /// forces and torques of the current springs, the orientations turn through ω h, the
+    /// springs move by h v_t (v_t at the held positions) and are held to the Coulomb limit,
+    /// whose heat goes into U (then the pressures and normal forces are refreshed), and p
+    /// and ω are kicked by h/2 with the new springs' forces. The slider's dissipation so
+    /// runs forwards in time only; within Y the springs stand still. A moving wall's work
+    /// through its springs is the trapezoid of their power at both ends.
+    fn tangential_flow(
+        &mut self,
+        model: &mut Model,
+        st: &mut State,
+        ev: &mut Eval,
+        t: f64,
+        h: f64,
+    ) -> Result<()> {
+        let Some(rot) = st.rotation.as_deref_mut() else {
+            return Ok(());
+        };
+        let half = 0.5 * h;
+        let Some(friction) = model.friction() else {
+            // Spin without friction: no torque can arise.
+            rot.rotate(h);
+            return Ok(());
+        };
+        let tangential_kick = |p: &mut [nalgebra::Vector3<f64>], rot: &mut crate::rotation::Rotation| {
+            for (p, f) in p.iter_mut().zip(&rot.force) {
+                *p += f * half;
+            }
+            rot.kick(half);
+        };
+        tangential_kick(&mut st.momentum, rot);
+        rot.rotate(h);
+        let moving = model.has_moving_walls();
+        let power0 = if moving {
+            wall_tangential_power(friction, &rot.springs, model.walls(), &model.props)
+        } else {
+            0.0
+        };
+        let input = PassInput {
+            position: &st.position,
+            momentum: &st.momentum,
+            angular_velocity: &rot.angular_velocity,
+            pressure: &ev.pressure,
+            viscous: &ev.viscous,
+            lists: model.search().lists(),
+            builds: model.search().builds(),
+            walls: model.walls(),
+            props: &model.props,
+            geom: model.pair_geometry(&st.position),
+            pool: model.pool(),
+            periodic: model.periodic(),
+            mid_drift: false,
+        };
+        let out = PassOutput {
+            force: &mut rot.force,
+            torque: &mut rot.torque,
+            work: &mut self.friction,
+        };
+        let e = tangential_pass(
+            friction,
+            &mut rot.springs,
+            &input,
+            Some(h),
+            &mut st.internal_energy,
+            out,
+        );
+        rot.stored = e.stored;
+        rot.heat += e.heat;
+        if moving {
+            let power1 = wall_tangential_power(friction, &rot.springs, model.walls(), &model.props);
+            st.wall_work += (power0 + power1) * half;
+        }
+        tangential_kick(&mut st.momentum, rot);
+        if e.heat > 0.0 {
+            model.pressures(&st.internal_energy, t, ev)?;
+            model.forces(&st.position, &st.momentum, false, ev);
         }
         Ok(())
     }
@@ -243,6 +340,8 @@ fn tangential(
             props: &model.props,
             geom: model.pair_geometry(&st.position),
             pool: model.pool(),
+            periodic: model.periodic(),
+            mid_drift: true,
         };
         let out = PassOutput {
             force: &mut rot.force,
@@ -335,9 +434,9 @@ pub fn yoshida4_weights() -> [f64; 3] {
 impl Stepper for Yoshida4 {
     const KIND: StepperKind = StepperKind::Yoshida4;
     fn new(model: &Model) -> Self {
-        Yoshida4 {
-            kdk: Kdk::new(model),
-        }
+        let mut kdk = Kdk::new(model);
+        kdk.tangential_outside = true;
+        Yoshida4 { kdk }
     }
     fn needs_volume_rate() -> bool {
         false
@@ -354,8 +453,10 @@ impl Stepper for Yoshida4 {
         t: f64,
         dt: f64,
     ) -> Result<()> {
-        // Dissipation outside the composition, so that no sub-flow runs backwards in time.
+        // Dissipation and the tangential law (whose slider dissipates) outside the
+        // composition, so that no dissipative sub-flow runs backwards in time.
         self.kdk.dissipate(model, st, ev, t, 0.5 * dt)?;
+        self.kdk.tangential_flow(model, st, ev, t, 0.5 * dt)?;
         // A failing sub-step reports the step's end time: the middle one runs backwards, so
         // its own end lies before t (negative times in error messages at t = 0).
         let mut t_from = t;
@@ -363,6 +464,7 @@ impl Stepper for Yoshida4 {
             self.kdk.substep(model, st, ev, (t_from, t + dt), w * dt)?;
             t_from += w * dt;
         }
+        self.kdk.tangential_flow(model, st, ev, t + dt, 0.5 * dt)?;
         self.kdk.dissipate(model, st, ev, t + dt, 0.5 * dt)
     }
 }

@@ -20,7 +20,7 @@ use crate::error::{Error, Result};
 use crate::model::Eval;
 use crate::neighbours::{Ghost, SearchSnapshot};
 use crate::observe::MeltEvent;
-use crate::rotation::{Rotation, Springs};
+use crate::rotation::{Layout, Rotation, Springs};
 use crate::scene::Scene;
 use crate::settings::RunSettings;
 use crate::state::State;
@@ -484,11 +484,17 @@ fn write_rotation(s: &mut Sections, r: &Rotation) {
     s.f64s("rotation.heat", &[r.heat]);
     let sp = &r.springs;
     s.f64s("springs.pair_xi", &flat3(&sp.pair_xi));
-    let (builds, order, start, list) = sp.layout();
-    s.u64s("springs.builds", &[builds]);
-    s.u32s("springs.order", order);
-    s.u32s("springs.start", start);
-    s.u32s("springs.list", list);
+    let l = sp.layout();
+    s.u64s("springs.builds", &[l.builds]);
+    s.u32s("springs.order", &l.order);
+    s.u32s("springs.start", &l.start);
+    s.u32s("springs.list", &l.list);
+    // Periodic boundaries: each ghost's real slot, and each entry's whole boxes.
+    if !(l.ghost_slot.is_empty() && l.image.is_empty()) {
+        s.u32s("springs.ghost_slot", &l.ghost_slot);
+        let image: Vec<u32> = l.image.iter().flatten().map(|&c| c as u32).collect();
+        s.u32s("springs.image", &image);
+    }
     let keys: Vec<u64> = sp.walls.keys().copied().collect();
     let xis: Vec<Vector3<f64>> = sp.walls.values().copied().collect();
     s.u64s("springs.wall_keys", &keys);
@@ -518,6 +524,18 @@ fn read_rotation(f: &Parsed, scene: &Scene, original: Option<&[u32]>) -> Result<
         start: f.u32s("springs.start", None)?,
         list: f.u32s("springs.list", None)?,
         builds: f.u64s("springs.builds", Some(1))?[0],
+        // Periodic boundaries: the ghost partner slots N + g the rows may name.
+        ghosts: match f.has("springs.ghost_slot") {
+            true => f
+                .u32s("springs.ghost_slot", None)?
+                .into_iter()
+                .map(|slot| Ghost {
+                    slot,
+                    shift: [0.0; 3],
+                })
+                .collect(),
+            false => Vec::new(),
+        },
         ..SearchSnapshot::default()
     };
     let empty = layout.order.is_empty() && layout.start.is_empty() && layout.list.is_empty();
@@ -541,6 +559,7 @@ fn read_rotation(f: &Parsed, scene: &Scene, original: Option<&[u32]>) -> Result<
     {
         return Err(f.invalid("springs.wall_keys", "names a particle or wall out of range"));
     }
+    let (ghost_slot, image) = read_spring_images(f, &layout)?;
     let SearchSnapshot {
         order,
         start,
@@ -548,12 +567,39 @@ fn read_rotation(f: &Parsed, scene: &Scene, original: Option<&[u32]>) -> Result<
         builds,
         ..
     } = layout;
-    r.springs = Springs::restored(
-        pair_xi,
-        (builds, order, start, list),
-        keys.into_iter().zip(xis),
-    );
+    let layout = Layout {
+        builds,
+        order,
+        start,
+        list,
+        ghost_slot,
+        image,
+    };
+    r.springs = Springs::restored(pair_xi, layout, keys.into_iter().zip(xis));
     Ok(r)
+}
+
+/// The periodic part of the springs' layout (empty when the file has none): each ghost's
+/// real slot (below the slot count) and each entry's whole boxes (one triple per entry).
+#[allow(clippy::type_complexity)]
+fn read_spring_images(
+    f: &Parsed,
+    layout: &SearchSnapshot,
+) -> Result<(Vec<u32>, Vec<[i32; 3]>)> {
+    if !f.has("springs.ghost_slot") {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    // The slots were checked with the layout (`SearchSnapshot::check`).
+    let ghost_slot = layout.ghosts.iter().map(|g| g.slot).collect();
+    let raw = f.u32s("springs.image", None)?;
+    if raw.len() != 3 * layout.list.len() {
+        return Err(f.invalid("springs.image", "is not one image per list entry"));
+    }
+    let image = raw
+        .chunks_exact(3)
+        .map(|c| [c[0] as i32, c[1] as i32, c[2] as i32])
+        .collect();
+    Ok((ghost_slot, image))
 }
 
 #[cfg(test)]

@@ -53,6 +53,8 @@ fn input<'a>(
         // The rate form visits every list entry itself; it needs no contact geometry.
         geom: &[],
         pool: model.pool(),
+        periodic: model.periodic(),
+        mid_drift: true,
     }
 }
 
@@ -246,16 +248,12 @@ fn finish(
         rot.heat += released;
         model.evaluate(&st.position, &st.momentum, &st.internal_energy, t, true, ev)?;
     }
-    let lists = model.search().lists();
+    let (lists, builds) = (model.search().lists(), model.search().builds());
     rot.springs.set_keyed(
         &stage.pairs,
         &stage.walls,
-        (
-            &lists.order,
-            &lists.start,
-            &lists.list,
-            model.search().builds(),
-        ),
+        (builds, lists.list.len()),
+        || crate::friction::spring_layout(lists, builds, model.periodic()),
     );
     // The tangential forces, torques and stored energy of the new state.
     rate_pass(
