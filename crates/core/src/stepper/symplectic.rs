@@ -184,20 +184,24 @@ impl Kdk {
 
     /// The tangential flow T(h) of Yoshida4's splitting T(h/2) ∘ Y(h) ∘ T(h/2)
     /// (`docs/MODEL.md` §Friction, "Steppers"): with the positions held, a kick–drift–kick
-    /// of the tangential subsystem alone. p and ω are kicked by h/2 with the tangential
-    /// forces and torques of the current springs, the orientations turn through ω h, the
-    /// springs move by h v_t (v_t at the held positions) and are held to the Coulomb limit,
-    /// whose heat goes into U (then the pressures and normal forces are refreshed), and p
-    /// and ω are kicked by h/2 with the new springs' forces. The slider's dissipation so
-    /// runs forwards in time only; within Y the springs stand still. A moving wall's work
-    /// through its springs is the trapezoid of their power at both ends.
+    /// of the tangential subsystem alone. When the positions `moved` since the springs'
+    /// forces were found, the springs are first turned into the current tangent planes and
+    /// held to the current Coulomb limits (a pass of step 0, whose heat is the spring energy
+    /// the cap takes), so that every kick's forces and torques belong to the positions it
+    /// acts at. Then p and ω are kicked by h/2 with the springs' forces and torques, the
+    /// orientations turn through ω h, the springs move by h v_t (v_t at the held positions)
+    /// and are held to the Coulomb limit, whose heat goes into U, and p and ω are kicked by
+    /// h/2 with the new springs' forces. Heat refreshes the pressures and normal forces. The
+    /// slider's dissipation so runs forwards in time only; within Y the springs stand
+    /// still. A moving wall's work through its springs is the trapezoid of their power at
+    /// both ends.
     fn tangential_flow(
         &mut self,
         model: &mut Model,
         st: &mut State,
         ev: &mut Eval,
-        t: f64,
-        h: f64,
+        (t, h): (f64, f64),
+        moved: bool,
     ) -> Result<()> {
         let Some(rot) = st.rotation.as_deref_mut() else {
             return Ok(());
@@ -208,61 +212,82 @@ impl Kdk {
             rot.rotate(h);
             return Ok(());
         };
-        let tangential_kick = |p: &mut [nalgebra::Vector3<f64>], rot: &mut crate::rotation::Rotation| {
+        let kick = |p: &mut [nalgebra::Vector3<f64>], rot: &mut crate::rotation::Rotation| {
             for (p, f) in p.iter_mut().zip(&rot.force) {
                 *p += f * half;
             }
             rot.kick(half);
         };
-        tangential_kick(&mut st.momentum, rot);
-        rot.rotate(h);
-        let moving = model.has_moving_walls();
-        let power0 = if moving {
-            wall_tangential_power(friction, &rot.springs, model.walls(), &model.props)
+        let mut heat = if moved {
+            held_pass(model, friction, st, ev, 0.0, &mut self.friction)
         } else {
             0.0
         };
-        let input = PassInput {
-            position: &st.position,
-            momentum: &st.momentum,
-            angular_velocity: &rot.angular_velocity,
-            pressure: &ev.pressure,
-            viscous: &ev.viscous,
-            lists: model.search().lists(),
-            builds: model.search().builds(),
-            walls: model.walls(),
-            props: &model.props,
-            geom: model.pair_geometry(&st.position),
-            pool: model.pool(),
-            periodic: model.periodic(),
-            mid_drift: false,
+        let rot = st.rotation.as_deref_mut().expect("a rotating state");
+        kick(&mut st.momentum, rot);
+        rot.rotate(h);
+        let moving = model.has_moving_walls();
+        let power = |rot: &crate::rotation::Rotation| {
+            wall_tangential_power(friction, &rot.springs, model.walls(), &model.props)
         };
-        let out = PassOutput {
-            force: &mut rot.force,
-            torque: &mut rot.torque,
-            work: &mut self.friction,
-        };
-        let e = tangential_pass(
-            friction,
-            &mut rot.springs,
-            &input,
-            Some(h),
-            &mut st.internal_energy,
-            out,
-        );
-        rot.stored = e.stored;
-        rot.heat += e.heat;
+        let power0 = if moving { power(rot) } else { 0.0 };
+        heat += held_pass(model, friction, st, ev, h, &mut self.friction);
+        let rot = st.rotation.as_deref_mut().expect("a rotating state");
         if moving {
-            let power1 = wall_tangential_power(friction, &rot.springs, model.walls(), &model.props);
-            st.wall_work += (power0 + power1) * half;
+            st.wall_work += (power0 + power(rot)) * half;
         }
-        tangential_kick(&mut st.momentum, rot);
-        if e.heat > 0.0 {
+        kick(&mut st.momentum, rot);
+        if heat > 0.0 {
             model.pressures(&st.internal_energy, t, ev)?;
             model.forces(&st.position, &st.momentum, false, ev);
         }
         Ok(())
     }
+}
+
+/// The tangential pass of [`Kdk::tangential_flow`] at the held positions, advancing the
+/// springs by `h`: the rotation's forces, torques, stored energy and heat are updated, the
+/// heat is added to U. Returns the heat [J].
+fn held_pass(
+    model: &Model,
+    friction: &crate::friction::Friction,
+    st: &mut State,
+    ev: &Eval,
+    h: f64,
+    work: &mut crate::friction::Work,
+) -> f64 {
+    let rot = st.rotation.as_deref_mut().expect("a rotating state");
+    let input = PassInput {
+        position: &st.position,
+        momentum: &st.momentum,
+        angular_velocity: &rot.angular_velocity,
+        pressure: &ev.pressure,
+        viscous: &ev.viscous,
+        lists: model.search().lists(),
+        builds: model.search().builds(),
+        walls: model.walls(),
+        props: &model.props,
+        geom: model.pair_geometry(&st.position),
+        pool: model.pool(),
+        periodic: model.periodic(),
+        mid_drift: false,
+    };
+    let out = PassOutput {
+        force: &mut rot.force,
+        torque: &mut rot.torque,
+        work,
+    };
+    let e = tangential_pass(
+        friction,
+        &mut rot.springs,
+        &input,
+        Some(h),
+        &mut st.internal_energy,
+        out,
+    );
+    rot.stored = e.stored;
+    rot.heat += e.heat;
+    e.heat
 }
 
 // Pistons (issue 21): each piston is one more body of the Hamiltonian, kicked and drifted
@@ -456,7 +481,7 @@ impl Stepper for Yoshida4 {
         // Dissipation and the tangential law (whose slider dissipates) outside the
         // composition, so that no dissipative sub-flow runs backwards in time.
         self.kdk.dissipate(model, st, ev, t, 0.5 * dt)?;
-        self.kdk.tangential_flow(model, st, ev, t, 0.5 * dt)?;
+        self.kdk.tangential_flow(model, st, ev, (t, 0.5 * dt), false)?;
         // A failing sub-step reports the step's end time: the middle one runs backwards, so
         // its own end lies before t (negative times in error messages at t = 0).
         let mut t_from = t;
@@ -464,7 +489,7 @@ impl Stepper for Yoshida4 {
             self.kdk.substep(model, st, ev, (t_from, t + dt), w * dt)?;
             t_from += w * dt;
         }
-        self.kdk.tangential_flow(model, st, ev, t + dt, 0.5 * dt)?;
+        self.kdk.tangential_flow(model, st, ev, (t + dt, 0.5 * dt), true)?;
         self.kdk.dissipate(model, st, ev, t + dt, 0.5 * dt)
     }
 }
