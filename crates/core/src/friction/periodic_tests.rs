@@ -73,7 +73,10 @@ fn a_frictional_impact_across_the_faces_equals_one_in_the_middle() {
         (StepperKind::Rk4, 5e-10),
     ] {
         let every = (1e-6 / dt) as u64;
-        let (a, b) = (run(&mid, stepper, dt, 1e-5, every), run(&edge, stepper, dt, 1e-5, every));
+        let (a, b) = (
+            run(&mid, stepper, dt, 1e-5, every),
+            run(&edge, stepper, dt, 1e-5, every),
+        );
         assert_eq!(a.states.len(), b.states.len());
         let mut tangential: f64 = 0.0;
         let mut de: f64 = 0.0;
@@ -88,14 +91,20 @@ fn a_frictional_impact_across_the_faces_equals_one_in_the_middle() {
                 let (wa, wb) = (ra.angular_velocity[i], rb.angular_velocity[i]);
                 assert!((wa - wb).norm() < 1e-9 * 1e5, "{stepper}: ω {wa} vs {wb}");
                 let (ua, ub) = (sa.internal_energy[i], sb.internal_energy[i]);
-                assert!((ua - ub).abs() < 1e-9 * ea.total, "{stepper}: U {ua} vs {ub}");
+                assert!(
+                    (ua - ub).abs() < 1e-9 * ea.total,
+                    "{stepper}: U {ua} vs {ub}"
+                );
                 // Positions: the same up to the move and whole boxes.
                 let d = sb.position[i] - sa.position[i] - moved;
                 let rest = d.map(|c| c - L * (c / L).round());
                 assert!(rest.norm() < 1e-12, "{stepper}: positions differ by {rest}");
             }
             assert!((ea.tangential - eb.tangential).abs() < 1e-9 * ea.total);
-            assert!((ra.heat - rb.heat).abs() < 1e-9 * ea.total, "{stepper}: heat");
+            assert!(
+                (ra.heat - rb.heat).abs() < 1e-9 * ea.total,
+                "{stepper}: heat"
+            );
             de = de.max((ea.total - eb.total).abs() / ea.total);
             tangential = tangential.max(eb.tangential);
             let lp = angular(sb, &pair_positions(sb));
@@ -112,7 +121,10 @@ fn a_frictional_impact_across_the_faces_equals_one_in_the_middle() {
         );
         // Round-off: the two frames' positions (0.05 m against 0.09 m) round differently.
         assert!(de < 1e-11, "{stepper}: energies differ by {de:e}");
-        assert!(rot.heat > 0.0 && tangential > 0.0, "{stepper}: the impact slides");
+        assert!(
+            rot.heat > 0.0 && tangential > 0.0,
+            "{stepper}: the impact slides"
+        );
         assert!(l_pair < 1e-11, "{stepper}: {l_pair:e}");
         assert!(l_own > 1e-3, "{stepper}: {l_own:e}");
         // The first sphere crossed z = L during the run.
@@ -221,9 +233,10 @@ fn a_frictional_periodic_gas_keeps_momentum_and_the_energy_budget() {
             }
         }
     }
-    // The budget error does not fall with dt here (Verlet 5.3e-5 at 2 ns, 4.7e-5 at 1 ns),
-    // where the same gas in its walled box gives 4.7e-6, 2.9e-6 and 1.6e-6 at 2, 1 and
-    // 0.5 ns: printed, not asserted (`docs/MODEL.md` §Periodic boundaries, "Friction").
+    // The budget error does not fall with dt here (Verlet 5.3e-5 at 2 ns, 4.7e-5 at 1 ns):
+    // most of it is one jump, 3.2e-4 J at t ≈ 36 µs at both steps, in a collision where the
+    // frictionless gas jumps too (by 3.6e-5 and 1.1e-5 of E0 at 2 and 1 ns). Printed, not
+    // asserted (`docs/MODEL.md` §Periodic boundaries, "Friction").
     println!("symplectic budget errors {budgets:?}");
 }
 
@@ -250,7 +263,7 @@ fn a_frictional_periodic_run_resumes_bit_for_bit() {
         };
         let whole = {
             let mut f = Frames::default();
-            crate::simulate(&s, &settings, &mut f).unwrap();
+            crate::simulate(s, &settings, &mut f).unwrap();
             f
         };
         let dir = std::env::temp_dir().join(format!(
@@ -265,7 +278,7 @@ fn a_frictional_periodic_run_resumes_bit_for_bit() {
             checkpoint: Some(path.display().to_string()),
             ..settings.clone()
         };
-        crate::simulate(&s, &first, &mut crate::NoObserver).unwrap();
+        crate::simulate(s, &first, &mut crate::NoObserver).unwrap();
         let c = crate::run::Checkpoint::read(&path).unwrap();
         let mut second = Frames::default();
         crate::run::resume(&c, &settings, &mut second).unwrap();
@@ -284,7 +297,10 @@ fn a_frictional_periodic_run_resumes_bit_for_bit() {
         );
         assert!(!rot.springs.is_empty(), "{stepper}: springs at the split");
         if std::ptr::eq(s, &edge) {
-            assert!(across > 0, "{stepper}: the impact's spring is across a face");
+            assert!(
+                across > 0,
+                "{stepper}: the impact's spring is across a face"
+            );
         }
         let at = whole
             .states
@@ -299,4 +315,3 @@ fn a_frictional_periodic_run_resumes_bit_for_bit() {
         }
     }
 }
-

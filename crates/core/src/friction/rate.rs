@@ -19,9 +19,9 @@
 use super::pass::{pair_stiffness, wall_stiffness};
 use super::{Friction, PassInput};
 use crate::rotation::{key, pair_key, pair_of, PairMap, SpringMap};
+use nalgebra::Vector3;
 use std::collections::HashMap;
 use std::hash::{BuildHasher, Hash};
-use nalgebra::Vector3;
 
 /// The springs of every frictional contact by key: pairs [`pair_key`] (the lower particle
 /// first, ξ of it against the other, with the whole periodic boxes between them), walls

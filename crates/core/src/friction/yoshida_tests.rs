@@ -52,19 +52,31 @@ fn yoshida4_makes_coulombs_heat_in_a_light_sliding_contact() {
             v / speed,
             5.0 / 7.0
         );
-        assert!((v / speed / (5.0 / 7.0) - 1.0).abs() < 1e-3, "{stepper}: v = {v}");
-        assert!(err < 1e-3, "{stepper} dt = {dt:e}: heat {q:e} against {want:e}");
+        assert!(
+            (v / speed / (5.0 / 7.0) - 1.0).abs() < 1e-3,
+            "{stepper}: v = {v}"
+        );
+        assert!(
+            err < 1e-3,
+            "{stepper} dt = {dt:e}: heat {q:e} against {want:e}"
+        );
         match stepper {
             StepperKind::Verlet => verlet = q,
             StepperKind::Yoshida4 => {
                 assert!(budget < 1e-3 * q, "{stepper}: budget {budget:e} of {q:e}");
                 errors.push(err);
                 if dt == 1e-7 {
-                    assert!((q / verlet - 1.0).abs() < 1e-3, "{q:e} against Verlet {verlet:e}");
+                    assert!(
+                        (q / verlet - 1.0).abs() < 1e-3,
+                        "{q:e} against Verlet {verlet:e}"
+                    );
                 }
             }
             _ => {}
         }
     }
-    assert!(errors[1] < errors[0], "Yoshida4's heat error {errors:?} must fall with dt");
+    assert!(
+        errors[1] < errors[0],
+        "Yoshida4's heat error {errors:?} must fall with dt"
+    );
 }

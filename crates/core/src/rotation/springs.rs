@@ -54,12 +54,9 @@ const IMAGE_BITS: u32 = 21;
 #[inline]
 pub(crate) fn pair_key(a: usize, b: usize, image: [i32; 3]) -> u128 {
     let mask = (1u64 << IMAGE_BITS) - 1;
-    let packed = image
-        .iter()
-        .enumerate()
-        .fold(0u64, |acc, (k, &c)| {
-            acc | ((c as i64 as u64) & mask) << (IMAGE_BITS * k as u32)
-        });
+    let packed = image.iter().enumerate().fold(0u64, |acc, (k, &c)| {
+        acc | ((c as i64 as u64) & mask) << (IMAGE_BITS * k as u32)
+    });
     u128::from(key(a, b)) | u128::from(packed) << 64
 }
 

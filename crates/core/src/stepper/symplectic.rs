@@ -481,7 +481,8 @@ impl Stepper for Yoshida4 {
         // Dissipation and the tangential law (whose slider dissipates) outside the
         // composition, so that no dissipative sub-flow runs backwards in time.
         self.kdk.dissipate(model, st, ev, t, 0.5 * dt)?;
-        self.kdk.tangential_flow(model, st, ev, (t, 0.5 * dt), false)?;
+        self.kdk
+            .tangential_flow(model, st, ev, (t, 0.5 * dt), false)?;
         // A failing sub-step reports the step's end time: the middle one runs backwards, so
         // its own end lies before t (negative times in error messages at t = 0).
         let mut t_from = t;
@@ -489,7 +490,8 @@ impl Stepper for Yoshida4 {
             self.kdk.substep(model, st, ev, (t_from, t + dt), w * dt)?;
             t_from += w * dt;
         }
-        self.kdk.tangential_flow(model, st, ev, (t + dt, 0.5 * dt), true)?;
+        self.kdk
+            .tangential_flow(model, st, ev, (t + dt, 0.5 * dt), true)?;
         self.kdk.dissipate(model, st, ev, t + dt, 0.5 * dt)
     }
 }

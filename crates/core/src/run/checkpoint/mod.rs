@@ -582,10 +582,7 @@ fn read_rotation(f: &Parsed, scene: &Scene, original: Option<&[u32]>) -> Result<
 /// The periodic part of the springs' layout (empty when the file has none): each ghost's
 /// real slot (below the slot count) and each entry's whole boxes (one triple per entry).
 #[allow(clippy::type_complexity)]
-fn read_spring_images(
-    f: &Parsed,
-    layout: &SearchSnapshot,
-) -> Result<(Vec<u32>, Vec<[i32; 3]>)> {
+fn read_spring_images(f: &Parsed, layout: &SearchSnapshot) -> Result<(Vec<u32>, Vec<[i32; 3]>)> {
     if !f.has("springs.ghost_slot") {
         return Ok((Vec::new(), Vec::new()));
     }
