@@ -34,6 +34,9 @@ struct Kdk {
     friction: crate::friction::Work,
     /// The pistons' forces or impulses (issue 21).
     piston_buf: Vec<nalgebra::Vector3<f64>>,
+    /// Whether the tangential law runs as its own flow outside the sub-steps
+    /// ([`Kdk::tangential_flow`]; Yoshida4): the sub-steps then carry the normal forces only.
+    tangential_outside: bool,
 }
 
 impl Kdk {
@@ -44,6 +47,7 @@ impl Kdk {
             scratch: Eval::new(&model.props),
             friction: crate::friction::Work::default(),
             piston_buf: Vec::new(),
+            tangential_outside: false,
         }
     }
 
@@ -81,7 +85,9 @@ impl Kdk {
             }
             model.pressures(&st.internal_energy, t, ev)?;
             model.forces(&st.position, &st.momentum, false, ev);
-            add_tangential(st, ev);
+            if !self.tangential_outside {
+                add_tangential(st, ev);
+            }
         }
         Ok(())
     }
@@ -100,8 +106,17 @@ impl Kdk {
     ) -> Result<()> {
         let half = 0.5 * h;
         let moving = model.has_moving_walls();
+        // The tangential law inside the sub-step, unless it runs as its own flow.
+        let inside = st.rotation.is_some() && !self.tangential_outside;
+        let spring_power = |model: &Model, st: &State| {
+            if inside {
+                wall_spring_power(model, st)
+            } else {
+                0.0
+            }
+        };
         let power0 = if moving {
-            let p = model.wall_power(&st.position, ev, false) + wall_spring_power(model, st);
+            let p = model.wall_power(&st.position, ev, false) + spring_power(model, st);
             model.move_walls(t_from + h);
             p
         } else {
@@ -112,7 +127,7 @@ impl Kdk {
         } else {
             0.0
         };
-        if let Some(r) = &mut st.rotation {
+        if let Some(r) = st.rotation.as_deref_mut().filter(|_| inside) {
             r.kick(half);
         }
         // The volumes before the drift; the volume pass overwrites every entry of `ev.volume`.
@@ -123,7 +138,7 @@ impl Kdk {
         let drifted = model.drift_volumes(x, p, &force, half, h, t_report, ev);
         ev.force = force;
         drifted?;
-        if st.rotation.is_some() {
+        if inside {
             // The tangential pass reads the pressures and heats U; the normal forces follow,
             // once, at the heated U.
             let q_in_records = model.isentrope_pressures(
@@ -154,18 +169,125 @@ impl Kdk {
             )?;
         }
         if moving {
-            let power1 = model.wall_power(&st.position, ev, false) + wall_spring_power(model, st);
+            let power1 = model.wall_power(&st.position, ev, false) + spring_power(model, st);
             st.wall_work += (power0 + power1) * half;
         }
         if model.has_pistons() {
             self.piston_kick(model, st, t_from + h, half, piston_work);
         }
         model.kick(&mut st.momentum, &ev.force, half);
-        if let Some(r) = &mut st.rotation {
+        if let Some(r) = st.rotation.as_deref_mut().filter(|_| inside) {
             r.kick(half);
         }
         Ok(())
     }
+
+    /// The tangential flow T(h) of Yoshida4's splitting T(h/2) ∘ Y(h) ∘ T(h/2)
+    /// (`docs/MODEL.md` §Friction, "Steppers"): with the positions held, a kick–drift–kick
+    /// of the tangential subsystem alone. When the positions `moved` since the springs'
+    /// forces were found, the springs are first turned into the current tangent planes and
+    /// held to the current Coulomb limits (a pass of step 0, whose heat is the spring energy
+    /// the cap takes), so that every kick's forces and torques belong to the positions it
+    /// acts at. Then p and ω are kicked by h/2 with the springs' forces and torques, the
+    /// orientations turn through ω h, the springs move by h v_t (v_t at the held positions)
+    /// and are held to the Coulomb limit, whose heat goes into U, and p and ω are kicked by
+    /// h/2 with the new springs' forces. Heat refreshes the pressures and normal forces. The
+    /// slider's dissipation so runs forwards in time only; within Y the springs stand
+    /// still. A moving wall's work through its springs is the trapezoid of their power at
+    /// both ends.
+    fn tangential_flow(
+        &mut self,
+        model: &mut Model,
+        st: &mut State,
+        ev: &mut Eval,
+        (t, h): (f64, f64),
+        moved: bool,
+    ) -> Result<()> {
+        let Some(rot) = st.rotation.as_deref_mut() else {
+            return Ok(());
+        };
+        let half = 0.5 * h;
+        let Some(friction) = model.friction() else {
+            // Spin without friction: no torque can arise.
+            rot.rotate(h);
+            return Ok(());
+        };
+        let kick = |p: &mut [nalgebra::Vector3<f64>], rot: &mut crate::rotation::Rotation| {
+            for (p, f) in p.iter_mut().zip(&rot.force) {
+                *p += f * half;
+            }
+            rot.kick(half);
+        };
+        let mut heat = if moved {
+            held_pass(model, friction, st, ev, 0.0, &mut self.friction)
+        } else {
+            0.0
+        };
+        let rot = st.rotation.as_deref_mut().expect("a rotating state");
+        kick(&mut st.momentum, rot);
+        rot.rotate(h);
+        let moving = model.has_moving_walls();
+        let power = |rot: &crate::rotation::Rotation| {
+            wall_tangential_power(friction, &rot.springs, model.walls(), &model.props)
+        };
+        let power0 = if moving { power(rot) } else { 0.0 };
+        heat += held_pass(model, friction, st, ev, h, &mut self.friction);
+        let rot = st.rotation.as_deref_mut().expect("a rotating state");
+        if moving {
+            st.wall_work += (power0 + power(rot)) * half;
+        }
+        kick(&mut st.momentum, rot);
+        if heat > 0.0 {
+            model.pressures(&st.internal_energy, t, ev)?;
+            model.forces(&st.position, &st.momentum, false, ev);
+        }
+        Ok(())
+    }
+}
+
+/// The tangential pass of [`Kdk::tangential_flow`] at the held positions, advancing the
+/// springs by `h`: the rotation's forces, torques, stored energy and heat are updated, the
+/// heat is added to U. Returns the heat [J].
+fn held_pass(
+    model: &Model,
+    friction: &crate::friction::Friction,
+    st: &mut State,
+    ev: &Eval,
+    h: f64,
+    work: &mut crate::friction::Work,
+) -> f64 {
+    let rot = st.rotation.as_deref_mut().expect("a rotating state");
+    let input = PassInput {
+        position: &st.position,
+        momentum: &st.momentum,
+        angular_velocity: &rot.angular_velocity,
+        pressure: &ev.pressure,
+        viscous: &ev.viscous,
+        lists: model.search().lists(),
+        builds: model.search().builds(),
+        walls: model.walls(),
+        props: &model.props,
+        geom: model.pair_geometry(&st.position),
+        pool: model.pool(),
+        periodic: model.periodic(),
+        mid_drift: false,
+    };
+    let out = PassOutput {
+        force: &mut rot.force,
+        torque: &mut rot.torque,
+        work,
+    };
+    let e = tangential_pass(
+        friction,
+        &mut rot.springs,
+        &input,
+        Some(h),
+        &mut st.internal_energy,
+        out,
+    );
+    rot.stored = e.stored;
+    rot.heat += e.heat;
+    e.heat
 }
 
 // Pistons (issue 21): each piston is one more body of the Hamiltonian, kicked and drifted
@@ -243,6 +365,8 @@ fn tangential(
             props: &model.props,
             geom: model.pair_geometry(&st.position),
             pool: model.pool(),
+            periodic: model.periodic(),
+            mid_drift: true,
         };
         let out = PassOutput {
             force: &mut rot.force,
@@ -335,9 +459,9 @@ pub fn yoshida4_weights() -> [f64; 3] {
 impl Stepper for Yoshida4 {
     const KIND: StepperKind = StepperKind::Yoshida4;
     fn new(model: &Model) -> Self {
-        Yoshida4 {
-            kdk: Kdk::new(model),
-        }
+        let mut kdk = Kdk::new(model);
+        kdk.tangential_outside = true;
+        Yoshida4 { kdk }
     }
     fn needs_volume_rate() -> bool {
         false
@@ -354,8 +478,11 @@ impl Stepper for Yoshida4 {
         t: f64,
         dt: f64,
     ) -> Result<()> {
-        // Dissipation outside the composition, so that no sub-flow runs backwards in time.
+        // Dissipation and the tangential law (whose slider dissipates) outside the
+        // composition, so that no dissipative sub-flow runs backwards in time.
         self.kdk.dissipate(model, st, ev, t, 0.5 * dt)?;
+        self.kdk
+            .tangential_flow(model, st, ev, (t, 0.5 * dt), false)?;
         // A failing sub-step reports the step's end time: the middle one runs backwards, so
         // its own end lies before t (negative times in error messages at t = 0).
         let mut t_from = t;
@@ -363,6 +490,8 @@ impl Stepper for Yoshida4 {
             self.kdk.substep(model, st, ev, (t_from, t + dt), w * dt)?;
             t_from += w * dt;
         }
+        self.kdk
+            .tangential_flow(model, st, ev, (t + dt, 0.5 * dt), true)?;
         self.kdk.dissipate(model, st, ev, t + dt, 0.5 * dt)
     }
 }
