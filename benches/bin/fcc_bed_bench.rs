@@ -5,6 +5,7 @@
 //! cargo run --release --example fcc_bed_bench -- [--cells 20] [--steps 1000] [--threads 1]
 //!     [--radius 1e-3] [--overlap 1e-4] [--walls | --periodic] [--dt SECONDS] [--friction MU]
 //!     [--speed V] [--dump-lammps PATH] [--contact-frames K]
+//!     [--gas-fraction PHI [--spread S] [--rms V] [--seed K]]
 //! ```
 //!
 //! Builds `scenes::fcc_bed` (4·cells³ spheres, nearest neighbours overlapping by `overlap` of
@@ -23,11 +24,15 @@
 //! over the run to the JSON line (from the volume pass's contact counts). `--periodic` makes the bed periodic along x, y and z over
 //! [0, cells · a) (a the lattice constant) in place of walls: the same lattice without
 //! surfaces, every sphere with its 12 neighbours (`benches/periodic_cost.py` compares the
-//! two).
+//! two). `--gas-fraction PHI` builds a granular gas (`scenes::GranularGas`) of the same
+//! number of spheres instead of the bed: random positions at the volume fraction PHI, radii
+//! uniform in r (1 ± `--spread`), Maxwellian velocities of root-mean-square speed `--rms`
+//! (seed `--seed`), in its box with `--walls`, else free; `benches/lammps/run_lammps_compare.py
+//! --case dilute|poly` uses it.
 
 use std::time::Instant;
 use thermodem::model::Model;
-use thermodem::scenes::FccBed;
+use thermodem::scenes::{FccBed, GranularGas};
 use thermodem::{simulate_with, NoObserver, RunSettings, StepperKind};
 
 fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
@@ -97,6 +102,26 @@ fn with_jitter(scene: &thermodem::Scene, speed: f64) -> thermodem::Scene {
         let (p, n) = (w.point, w.normal.into_inner());
         out.add_wall([p.x, p.y, p.z], [n.x, n.y, n.z])
             .expect("valid wall");
+    }
+    out
+}
+
+/// `scene`'s spheres with their velocities, without its walls (the granular gas's box), so
+/// that both codes of `run_lammps_compare.py` step the same free spheres.
+fn without_walls(scene: &thermodem::Scene) -> thermodem::Scene {
+    let mut out = thermodem::Scene::new();
+    let mats = scene.materials();
+    for i in 0..scene.len() {
+        let m = &mats[scene.material_indices()[i] as usize];
+        let (x, v) = (scene.positions()[i], scene.velocities()[i]);
+        out.add_particle(
+            [x.x, x.y, x.z],
+            [v.x, v.y, v.z],
+            scene.radii()[i],
+            m,
+            scene.temperatures()[i],
+        )
+        .expect("valid particle");
     }
     out
 }
@@ -184,8 +209,30 @@ fn main() {
             ..bed.material
         };
     }
+    let gas_fraction: f64 = arg(&args, "--gas-fraction", 0.0);
     let t_build = Instant::now();
-    let mut scene = bed.build().expect("valid bed");
+    let mut scene = if gas_fraction > 0.0 {
+        let spread: f64 = arg(&args, "--spread", 0.0);
+        let gas = GranularGas {
+            n: 4 * cells * cells * cells,
+            radius_min: radius * (1.0 - spread),
+            radius_max: radius * (1.0 + spread),
+            volume_fraction: gas_fraction,
+            rms_speed: arg(&args, "--rms", 20.0),
+            seed: arg(&args, "--seed", 1),
+            material: bed.material.clone(),
+            ..Default::default()
+        }
+        .build()
+        .expect("valid gas");
+        if walls {
+            gas
+        } else {
+            without_walls(&gas)
+        }
+    } else {
+        bed.build().expect("valid bed")
+    };
     if speed != 0.0 {
         scene = with_jitter(&scene, speed);
     }

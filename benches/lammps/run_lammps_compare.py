@@ -2,7 +2,19 @@
 """thermodem and LAMMPS side by side on the same fcc lattice of spheres, in one run.
 
     python3 benches/lammps/run_lammps_compare.py [--cells 20] [--steps 1000] [--repeats 3]
-        [--friction MU] [--gas] [--speed V] [--overlap X]
+        [--case bed|rest|dilute|poly|dense|gas] [--hooke] [--friction MU] [--gas]
+        [--speed V] [--overlap X]
+    python3 benches/lammps/run_lammps_compare.py --table [--repeats 3]
+
+`--case` picks the scene (`CASES`): `bed` (below), `rest` (the lattice with a 0.4 um gap at
+rest: neighbours inside the skin, no pair touching), `dilute` (a granular gas of 1 % volume
+fraction at 20 m/s rms: few neighbours within the skin), `poly` (the fast polydisperse gas:
+radii r (1 +- 0.1), 10 % volume fraction, 300 m/s rms, contacts sparse), `dense` (the lattice
+with nearest neighbours 1.0001 d apart, 10 m/s per sphere), `gas` (as `--gas`). The gases
+come from `fcc_bed_bench --gas-fraction` (`scenes::GranularGas`, seed 1). `--hooke` adds
+LAMMPS `gran/hooke` (Hertz's stiffness linearised at an overlap of 1e-4 d); `--table` runs
+bed, rest, dilute, poly and dense with both LAMMPS styles and prints one markdown table of
+the medians (CPU ns per particle-step; thermodem's two-thread column is wall time).
 
 The bed (default): 4·cells³ steel spheres of radius r = 1 mm on an fcc lattice whose nearest
 neighbours sit at d = 2r(1 - overlap), overlap = 1e-4, so every nearest-neighbour pair is a
@@ -51,17 +63,26 @@ ROOT = HERE.parent.parent
 STEEL_DENSITY = 7810.0  # kg/m³, as thermodem's steel-4340
 
 
-def lammps_input(cells, radius, overlap, dt, steps, skin):
-    a = 2.0 * math.sqrt(2.0) * radius * (1.0 - overlap)
+def pair_style(style, radius):
+    """The LAMMPS pair style line: `hertz` (gran/hertz/history) or `hooke` (gran/hooke)."""
     # Hertzian normal stiffness of steel on steel, 4/3 E* with E = 205 GPa, nu = 0.29
     # (LAMMPS's Kn for hertz is a pressure). Tangential 2/7 of it; no damping, friction 0.5.
     e_star = 205e9 / (2.0 * (1.0 - 0.29**2))
     kn = 4.0 / 3.0 * e_star
-    kt = 2.0 / 7.0 * kn
+    if style == "hooke":
+        # The linear spring with Hertz's stiffness at an overlap of 1e-4 d on R_eff = r/2:
+        # Kn sqrt(R_eff delta) = Kn r 1e-2 [N/m].
+        kn *= radius * 1e-2
+        return f"pair_style      gran/hooke {kn!r} {2.0 / 7.0 * kn!r} 0.0 0.0 0.5 1"
+    return f"pair_style      gran/hertz/history {kn!r} {2.0 / 7.0 * kn!r} 0.0 0.0 0.5 1"
+
+
+def lammps_input(cells, radius, overlap, dt, steps, skin, style="hertz"):
+    a = 2.0 * math.sqrt(2.0) * radius * (1.0 - overlap)
     lo, hi = -0.25, cells - 0.25
     return f"""# Written by benches/lammps/run_lammps_compare.py: the fcc bed of thermodem's
 # scenes::fcc_bed ({4 * cells**3} spheres, r = {radius} m, nearest neighbours at
-# 2r(1 - {overlap})), stepped {steps} times with gran/hertz/history + nve/sphere.
+# 2r(1 - {overlap})), stepped {steps} times with {pair_style(style, radius).split()[1]} + nve/sphere.
 units           si
 atom_style      sphere
 dimension       3
@@ -75,7 +96,7 @@ create_atoms    1 region bed
 set             type 1 diameter {2.0 * radius!r}
 set             type 1 density {STEEL_DENSITY!r}
 velocity        all set 0.0 0.0 0.0
-pair_style      gran/hertz/history {kn!r} {kt!r} 0.0 0.0 0.5 1
+{pair_style(style, radius)}
 pair_coeff      * *
 neighbor        {skin!r} bin
 neigh_modify    delay 0 every 1 check yes
@@ -90,13 +111,10 @@ run             {steps}
 """
 
 
-def lammps_data_input(data, dt, steps, skin, thermo):
+def lammps_data_input(data, dt, steps, skin, thermo, style="hertz", radius=1e-3):
     """The LAMMPS input for spheres read from `data` (written by fcc_bed_bench --dump-lammps)."""
-    e_star = 205e9 / (2.0 * (1.0 - 0.29**2))
-    kn = 4.0 / 3.0 * e_star
-    kt = 2.0 / 7.0 * kn
     return f"""# Written by benches/lammps/run_lammps_compare.py: the spheres of {data.name}
-# (written by fcc_bed_bench --dump-lammps), stepped {steps} times with gran/hertz/history.
+# (written by fcc_bed_bench --dump-lammps), stepped {steps} times with {pair_style(style, radius).split()[1]}.
 units           si
 atom_style      sphere
 dimension       3
@@ -104,7 +122,7 @@ boundary        s s s
 newton          off
 comm_modify     vel yes
 read_data       {data.name}
-pair_style      gran/hertz/history {kn!r} {kt!r} 0.0 0.0 0.5 1
+{pair_style(style, radius)}
 pair_coeff      * *
 neighbor        {skin!r} bin
 neigh_modify    delay 0 every 1 check yes
@@ -155,70 +173,89 @@ def run_lammps(lmp, input_path, n_expected):
             "touching_pairs_per_particle": series}
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cells", type=int, default=20, help="fcc cells per side (4 cells³ spheres)")
-    ap.add_argument("--steps", type=int, default=None, help="steps (1000; 2000 for --gas)")
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--radius", type=float, default=1e-3)
-    ap.add_argument("--overlap", type=float, default=None, help="1e-4; -2e-4 (a gap) for --gas")
-    ap.add_argument("--gas", action="store_true", help="the lattice with a gap, spheres at --speed")
-    ap.add_argument("--speed", type=float, default=None,
-                    help="each sphere's speed [m/s]: 0 (0.1 with --friction; 5 for --gas)")
-    ap.add_argument("--lmp", default="/usr/bin/lmp")
-    ap.add_argument("--friction", type=float, default=0.0, help="thermodem's friction coefficient")
-    ap.add_argument("--no-build", action="store_true", help="skip cargo build")
-    args = ap.parse_args()
-    steps = args.steps if args.steps is not None else (2000 if args.gas else 1000)
-    overlap = args.overlap if args.overlap is not None else (-2e-4 if args.gas else 1e-4)
-    speed = args.speed
+# The scenes of `--case` (and of `--table`, which runs them all): fcc_bed_bench's arguments,
+# the default steps, and each sphere's speed (0: at rest, LAMMPS builds the lattice itself).
+CASES = {
+    # the pre-compressed bed: every nearest-neighbour pair in contact
+    "bed": {"overlap": 1e-4, "speed": 0.0, "steps": 1000, "extra": []},
+    # a bed at rest with a 0.4 um gap: neighbours inside the skin, no pair touches
+    "rest": {"overlap": -2e-4, "speed": 0.0, "steps": 1000, "extra": []},
+    # a dilute gas: volume fraction 1 %, 20 m/s rms, few neighbours within the skin
+    "dilute": {"overlap": 0.0, "speed": None, "steps": 1000,
+               "extra": ["--gas-fraction", "0.01", "--rms", "20"]},
+    # the fast polydisperse gas: radii r (1 +- 0.1), volume fraction 10 %, 300 m/s rms
+    "poly": {"overlap": 0.0, "speed": None, "steps": 1000,
+             "extra": ["--gas-fraction", "0.1", "--spread", "0.1", "--rms", "300"]},
+    # the dense gas: nearest neighbours 1.0001 d apart, 10 m/s in a direction of its own
+    "dense": {"overlap": -1e-4, "speed": 10.0, "steps": 1000, "extra": []},
+    # the lattice with a 0.4 um gap at 5 m/s (the friction comparison's gas)
+    "gas": {"overlap": -2e-4, "speed": 5.0, "steps": 2000, "extra": []},
+}
+
+
+def run_case(args, case):
+    """Runs one case in alternating rounds; returns its medians, ratios and contact counts."""
+    c = CASES[case]
+    steps = args.steps if args.steps is not None else c["steps"]
+    overlap = args.overlap if args.overlap is not None else c["overlap"]
+    speed = args.speed if args.speed is not None else c["speed"]
     if speed is None:
-        speed = 5.0 if args.gas else (0.1 if args.friction > 0 else 0.0)
+        speed = 0.0
+    if speed == 0.0 and args.friction > 0 and not c["extra"]:
+        speed = 0.1
+    extra = c["extra"]
     n = 4 * args.cells**3
-    if not args.no_build:
-        subprocess.run(["cargo", "build", "--release", "--example", "fcc_bed_bench"], check=True, cwd=ROOT)
     tmp = Path(tempfile.mkdtemp())
     data = tmp / "spheres.data"
-    # thermodem's own numbers fix the step and the skin for both codes; with velocities the
-    # probe writes the spheres for LAMMPS.
-    dump = ["--dump-lammps", str(data)] if speed != 0 else []
-    probe = run_thermodem(args.cells, 1, 1, args.radius, overlap, 0.0, speed, dump)
+    # thermodem's own numbers fix the step and the skin for both codes; with velocities (or
+    # a gas's random positions) the probe writes the spheres for LAMMPS.
+    from_data = speed != 0 or bool(extra)
+    dump = ["--dump-lammps", str(data)] if from_data else []
+    probe = run_thermodem(args.cells, 1, 1, args.radius, overlap, 0.0, speed, dump + extra)
     dt = probe["dt"]
-    skin = 0.1 * 2.0 * args.radius  # thermodem's DEFAULT_SKIN_FRACTION of 2 r_max
-    if speed != 0:
-        inp = tmp / "in.spheres"
-        inp.write_text(lammps_data_input(data, dt, steps, skin, max(steps // 4, 1)))
-    else:
-        default = (args.cells, steps, args.radius, overlap) == (20, 1000, 1e-3, 1e-4)
-        inp = HERE / "in.fcc_bed" if default else tmp / "in.fcc_bed"
-        inp.write_text(lammps_input(args.cells, args.radius, overlap, dt, steps, skin))
+    skin = 0.1 * 2.0 * args.radius * (1.1 if "--spread" in extra else 1.0)  # 0.1 x 2 r_max
+    styles = ["hertz"] + (["hooke"] if args.hooke or args.table else [])
+    inputs = {}
+    for style in styles:
+        if from_data:
+            inp = tmp / f"in.spheres.{style}"
+            inp.write_text(lammps_data_input(data, dt, steps, skin, max(steps // 4, 1), style,
+                                             args.radius))
+        else:
+            default = (args.cells, steps, args.radius, overlap, style) == (20, 1000, 1e-3, 1e-4, "hertz")
+            inp = HERE / "in.fcc_bed" if default else tmp / f"in.fcc_bed.{style}"
+            inp.write_text(lammps_input(args.cells, args.radius, overlap, dt, steps, skin, style))
+        inputs[style] = inp
 
     # The thermodem rows: (threads, μ); with friction also μ = 0 on the same spheres.
     runs = [(1, args.friction), (2, args.friction)]
     if args.friction > 0:
         runs.insert(0, (1, 0.0))
     td = {r: [] for r in runs}
-    lmp = []
+    lmp = {style: [] for style in styles}
     load0 = os.getloadavg()
     # Alternating rounds, so that both codes see the same load.
     for _ in range(args.repeats):
         for t, mu in runs:
-            td[(t, mu)].append(run_thermodem(args.cells, steps, t, args.radius, overlap, mu, speed))
-        lmp.append(run_lammps(args.lmp, inp, n))
+            td[(t, mu)].append(run_thermodem(args.cells, steps, t, args.radius, overlap, mu, speed,
+                                             extra))
+        for style in styles:
+            lmp[style].append(run_lammps(args.lmp, inputs[style], n))
     # One more, untimed, run of thermodem for its touching pairs over time.
     counted = run_thermodem(args.cells, steps, 1, args.radius, overlap, args.friction, speed,
-                            ["--contact-frames", "4"])
+                            ["--contact-frames", "4"] + extra)
     load1 = os.getloadavg()
     per = lambda t: t / (n * steps) * 1e9
     med = statistics.median
-    rows = {
-        "lammps": {
-            "loop_s": [x["loop_time_s"] for x in lmp],
-            "wall_ns": [per(x["loop_time_s"]) for x in lmp],
-            "cpu_ns": [per(x["cpu_s"]) for x in lmp],
-        },
-    }
-    names = {"lammps": "LAMMPS gran/hertz/history, 1 core"}
+    rows, names = {}, {}
+    for style in styles:
+        key = "lammps" if style == "hertz" else "lammps_hooke"
+        rows[key] = {
+            "loop_s": [x["loop_time_s"] for x in lmp[style]],
+            "wall_ns": [per(x["loop_time_s"]) for x in lmp[style]],
+            "cpu_ns": [per(x["cpu_s"]) for x in lmp[style]],
+        }
+        names[key] = f"LAMMPS {pair_style(style, args.radius).split()[1]}, 1 core"
     for t, mu in runs:
         key = f"thermodem_{t}" + (f"_mu{mu:g}" if args.friction > 0 else "")
         rows[key] = {
@@ -228,37 +265,81 @@ def main():
             "cpu_ns": [x["cpu_ns_per_particle_step"] for x in td[(t, mu)]],
         }
         names[key] = f"thermodem verlet, mu {mu:g}, {t} thread{'s' if t > 1 else ''}"
-    case = "gas" if args.gas else "bed"
-    print(f"fcc {case}: {n} spheres, overlap {overlap:g}, speed {speed:g} m/s, {steps} steps of "
-          f"{dt:.4e} s, skin {skin:g} m, {args.repeats} alternating rounds; load average "
-          f"{load0[0]:.1f} before, {load1[0]:.1f} after, on {os.cpu_count()} CPUs")
-    print(f"{'code':<40}{'loop [s]':>10}{'wall ns/p-step':>16}{'CPU ns/p-step':>15}    (median; best)")
+    print(f"{case}: {n} spheres, overlap {overlap:g}, speed {speed:g} m/s {' '.join(extra)}, "
+          f"{steps} steps of {dt:.4e} s, skin {skin:g} m, {args.repeats} alternating rounds; "
+          f"load average {load0[0]:.1f} before, {load1[0]:.1f} after, on {os.cpu_count()} CPUs")
+    print(f"{'code':<44}{'loop [s]':>10}{'wall ns/p-step':>16}{'CPU ns/p-step':>15}    (median; best)")
     for key, r in rows.items():
-        print(f"{names[key]:<40}{med(r['loop_s']):>10.3f}{med(r['wall_ns']):>16.1f}{med(r['cpu_ns']):>15.1f}"
+        print(f"{names[key]:<44}{med(r['loop_s']):>10.3f}{med(r['wall_ns']):>16.1f}{med(r['cpu_ns']):>15.1f}"
               f"    ({min(r['wall_ns']):.1f}; {min(r['cpu_ns']):.1f})")
-    lw, lc = med(rows["lammps"]["wall_ns"]), med(rows["lammps"]["cpu_ns"])
-    keys = [k for k in rows if k != "lammps"]
+    keys = [k for k in rows if not k.startswith("lammps")]
     ratios = {}
-    for key in keys:
-        c, w = med(rows[key]["cpu_ns"]), med(rows[key]["wall_ns"])
-        ratios[key] = {"cpu": lc / c, "wall": lw / w}
-        goal = "   (goal >= 3; medians)" if "_1" in key else ""
-        print(f"LAMMPS / {names[key][10:]}: CPU {lc / c:.2f}x, wall {lw / w:.2f}x{goal}")
+    for lkey in [k for k in rows if k.startswith("lammps")]:
+        lw, lc = med(rows[lkey]["wall_ns"]), med(rows[lkey]["cpu_ns"])
+        for key in keys:
+            c_, w = med(rows[key]["cpu_ns"]), med(rows[key]["wall_ns"])
+            ratios[f"{lkey}/{key}"] = {"cpu": lc / c_, "wall": lw / w}
+            print(f"{names[lkey][7:]} / {names[key][10:]}: CPU {lc / c_:.2f}x, wall {lw / w:.2f}x")
     one, two = keys[-2], keys[-1]
     t12 = med(rows[one]["wall_ns"]) / med(rows[two]["wall_ns"])
     print(f"thermodem 1 thread / 2 threads at mu {args.friction:g}, wall = {t12:.2f}x")
     first = td[runs[0]][0]
-    print(f"pairs per particle at the start: LAMMPS {lmp[0]['contact_pairs_per_particle']:.3f}, "
+    print(f"pairs per particle at the start: LAMMPS {lmp['hertz'][0]['contact_pairs_per_particle']:.3f}, "
           f"thermodem {first['contact_pairs_per_particle']:.3f}")
     fmt = lambda xs: ", ".join(f"{x:.3f}" for x in xs)
-    print(f"touching pairs per particle over the run: LAMMPS [{fmt(lmp[0]['touching_pairs_per_particle'])}], "
+    print(f"touching pairs per particle over the run: LAMMPS [{fmt(lmp['hertz'][0]['touching_pairs_per_particle'])}], "
           f"thermodem [{fmt(counted['touching_pairs_per_particle'])}]")
-    print(json.dumps({"case": case, "particles": n, "steps": steps, "dt": dt, "overlap": overlap,
-                      "speed": speed, "friction": args.friction, "load_average": [load0, load1],
-                      "rows": rows, "ratios_lammps_over_thermodem": ratios,
-                      "ratio_wall_td1_over_td2": t12,
-                      "touching_lammps": lmp[0]["touching_pairs_per_particle"],
-                      "touching_thermodem": counted["touching_pairs_per_particle"]}))
+    out = {"case": case, "particles": n, "steps": steps, "dt": dt, "overlap": overlap,
+           "speed": speed, "extra": extra, "friction": args.friction, "load_average": [load0, load1],
+           "rows": rows, "ratios": ratios, "ratio_wall_td1_over_td2": t12,
+           "touching_lammps": lmp["hertz"][0]["touching_pairs_per_particle"],
+           "touching_thermodem": counted["touching_pairs_per_particle"]}
+    print(json.dumps(out))
+    return out
+
+
+def print_table(results):
+    """One line per case: CPU ns per particle-step (medians) and the ratios."""
+    med = statistics.median
+    print()
+    print("| case | touching pairs per particle (start; end) | thermodem 1 thread | 2 threads (wall) "
+          "| 1 / 2 threads | LAMMPS hertz/history | LAMMPS hooke | hertz / thermodem | hooke / thermodem |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in results:
+        rows = r["rows"]
+        t1, l1, h1 = (med(rows[k]["cpu_ns"]) for k in ("thermodem_1", "lammps", "lammps_hooke"))
+        t2 = med(rows["thermodem_2"]["wall_ns"])
+        touch = r["touching_thermodem"]
+        print(f"| {r['case']} | {touch[0]:.3f}; {touch[-1]:.3f} | {t1:.1f} | {t2:.1f} "
+              f"| {r['ratio_wall_td1_over_td2']:.2f}x | {l1:.1f} | {h1:.1f} | **{l1 / t1:.2f}x** "
+              f"| **{h1 / t1:.2f}x** |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cells", type=int, default=20, help="fcc cells per side (4 cells³ spheres)")
+    ap.add_argument("--steps", type=int, default=None, help="steps (the case's: 1000; 2000 for gas)")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--radius", type=float, default=1e-3)
+    ap.add_argument("--overlap", type=float, default=None, help="the case's (bed: 1e-4)")
+    ap.add_argument("--case", choices=sorted(CASES), default="bed", help="the scene (see CASES)")
+    ap.add_argument("--gas", action="store_true", help="= --case gas")
+    ap.add_argument("--table", action="store_true",
+                    help="every case of the table (bed, rest, dilute, poly, dense), with gran/hooke")
+    ap.add_argument("--hooke", action="store_true", help="also LAMMPS gran/hooke")
+    ap.add_argument("--speed", type=float, default=None,
+                    help="each sphere's speed [m/s]: the case's (0.1 with --friction at rest)")
+    ap.add_argument("--lmp", default="/usr/bin/lmp")
+    ap.add_argument("--friction", type=float, default=0.0, help="thermodem's friction coefficient")
+    ap.add_argument("--no-build", action="store_true", help="skip cargo build")
+    args = ap.parse_args()
+    if not args.no_build:
+        subprocess.run(["cargo", "build", "--release", "--example", "fcc_bed_bench"], check=True, cwd=ROOT)
+    if args.table:
+        results = [run_case(args, case) for case in ("bed", "rest", "dilute", "poly", "dense")]
+        print_table(results)
+        return
+    run_case(args, "gas" if args.gas else args.case)
 
 
 if __name__ == "__main__":

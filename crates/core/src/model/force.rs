@@ -1,5 +1,6 @@
 //! Pass 3: the forces and volume rates ([`Model::forces`]), and the kicks and drift.
 
+use super::near::runs;
 use super::slots::{fill_ghosts, pack_positions, Slots};
 use super::walls::{walls_touched, WallCandidates};
 use super::{Eval, IsentropeCache, Model, ROW_BLOCK};
@@ -166,6 +167,7 @@ impl Model {
             wall_candidates,
             pool,
             simd,
+            near,
             ..
         } = self;
         let simd = *simd;
@@ -217,7 +219,11 @@ impl Model {
                 slots.force.resize(n, Vector3::zeros());
                 (&mut slots.force, &slots.contacts)
             };
+            // After the near filter's pass a slot that is not near keeps the zero force that
+            // pass wrote (`near.rs`).
+            let skip = near.live && near.passes > 0 && identity;
             let k = ForceInputs {
+                near: skip.then_some(&near.flags[..]),
                 walls,
                 radius: &props.radius,
                 lists,
@@ -361,6 +367,8 @@ impl ForceSetup<'_> {
 
 /// The slot-ordered inputs of a force pass's pair loop.
 struct ForceInputs<'a> {
+    /// The near filter's flags, when the symplectic pass skips the slots that are not near.
+    near: Option<&'a [u8]>,
     walls: &'a [Wall],
     /// Radii in the model's numbering.
     radius: &'a [f64],
@@ -393,7 +401,15 @@ impl ForceInputs<'_> {
                         list: &lists.list,
                         xr,
                     };
-                    pair_rows::force_rows(self.simd, rows, o, self.geom, cnt, force);
+                    match self.near {
+                        None => pair_rows::force_rows(self.simd, rows, o, self.geom, cnt, force),
+                        Some(flags) => {
+                            for r in runs(&flags[o..o + force.len()]) {
+                                let f = &mut force[r.clone()];
+                                pair_rows::force_rows(self.simd, rows, o + r.start, self.geom, cnt, f);
+                            }
+                        }
+                    }
                     if walls.is_empty() {
                         continue;
                     }

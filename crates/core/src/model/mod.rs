@@ -43,6 +43,7 @@
 mod dissipation;
 mod eval;
 mod force;
+mod near;
 mod pressure;
 mod slots;
 #[cfg(test)]
@@ -93,6 +94,8 @@ pub struct Model {
     total_pressure: Vec<f64>,
     slots: Slots,
     wall_candidates: WallCandidates,
+    /// The slots that may touch something before the next filter (`near.rs`).
+    near: near::Near,
     /// For a scene of equal spheres: (2r)² and 1/(2r)³, so that the volume pass needs no
     /// division (the same bits as computing them per pair).
     uniform: Option<(f64, f64)>,
@@ -102,6 +105,10 @@ pub struct Model {
     threads: usize,
     /// Set by [`Model::relabel`].
     renumbered: bool,
+    /// The caller renumbers after list builds ([`Model::relabel`] was called: the symplectic
+    /// run loop) and [`Model::use_whole_passes`] was not: the near filter may be used.
+    near_ok: bool,
+    near_off: bool,
     /// The tangential law, for a scene with friction or spin ([`crate::friction`]).
     friction: Option<crate::friction::Friction>,
     /// Periodic boundaries (issue 21): the search refused the scene's box.
@@ -146,11 +153,14 @@ impl Model {
             total_pressure: Vec::new(),
             slots: Slots::default(),
             wall_candidates: WallCandidates::default(),
+            near: near::Near::default(),
             uniform: uniform_pair(scene.radii()),
             simd: Simd::detect(),
             pool: None,
             threads: 1,
             renumbered: false,
+            near_ok: false,
+            near_off: false,
             friction: None,
             periodic_refused,
             wall_motion: scene.wall_motion.clone(),
@@ -197,6 +207,12 @@ impl Model {
     /// results are the same bits either way; this is for comparing them.
     pub fn use_scalar_copies(&mut self) {
         self.simd = Simd::SCALAR;
+    }
+
+    /// Runs every slot in every pass, as if each were near something (`model/near.rs`). The
+    /// results are the same bits either way; this is for comparing them.
+    pub fn use_whole_passes(&mut self) {
+        self.near_off = true;
     }
 
     /// The model's thread pool (`None`: the calling thread), for [`parallel::in_pool`] and
@@ -262,6 +278,7 @@ impl Model {
             + 4 * p.material.capacity()
             + self.slots.heap_bytes()
             + self.wall_candidates.heap_bytes()
+            + self.near.heap_bytes()
             + self.search.heap_bytes()
     }
 
@@ -276,6 +293,7 @@ impl Model {
     /// stepper itself does it between steps, renumbering its [`State`](crate::state::State),
     /// [`Eval`] and stepper ([`crate::stepper::Stepper::relabel`]) with the order returned.
     pub fn relabel(&mut self) -> Option<Vec<u32>> {
+        self.near_ok = true;
         let order = self.search.relabel_as_slots()?;
         self.props.permute(&order);
         self.renumbered = true;
@@ -295,11 +313,28 @@ impl Model {
             self.renumbered = true;
         }
         self.search.restore(search)?;
+        self.near.reset();
         // The slot buffers have the restored lists' length, as after a volume pass: a
         // dissipative symplectic run's first pass is a force pass without cached geometry,
         // whose scalar loop walks the (unused) geometry with the lists.
         self.slots.geom.resize(self.search.lists().list.len(), 0.0);
         Ok(())
+    }
+
+    /// Whether the symplectic passes may skip the slots that are not near (`near.rs`): the
+    /// run loop's relabelled model of a scene without friction, bulk viscosity, moving walls,
+    /// pistons or periodic axes, with a search that bounds the displacements.
+    fn near_allowed(&self) -> bool {
+        let lists = self.search.lists();
+        self.near_ok
+            && !self.near_off
+            && self.friction.is_none()
+            && !self.dissipative()
+            && !self.has_moving_walls()
+            && !self.has_pistons()
+            && lists.offset.is_empty()
+            && lists.ghosts.is_empty()
+            && self.search.displacement_bound().is_some()
     }
 
     /// Sets the tangential law ([`crate::friction::Friction::of_scene`]).

@@ -2,6 +2,7 @@
 //! pass ([`Model::advance_isentropic_pressures`]), and the passes' faults with their one
 //! mapping to errors ([`Model::pressure_fault`]).
 
+use super::near::runs;
 use super::{Eval, IsentropeCache, Model};
 use crate::eos::{ColdPoint, MieGruneisen};
 use crate::error::{Error, Result};
@@ -176,9 +177,14 @@ impl Model {
             pool,
             simd,
             slots,
+            near,
             ..
         } = self;
         let simd = *simd;
+        // After the near filter's own pass, a slot that is not near has had V = V0, no
+        // contact and the pressure γ0 U/V0 of its unchanged U since: it is skipped
+        // (`near.rs`), and its record keeps its radius, which no pair in contact reads.
+        let skip = (q_in_records && near.live && near.passes > 0).then_some(&near.flags[..]);
         let Eval {
             volume,
             pressure,
@@ -202,11 +208,11 @@ impl Model {
                 let v0s = &slots.v0;
                 // The particles, then q = P V0 into their records while the pressures are in
                 // cache (the force pass's q, the same bits).
-                let chunk = |o: usize,
-                             us: &mut [f64],
-                             prs: &mut [f64],
-                             cache: &mut [CachedCold],
-                             records: &mut [[f64; 4]]| {
+                let run = |o: usize,
+                           us: &mut [f64],
+                           prs: &mut [f64],
+                           cache: &mut [CachedCold],
+                           records: &mut [[f64; 4]]| {
                     let fault = k.chunk(o, us, prs, cache);
                     if fault.is_none() {
                         for (m, x) in records.iter_mut().enumerate() {
@@ -214,6 +220,23 @@ impl Model {
                         }
                     }
                     fault
+                };
+                let chunk = |o: usize,
+                             us: &mut [f64],
+                             prs: &mut [f64],
+                             cache: &mut [CachedCold],
+                             records: &mut [[f64; 4]]| {
+                    let Some(flags) = skip else {
+                        return run(o, us, prs, cache, records);
+                    };
+                    for r in runs(&flags[o..o + us.len()]) {
+                        let (u, pr) = (&mut us[r.clone()], &mut prs[r.clone()]);
+                        let (c, x) = (&mut cache[r.clone()], &mut records[r.clone()]);
+                        if let Some(f) = run(o + r.start, u, pr, c, x) {
+                            return Some(f);
+                        }
+                    }
+                    None
                 };
                 let records = &mut slots.xr[..n];
                 par::chunks4(par, u, pressure, cold, records, chunk, || None, first_fault)

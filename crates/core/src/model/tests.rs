@@ -292,3 +292,89 @@ fn fused_isentrope_pressure_pass_matches_the_separate_passes() {
     }
     assert!(u.iter().any(|&x| x != 0.0));
 }
+
+/// Steps `scene` with `S` as the fixed-step run loop does (renumbered as slots after each
+/// list build) and returns the final state's bits, the steps whose passes skipped slots (the
+/// near filter in use with some slot not near) and the list builds.
+fn near_run<S: crate::stepper::Stepper>(
+    scene: &Scene,
+    whole: bool,
+    steps: usize,
+    dt: f64,
+) -> (Vec<u64>, usize, u64) {
+    let mut model = Model::new(scene);
+    if whole {
+        model.use_whole_passes();
+    }
+    let mut st = crate::state::State::from_scene(scene, &model.props);
+    let mut ev = Eval::new(&model.props);
+    let (x, p, u) = (&st.position, &st.momentum, &st.internal_energy);
+    model.evaluate(x, p, u, 0.0, false, &mut ev).unwrap();
+    if let Some(order) = model.relabel() {
+        st.permute(&order);
+        ev.permute(&order);
+    }
+    let mut stepper = S::new(&model);
+    let mut sparse = 0;
+    for k in 0..steps {
+        stepper
+            .step(&mut model, &mut st, &mut ev, k as f64 * dt, dt)
+            .unwrap();
+        if model.near.live && model.near.flags.iter().any(|&f| f == 0) {
+            sparse += 1;
+        }
+        if let Some(order) = model.relabel() {
+            st.permute(&order);
+            ev.permute(&order);
+            stepper.relabel(&order);
+        }
+    }
+    let bits = (st.position.iter().chain(&st.momentum))
+        .flat_map(|v| v.iter().map(|c| c.to_bits()).collect::<Vec<_>>())
+        .chain(st.internal_energy.iter().map(|u| u.to_bits()))
+        .chain(ev.pressure.iter().map(|p| p.to_bits()))
+        .collect();
+    (bits, sparse, model.search().builds())
+}
+
+/// The near filter (`near.rs`) changes no value: a fast polydisperse gas in a box (contacts
+/// opening and closing, walls, list builds) and an fcc bed at rest with a gap between
+/// neighbours end, stepped by Verlet and by Yoshida4, in the same bits (positions, momenta,
+/// U and pressures) as with every slot in every pass; and the filter did skip slots (in
+/// every step of the bed at rest, which filters once and never builds its lists again).
+#[test]
+fn the_near_filter_changes_no_value() {
+    use crate::scenes::GranularGas;
+    use crate::stepper::{Verlet, Yoshida4};
+    let gas = GranularGas {
+        n: 600,
+        volume_fraction: 0.2,
+        rms_speed: 300.0,
+        seed: 7,
+        ..Default::default()
+    }
+    .build()
+    .unwrap();
+    let dt = 35.0 * crate::auto_dt(&gas);
+    let (filtered, sparse, builds) = near_run::<Verlet>(&gas, false, 1500, dt);
+    let (whole, none, _) = near_run::<Verlet>(&gas, true, 1500, dt);
+    println!("gas, verlet: {sparse} of 1500 steps sparse, {builds} list builds");
+    assert!(filtered == whole, "verlet: the near filter changed the gas");
+    assert!(sparse > 500 && none == 0 && builds > 5, "{sparse} {none} {builds}");
+    let (filtered, sparse, _) = near_run::<Yoshida4>(&gas, false, 500, dt);
+    let (whole, _, _) = near_run::<Yoshida4>(&gas, true, 500, dt);
+    assert!(filtered == whole, "yoshida4: the near filter changed the gas");
+    assert!(sparse > 100, "yoshida4: {sparse}");
+    let rest = FccBed {
+        cells: [5, 5, 5],
+        overlap: -2e-4,
+        ..Default::default()
+    }
+    .build()
+    .unwrap();
+    let dt = crate::auto_dt(&rest);
+    let (filtered, sparse, builds) = near_run::<Verlet>(&rest, false, 50, dt);
+    let (whole, _, _) = near_run::<Verlet>(&rest, true, 50, dt);
+    assert!(filtered == whole, "the near filter changed the bed at rest");
+    assert_eq!((sparse, builds), (50, 1));
+}

@@ -3,6 +3,7 @@
 use super::pressure::{first_fault, Fault};
 use super::slots::{fill_ghosts, pack_positions};
 use super::walls::{walls_touched, WallCandidates};
+use super::near::{runs, scan, Plan};
 use super::{Eval, Model, ROW_BLOCK};
 use crate::contact::{wall_volume_change, Wall};
 use crate::error::Result;
@@ -28,23 +29,29 @@ struct Drift<'a> {
 
 impl Drift<'_> {
     /// One chunk from particle `o` on; returns its largest squared displacement since the
-    /// list build. `PERIODIC`: the records take the positions less their offsets, as the
-    /// list build wrapped them (chosen once per sweep, so the open sweep is unchanged).
+    /// list build and, with `STEP`, its largest squared step (for the near filter, else 0).
+    /// `PERIODIC`: the records take the positions less their offsets, as the list build
+    /// wrapped them (chosen once per sweep, so the open sweep is unchanged).
     #[inline]
-    fn chunk<const PERIODIC: bool>(
+    fn chunk<const PERIODIC: bool, const STEP: bool>(
         &self,
         o: usize,
         xs: &mut [Vector3<f64>],
         ps: &mut [Vector3<f64>],
         xr: &mut [[f64; 4]],
-    ) -> f64 {
+    ) -> (f64, f64) {
         let (force, inv_m, radius, built_at) = (self.force, self.inv_m, self.radius, self.built_at);
         // Four running maxima, as the search's own check keeps them.
         let mut m = [0.0f64; 4];
+        let mut s = 0.0f64;
         for (j, ((x, p), r)) in xs.iter_mut().zip(ps.iter_mut()).zip(xr).enumerate() {
             let i = o + j;
             *p += self.props.with_gravity(i, force[i]) * self.h_kick;
-            *x += *p * (inv_m[i] * self.h_drift);
+            let dx = *p * (inv_m[i] * self.h_drift);
+            *x += dx;
+            if STEP {
+                s = s.max(dx.norm_squared());
+            }
             *r = if PERIODIC {
                 let s = self.offset[i];
                 [x.x - s[0], x.y - s[1], x.z - s[2], radius[i]]
@@ -53,7 +60,7 @@ impl Drift<'_> {
             };
             m[j % 4] = m[j % 4].max((*x - built_at[i]).norm_squared());
         }
-        m[0].max(m[1]).max(m[2].max(m[3]))
+        (m[0].max(m[1]).max(m[2].max(m[3])), s)
     }
 }
 
@@ -92,11 +99,13 @@ impl Model {
             return self.volume_pass(pos, None, time, ev);
         }
         let par = self.parallel(n);
+        let near_allowed = self.near_allowed();
         let Model {
             props,
             search,
             slots,
             pool,
+            near,
             ..
         } = self;
         let (inv_m, radius) = (&props.inv_mass, &props.radius);
@@ -115,46 +124,43 @@ impl Model {
             h_kick,
             h_drift,
         };
-        let max_d2 = on_pool(pool, par, || {
+        // The near filter's step measure, when the filter may be used (`near.rs`).
+        let steps = near_allowed && near.wants_steps(search.builds());
+        let max = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.max(b.1));
+        let (max_d2, step2) = on_pool(pool, par, || {
             let xr = &mut slots.xr;
-            if offset.is_empty() {
-                par::chunks3(
-                    par,
-                    pos,
-                    mom,
-                    xr,
-                    |o, x, p, r| sweep.chunk::<false>(o, x, p, r),
-                    || 0.0,
-                    f64::max,
-                )
+            if !offset.is_empty() {
+                let f = |o, x: &mut _, p: &mut _, r: &mut _| sweep.chunk::<true, false>(o, x, p, r);
+                par::chunks3(par, pos, mom, xr, f, || (0.0, 0.0), max)
+            } else if steps {
+                let f = |o, x: &mut _, p: &mut _, r: &mut _| sweep.chunk::<false, true>(o, x, p, r);
+                par::chunks3(par, pos, mom, xr, f, || (0.0, 0.0), max)
             } else {
-                par::chunks3(
-                    par,
-                    pos,
-                    mom,
-                    xr,
-                    |o, x, p, r| sweep.chunk::<true>(o, x, p, r),
-                    || 0.0,
-                    f64::max,
-                )
+                let f = |o, x: &mut _, p: &mut _, r: &mut _| sweep.chunk::<false, false>(o, x, p, r);
+                par::chunks3(par, pos, mom, xr, f, || (0.0, 0.0), max)
             }
         });
-        self.volume_pass(pos, Some(max_d2), time, ev)
+        let drifted = Drifted {
+            max_d2,
+            step2: steps.then_some(step2),
+        };
+        self.volume_pass(pos, Some(drifted), time, ev)
     }
 
-    /// The volume pass at `pos`; `drifted = Some(max_d2)` when [`Model::drift_volumes`] has
-    /// packed `pos` into the slot records (numbered as slots) and measured the largest squared
-    /// displacement since the list build.
+    /// The volume pass at `pos`; `drifted` when [`Model::drift_volumes`] has packed `pos`
+    /// into the slot records (numbered as slots) and measured the displacements. Such a pass
+    /// of a model that allows it runs only the near slots (`near.rs`).
     fn volume_pass(
         &mut self,
         pos: &[Vector3<f64>],
-        drifted: Option<f64>,
+        drifted: Option<Drifted>,
         time: f64,
         ev: &mut Eval,
     ) -> Result<()> {
         let n = self.props.len();
         let par = self.parallel(n);
         let moving = self.has_moving_walls();
+        let near_allowed = self.near_allowed();
         let Model {
             props,
             walls,
@@ -164,12 +170,13 @@ impl Model {
             pool,
             uniform,
             simd,
+            near,
             ..
         } = self;
         let (uniform, simd) = (*uniform, *simd);
         let (in_contact, fault) = on_pool(pool, par, || {
             let rebuilt = match drifted {
-                Some(max_d2) => search.update_measured(pos, &props.radius, par, max_d2),
+                Some(d) => search.update_measured(pos, &props.radius, par, d.max_d2),
                 None => search.update(pos, &props.radius, par),
             };
             let lists = search.lists();
@@ -190,6 +197,25 @@ impl Model {
             slots.geom.resize(lists.list.len(), 0.0);
             // Particles numbered as slots (`Model::relabel`): the outputs go straight to `ev`.
             let identity = lists.identity && ev.volume.len() == n && ev.contacts.len() == n;
+            let plan = match (drifted, search.displacement_bound()) {
+                (Some(d), Some(bound)) if near_allowed && identity => {
+                    near.plan(d.step2, search.builds(), 2.0 * bound)
+                }
+                _ => {
+                    near.forget();
+                    Plan::Whole
+                }
+            };
+            let filtered = match plan {
+                Plan::Whole => false,
+                Plan::Reuse => true,
+                Plan::Filter(margin) => {
+                    let out = (&mut near.flags, &mut slots.geom[..]);
+                    let (xr, has_walls) = (&slots.xr, !walls.is_empty());
+                    let count = scan(par, lists, xr, wall_candidates, has_walls, margin, out);
+                    near.filtered(count, n, search.builds(), margin)
+                }
+            };
             let (volume_out, contacts_out) = if identity {
                 (&mut ev.volume, &mut ev.contacts)
             } else {
@@ -205,6 +231,7 @@ impl Model {
                 v0s: &slots.v0,
                 uniform,
                 simd,
+                near: filtered.then_some((&near.flags[..], near.passes < 2)),
             };
             let (start, geom) = (&lists.start, &mut slots.geom);
             let red = |a: Found, b: Found| (a.0 + b.0, first_fault(a.1, b.1));
@@ -234,6 +261,14 @@ impl Model {
     }
 }
 
+/// What [`Model::drift_volumes`] measured: the largest squared displacement since the list
+/// build, and the largest squared step of the drift when the near filter asked for it.
+#[derive(Clone, Copy)]
+struct Drifted {
+    max_d2: f64,
+    step2: Option<f64>,
+}
+
 /// What a chunk of the volume pass finds: the particles in contact and the first fault.
 type Found = (usize, Option<(usize, Fault)>);
 
@@ -246,6 +281,10 @@ struct VolumeRows<'a> {
     v0s: &'a [f64],
     uniform: Option<(f64, f64)>,
     simd: Simd,
+    /// The near filter's flags: only the near slots' rows run; the others have V = V0 and
+    /// no contact (`near.rs`), which is written in the filter's pass and the next (the
+    /// stepper swaps two volume buffers) and stays. `None`: every slot.
+    near: Option<(&'a [u8], bool)>,
 }
 
 impl VolumeRows<'_> {
@@ -258,6 +297,46 @@ impl VolumeRows<'_> {
         cnt_chunk: &mut [u32],
         geom_chunk: &mut [f64],
     ) -> Found {
+        let start = &self.lists.start;
+        let mut found = (0usize, None);
+        let e_chunk = start[o_chunk] as usize;
+        let blocks = vol_chunk
+            .chunks_mut(ROW_BLOCK)
+            .zip(cnt_chunk.chunks_mut(ROW_BLOCK));
+        for (b, (vol, cnt)) in blocks.enumerate() {
+            let o = o_chunk + b * ROW_BLOCK;
+            let Some((flags, write)) = self.near else {
+                self.range::<WALLS>(o, e_chunk, vol, cnt, geom_chunk, &mut found);
+                continue;
+            };
+            let flags = &flags[o..o + vol.len()];
+            if write {
+                for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
+                    if flags[m] == 0 {
+                        (*vk, *ck) = (self.v0s[o + m], 0);
+                    }
+                }
+            }
+            for r in runs(flags) {
+                let (v, c) = (&mut vol[r.clone()], &mut cnt[r.clone()]);
+                self.range::<WALLS>(o + r.start, e_chunk, v, c, geom_chunk, &mut found);
+            }
+        }
+        found
+    }
+
+    /// Slots `o..o + vol.len()` of a chunk whose entries start at `e_chunk` in `geom_chunk`;
+    /// adds to `found`.
+    #[inline(always)]
+    fn range<const WALLS: bool>(
+        &self,
+        o: usize,
+        e_chunk: usize,
+        vol: &mut [f64],
+        cnt: &mut [u32],
+        geom_chunk: &mut [f64],
+        found: &mut Found,
+    ) {
         let (lists, xr, v0s) = (self.lists, self.xr, self.v0s);
         let (start, order) = (&lists.start, &lists.order);
         // Σ ΔV/V0 = Σ [(d/(r_i + r_j))³ - 1] over each row (`contact.rs`), with one square
@@ -267,48 +346,38 @@ impl VolumeRows<'_> {
             list: &lists.list,
             xr,
         };
-        let mut in_contact = 0usize;
-        let mut fault = None;
-        let e_chunk = start[o_chunk] as usize;
-        let blocks = vol_chunk
-            .chunks_mut(ROW_BLOCK)
-            .zip(cnt_chunk.chunks_mut(ROW_BLOCK));
-        for (b, (vol, cnt)) in blocks.enumerate() {
-            let o = o_chunk + b * ROW_BLOCK;
-            let entries = start[o] as usize - e_chunk..start[o + vol.len()] as usize - e_chunk;
-            let geom = &mut geom_chunk[entries];
-            pair_rows::volume_rows(self.simd, rows, o, self.uniform, vol, cnt, geom);
-            let mut near = self.wall_candidates.cursor_at(o);
-            for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
-                let k = o + m;
-                let (v0, sum, mut c) = (v0s[k], *vk, *ck);
-                let mut v = v0 + v0 * sum;
-                let mask = if WALLS { near.walls_of(k) } else { 0 };
-                if WALLS && mask != 0 {
-                    let [xi, yi, zi, ri] = xr[k];
-                    let x = Vector3::new(xi, yi, zi);
-                    for (_, h) in walls_touched(self.walls, mask, &x, ri) {
-                        v += wall_volume_change(v0, ri, h).0;
-                        c += 1;
-                    }
+        let entries = start[o] as usize - e_chunk..start[o + vol.len()] as usize - e_chunk;
+        let geom = &mut geom_chunk[entries];
+        pair_rows::volume_rows(self.simd, rows, o, self.uniform, vol, cnt, geom);
+        let mut near = self.wall_candidates.cursor_at(o);
+        for (m, (vk, ck)) in vol.iter_mut().zip(cnt.iter_mut()).enumerate() {
+            let k = o + m;
+            let (v0, sum, mut c) = (v0s[k], *vk, *ck);
+            let mut v = v0 + v0 * sum;
+            let mask = if WALLS { near.walls_of(k) } else { 0 };
+            if WALLS && mask != 0 {
+                let [xi, yi, zi, ri] = xr[k];
+                let x = Vector3::new(xi, yi, zi);
+                for (_, h) in walls_touched(self.walls, mask, &x, ri) {
+                    v += wall_volume_change(v0, ri, h).0;
+                    c += 1;
                 }
-                if c > 0 {
-                    in_contact += 1;
-                    let f = if !v.is_finite() {
-                        Some(Fault::NonFiniteVolume(v))
-                    } else if v <= 0.0 {
-                        Some(Fault::Collapse(v))
-                    } else {
-                        None
-                    };
-                    if let Some(f) = f {
-                        fault = first_fault(fault, Some((order[k] as usize, f)));
-                    }
-                }
-                *vk = v;
-                *ck = c;
             }
+            if c > 0 {
+                found.0 += 1;
+                let f = if !v.is_finite() {
+                    Some(Fault::NonFiniteVolume(v))
+                } else if v <= 0.0 {
+                    Some(Fault::Collapse(v))
+                } else {
+                    None
+                };
+                if let Some(f) = f {
+                    found.1 = first_fault(found.1, Some((order[k] as usize, f)));
+                }
+            }
+            *vk = v;
+            *ck = c;
         }
-        (in_contact, fault)
     }
 }
