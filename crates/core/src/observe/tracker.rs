@@ -514,8 +514,8 @@ fn sweep(
         let im = c.inv_mass(i);
         let k = 0.5 * p2 * im;
         // Neumaier, as `compensated_sum`, for both sums in one sweep.
-        neumaier_add(&mut ks, &mut kc, k);
-        neumaier_add(&mut us, &mut uc, u);
+        add_term(&mut ks, &mut kc, k);
+        add_term(&mut us, &mut uc, u);
         p_sum += p;
         if check_len {
             // The expression of `check_step_length`, so that both agree to the bit.
@@ -537,6 +537,18 @@ fn sweep(
         bad,
         too_long,
     }
+}
+
+/// [`neumaier_add`] of `x`, without the work for a zero term (a particle at rest, or out of
+/// contact with U = 0): adding ±0 leaves a finite running sum `s` and its compensation `c`
+/// as they are, bit for bit, unless one of them is −0.0, which then takes the full step.
+#[inline(always)]
+fn add_term(s: &mut f64, c: &mut f64, x: f64) {
+    const NEG_ZERO: u64 = 0x8000_0000_0000_0000;
+    if x == 0.0 && s.is_finite() && s.to_bits() != NEG_ZERO && c.to_bits() != NEG_ZERO {
+        return;
+    }
+    neumaier_add(s, c, x);
 }
 
 /// The tracker's scalars in a checkpoint (`run::checkpoint`): names and values, in this order.
