@@ -406,7 +406,14 @@ impl ForceInputs<'_> {
                         Some(flags) => {
                             for r in runs(&flags[o..o + force.len()]) {
                                 let f = &mut force[r.clone()];
-                                pair_rows::force_rows(self.simd, rows, o + r.start, self.geom, cnt, f);
+                                pair_rows::force_rows(
+                                    self.simd,
+                                    rows,
+                                    o + r.start,
+                                    self.geom,
+                                    cnt,
+                                    f,
+                                );
                             }
                         }
                     }

@@ -119,7 +119,10 @@ pub(super) fn runs(flags: &[u8]) -> impl Iterator<Item = std::ops::Range<usize>>
     let mut m = 0;
     std::iter::from_fn(move || {
         let a = m + flags[m..].iter().position(|&f| f != 0)?;
-        let b = a + flags[a..].iter().position(|&f| f == 0).unwrap_or(flags.len() - a);
+        let b = a + flags[a..]
+            .iter()
+            .position(|&f| f == 0)
+            .unwrap_or(flags.len() - a);
         m = b;
         Some(a..b)
     })
@@ -166,7 +169,9 @@ pub(super) fn scan(
         }
         count
     };
-    par::chunks_csr(par, start, &mut flags[..], &mut unit, geom, &f, &|a, b| a + b)
+    par::chunks_csr(par, start, &mut flags[..], &mut unit, geom, &f, &|a, b| {
+        a + b
+    })
 }
 
 #[cfg(test)]

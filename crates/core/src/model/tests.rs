@@ -360,10 +360,16 @@ fn the_near_filter_changes_no_value() {
     let (whole, none, _) = near_run::<Verlet>(&gas, true, 1500, dt);
     println!("gas, verlet: {sparse} of 1500 steps sparse, {builds} list builds");
     assert!(filtered == whole, "verlet: the near filter changed the gas");
-    assert!(sparse > 500 && none == 0 && builds > 5, "{sparse} {none} {builds}");
+    assert!(
+        sparse > 500 && none == 0 && builds > 5,
+        "{sparse} {none} {builds}"
+    );
     let (filtered, sparse, _) = near_run::<Yoshida4>(&gas, false, 500, dt);
     let (whole, _, _) = near_run::<Yoshida4>(&gas, true, 500, dt);
-    assert!(filtered == whole, "yoshida4: the near filter changed the gas");
+    assert!(
+        filtered == whole,
+        "yoshida4: the near filter changed the gas"
+    );
     assert!(sparse > 100, "yoshida4: {sparse}");
     let rest = FccBed {
         cells: [5, 5, 5],

@@ -1,9 +1,9 @@
 //! Pass 1: the contact volumes ([`Model::volumes`], [`Model::drift_volumes`]).
 
+use super::near::{runs, scan, Plan};
 use super::pressure::{first_fault, Fault};
 use super::slots::{fill_ghosts, pack_positions};
 use super::walls::{walls_touched, WallCandidates};
-use super::near::{runs, scan, Plan};
 use super::{Eval, Model, ROW_BLOCK};
 use crate::contact::{wall_volume_change, Wall};
 use crate::error::Result;
@@ -136,7 +136,8 @@ impl Model {
                 let f = |o, x: &mut _, p: &mut _, r: &mut _| sweep.chunk::<false, true>(o, x, p, r);
                 par::chunks3(par, pos, mom, xr, f, || (0.0, 0.0), max)
             } else {
-                let f = |o, x: &mut _, p: &mut _, r: &mut _| sweep.chunk::<false, false>(o, x, p, r);
+                let f =
+                    |o, x: &mut _, p: &mut _, r: &mut _| sweep.chunk::<false, false>(o, x, p, r);
                 par::chunks3(par, pos, mom, xr, f, || (0.0, 0.0), max)
             }
         });

@@ -100,6 +100,18 @@ pub(super) fn neumaier_add(s: &mut f64, c: &mut f64, x: f64) {
     *s = t;
 }
 
+/// [`neumaier_add`] of `x`, without the work for a zero term (a particle at rest, or out of
+/// contact with U = 0): adding ±0 leaves a finite running sum `s` and its compensation `c`
+/// as they are, bit for bit, unless one of them is −0.0, which then takes the full step.
+#[inline(always)]
+pub(super) fn add_term(s: &mut f64, c: &mut f64, x: f64) {
+    const NEG_ZERO: u64 = 0x8000_0000_0000_0000;
+    if x == 0.0 && s.is_finite() && s.to_bits() != NEG_ZERO && c.to_bits() != NEG_ZERO {
+        return;
+    }
+    neumaier_add(s, c, x);
+}
+
 /// The energy that relative energy errors are measured against: max(|E0|, K0 + W0), with K0
 /// the initial kinetic energy and W0 the elastic energy stored in the initial compression,
 /// the work Σ (U_i - σ_i) the particles can do expanding back to their rest volumes along

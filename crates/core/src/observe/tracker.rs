@@ -2,7 +2,7 @@
 //! sweep over the particles.
 
 use super::energy::{
-    compensated_sum, energy, energy_reference, neumaier_add, potential_energy, rotation_energies,
+    add_term, compensated_sum, energy, energy_reference, potential_energy, rotation_energies,
     total_momentum, with_potential,
 };
 use super::energy::{Energy, TRACK_CHUNK};
@@ -537,18 +537,6 @@ fn sweep(
         bad,
         too_long,
     }
-}
-
-/// [`neumaier_add`] of `x`, without the work for a zero term (a particle at rest, or out of
-/// contact with U = 0): adding ±0 leaves a finite running sum `s` and its compensation `c`
-/// as they are, bit for bit, unless one of them is −0.0, which then takes the full step.
-#[inline(always)]
-fn add_term(s: &mut f64, c: &mut f64, x: f64) {
-    const NEG_ZERO: u64 = 0x8000_0000_0000_0000;
-    if x == 0.0 && s.is_finite() && s.to_bits() != NEG_ZERO && c.to_bits() != NEG_ZERO {
-        return;
-    }
-    neumaier_add(s, c, x);
 }
 
 /// The tracker's scalars in a checkpoint (`run::checkpoint`): names and values, in this order.
