@@ -320,7 +320,7 @@ fn near_run<S: crate::stepper::Stepper>(
         stepper
             .step(&mut model, &mut st, &mut ev, k as f64 * dt, dt)
             .unwrap();
-        if model.near.live && model.near.flags.iter().any(|&f| f == 0) {
+        if model.near.live && model.near.flags.contains(&0) {
             sparse += 1;
         }
         if let Some(order) = model.relabel() {

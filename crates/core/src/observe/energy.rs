@@ -104,12 +104,22 @@ pub(super) fn neumaier_add(s: &mut f64, c: &mut f64, x: f64) {
 /// contact with U = 0): adding ±0 leaves a finite running sum `s` and its compensation `c`
 /// as they are, bit for bit, unless one of them is −0.0, which then takes the full step.
 #[inline(always)]
-pub(super) fn add_term(s: &mut f64, c: &mut f64, x: f64) {
+fn add_term(s: &mut f64, c: &mut f64, x: f64) {
     const NEG_ZERO: u64 = 0x8000_0000_0000_0000;
     if x == 0.0 && s.is_finite() && s.to_bits() != NEG_ZERO && c.to_bits() != NEG_ZERO {
         return;
     }
     neumaier_add(s, c, x);
+}
+
+/// One term of a Neumaier sum: with `SKIP_ZEROS` by [`add_term`], else [`neumaier_add`].
+#[inline(always)]
+pub(super) fn sum_term<const SKIP_ZEROS: bool>(s: &mut f64, c: &mut f64, x: f64) {
+    if SKIP_ZEROS {
+        add_term(s, c, x)
+    } else {
+        neumaier_add(s, c, x)
+    }
 }
 
 /// The energy that relative energy errors are measured against: max(|E0|, K0 + W0), with K0

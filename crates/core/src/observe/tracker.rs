@@ -2,7 +2,7 @@
 //! sweep over the particles.
 
 use super::energy::{
-    add_term, compensated_sum, energy, energy_reference, potential_energy, rotation_energies,
+    compensated_sum, energy, energy_reference, potential_energy, rotation_energies, sum_term,
     total_momentum, with_potential,
 };
 use super::energy::{Energy, TRACK_CHUNK};
@@ -313,12 +313,14 @@ impl Tracker {
             ..Sweep::default()
         };
         let (inv_heat, uniform) = (&self.inv_heat, self.uniform);
-        let run = |range| match &uniform {
-            Some(c) => sweep(range, start, st, ev, c, check_len, dt),
-            None => {
-                let c = PerParticle { props, inv_heat };
-                sweep(range, start, st, ev, &c, check_len, dt)
-            }
+        // Most particles out of contact: the sums skip zero terms (`add_term`, same bits).
+        let sparse = 2 * ev.particles_in_contact < n;
+        let per = PerParticle { props, inv_heat };
+        let run = |range| match (&uniform, sparse) {
+            (Some(c), false) => sweep::<false>(range, start, st, ev, c, check_len, dt),
+            (Some(c), true) => sweep::<true>(range, start, st, ev, c, check_len, dt),
+            (None, false) => sweep::<false>(range, start, st, ev, &per, check_len, dt),
+            (None, true) => sweep::<true>(range, start, st, ev, &per, check_len, dt),
         };
         let (one, many);
         let parts: &[Sweep] = if n <= TRACK_CHUNK {
@@ -473,8 +475,8 @@ struct Sweep {
     too_long: bool,
 }
 
-/// One chunk of [`Tracker::observe_step`], starting from the peaks in `start`.
-fn sweep(
+/// One chunk of [`Tracker::observe_step`] from the peaks in `start` (`energy::sum_term`).
+fn sweep<const SKIP_ZEROS: bool>(
     range: std::ops::Range<usize>,
     start: Sweep,
     st: &State,
@@ -514,8 +516,8 @@ fn sweep(
         let im = c.inv_mass(i);
         let k = 0.5 * p2 * im;
         // Neumaier, as `compensated_sum`, for both sums in one sweep.
-        add_term(&mut ks, &mut kc, k);
-        add_term(&mut us, &mut uc, u);
+        sum_term::<SKIP_ZEROS>(&mut ks, &mut kc, k);
+        sum_term::<SKIP_ZEROS>(&mut us, &mut uc, u);
         p_sum += p;
         if check_len {
             // The expression of `check_step_length`, so that both agree to the bit.
