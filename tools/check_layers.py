@@ -39,6 +39,7 @@ LAYERS = [
     "parallel",
     "neighbours",
     "friction",
+    "conduction",
     "simd",
     "model",
     "stepper",

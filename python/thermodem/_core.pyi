@@ -267,6 +267,15 @@ class Scene:
         """The periodic axes, {"x": (lo, hi), ...}; empty when none is."""
     def set_wall_friction(self, w: int, friction: float) -> None:
         """Sets wall `w`'s Coulomb friction coefficient (0 by default)."""
+    def set_conduction(self, on: bool) -> None:
+        """Switches heat conduction through contacts on or off (off by default)."""
+    @property
+    def conduction(self) -> bool:
+        """Whether heat flows through the contacts."""
+    def set_wall_temperature(
+        self, w: int, temperature: float, conductivity: float = ...
+    ) -> None:
+        """Holds wall `w` at `temperature` [K] with conductivity [W/(m K)] (inf, the default: isothermal)."""
     # Gravity and moving walls (issue 21).
     def set_gravity(self, g: Sequence[float]) -> None:
         """Sets a uniform gravity g [m/s²] on every particle ([0, 0, 0] removes it)."""

@@ -267,6 +267,14 @@ class Run:
         `total_energy - wall_work` is what is conserved."""
         return self._wall_array("wall_work")
 
+    # Heat conduction (docs/MODEL.md §Conduction).
+    @property
+    def heat_flow(self) -> np.ndarray:
+        """The heat each wall took from the particles over the run (n_walls,) [J]: 0 for an
+        adiabatic wall; empty without conduction. Counted in `wall_work` with the opposite
+        sign."""
+        return np.asarray(self.summary()["heat_flow"], dtype=float)
+
     def _wall_array(self, name: str) -> np.ndarray:
         got = self._walls.get(name)
         if got is not None:

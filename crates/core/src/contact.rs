@@ -28,6 +28,34 @@ pub fn wall_volume_change(v0: f64, r: f64, h: f64) -> (f64, f64) {
     pair_volume_change(v0, r, h)
 }
 
+/// The model's normal stiffness of a contact at onset [N/m], k_n = (3/(r_i + r_j))²
+/// (K_i V0_i + K_j V0_j), from `inv_r_sum` = 1/(r_i + r_j) and `kv` = Σ K V0 over the
+/// contact's spheres (K = ρ0 c0² the reference bulk modulus; a rigid wall adds nothing and
+/// takes 1/r): the slope dF/dδ of the pair force (P_i dΔV_i/dd + P_j dΔV_j/dd) at δ = 0.
+#[inline]
+pub fn onset_stiffness(inv_r_sum: f64, kv: f64) -> f64 {
+    let g0 = 3.0 * inv_r_sum;
+    g0 * g0 * kv
+}
+
+/// A material's share (1 − ν²)/E of the contact compliance 1/E* [1/Pa], with
+/// E = 2G(1 + ν) from the shear modulus `g` and Poisson's ratio `nu`.
+#[inline]
+pub fn normal_compliance(g: f64, nu: f64) -> f64 {
+    (1.0 - nu * nu) / (2.0 * g * (1.0 + nu))
+}
+
+/// The contact radius [m] of the model's contact geometry: a = k_n/(2E*), the radius of the
+/// Hertzian contact whose normal stiffness 2E* a is the model's k_n ([`onset_stiffness`]),
+/// with `inv_e_star` = 1/E* = Σ (1 − ν²)/E over the contact's spheres
+/// ([`normal_compliance`]; a rigid wall adds nothing). Constant over a contact. The
+/// tangential law (`friction`, k_t = 8G* a) and the contact conductance (`conduction`,
+/// H = 4a/(1/k_i + 1/k_j)) are made from it (`docs/MODEL.md` §Friction, §Conduction).
+#[inline]
+pub fn contact_radius(k_n: f64, inv_e_star: f64) -> f64 {
+    0.5 * k_n * inv_e_star
+}
+
 /// A rigid half-space boundary. Particles live on the side the normal points to.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Wall {

@@ -24,6 +24,10 @@ pub struct State {
     pub wall_work: f64,
     /// Each piston's displacement and velocity, in wall order (empty without pistons).
     pub pistons: Vec<crate::scene::PistonState>,
+    /// Heat conduction: the heat each wall has taken from the particles since t = 0 [J], in
+    /// wall order (empty without conduction). It is counted in `wall_work` too (with the
+    /// opposite sign), so that E − W_wall = E0 stays the budget.
+    pub wall_heat: Vec<f64>,
 }
 
 impl Clone for State {
@@ -35,6 +39,7 @@ impl Clone for State {
             rotation: self.rotation.clone(),
             wall_work: self.wall_work,
             pistons: self.pistons.clone(),
+            wall_heat: self.wall_heat.clone(),
         }
     }
 
@@ -47,6 +52,7 @@ impl Clone for State {
         self.rotation.clone_from(&src.rotation);
         self.wall_work = src.wall_work;
         self.pistons.clone_from(&src.pistons);
+        self.wall_heat.clone_from(&src.wall_heat);
     }
 }
 
@@ -187,6 +193,11 @@ impl State {
             rotation: None,
             wall_work: 0.0,
             pistons: vec![Default::default(); scene.pistons().len()],
+            wall_heat: if scene.conduction() {
+                vec![0.0; scene.walls().len()]
+            } else {
+                Vec::new()
+            },
         }
     }
 
@@ -199,6 +210,7 @@ impl State {
             rotation: None,
             wall_work: 0.0,
             pistons: Vec::new(),
+            wall_heat: Vec::new(),
         }
     }
 

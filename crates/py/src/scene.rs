@@ -203,6 +203,32 @@ impl PyScene {
             .map_err(|e| to_pyerr(py, e))
     }
 
+    /// Switches heat conduction through contacts on or off (`docs/MODEL.md` §Conduction).
+    fn set_conduction(&mut self, on: bool) {
+        self.inner.set_conduction(on);
+    }
+
+    /// Whether heat flows through the contacts.
+    #[getter]
+    fn conduction(&self) -> bool {
+        self.inner.conduction()
+    }
+
+    /// Holds wall `w` at `temperature` [K] with thermal conductivity `conductivity`
+    /// [W/(m K)] (inf, the default: an isothermal wall). A wall without one is adiabatic.
+    #[pyo3(signature = (w, temperature, conductivity = f64::INFINITY))]
+    fn set_wall_temperature(
+        &mut self,
+        py: Python<'_>,
+        w: usize,
+        temperature: f64,
+        conductivity: f64,
+    ) -> PyResult<()> {
+        self.inner
+            .set_wall_temperature(w, temperature, conductivity)
+            .map_err(|e| to_pyerr(py, e))
+    }
+
     // Gravity and moving walls (issue 21).
     /// Sets a uniform gravity g [m/s²] (`[0, 0, 0]` removes it).
     fn set_gravity(&mut self, py: Python<'_>, g: &Bound<'_, PyAny>) -> PyResult<()> {

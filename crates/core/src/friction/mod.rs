@@ -9,6 +9,7 @@
 //! k_n = (3/(r_i + r_j))² (K_i V0_i + K_j V0_j)   the model's normal stiffness at onset
 //!                                                 (a wall: (3/r)² K V0)
 //! a   = k_n / (2 E*)                              the Hertzian contact radius of that stiffness
+//!                                                 (`contact::contact_radius`)
 //! k_t = 8 G* a = (4 G*/E*) k_n                    Mindlin's tangential stiffness
 //! 1/G* = (2 − ν_i)/G_i + (2 − ν_j)/G_j,  1/E* = (1 − ν_i²)/E_i + (1 − ν_j²)/E_j,  E = 2G(1 + ν)
 //! F_t = −k_t ξ on i,  |F_t| ≤ μ F_n               (Coulomb; F_n the pair's normal force)
@@ -109,7 +110,7 @@ impl Friction {
             match (m.shear_modulus, m.poisson_ratio) {
                 (Some(g), Some(nu)) => {
                     compliance[k] = (2.0 - nu) / g;
-                    normal_compliance[k] = (1.0 - nu * nu) / (2.0 * g * (1.0 + nu));
+                    normal_compliance[k] = crate::contact::normal_compliance(g, nu);
                 }
                 (None, _) if touches_friction => {
                     return Err(Error::invalid(

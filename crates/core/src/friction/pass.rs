@@ -177,11 +177,11 @@ pub(super) fn pair_stiffness(
     inv_rs: f64,
 ) -> f64 {
     let (mi, mj) = (props.material[i], props.material[j]);
-    let g0 = 3.0 * inv_rs;
-    let k_n = g0
-        * g0
-        * (friction.bulk_modulus(mi) * props.rest_volume[i]
-            + friction.bulk_modulus(mj) * props.rest_volume[j]);
+    let k_n = crate::contact::onset_stiffness(
+        inv_rs,
+        friction.bulk_modulus(mi) * props.rest_volume[i]
+            + friction.bulk_modulus(mj) * props.rest_volume[j],
+    );
     friction.pair_ratio(mi, mj) * k_n
 }
 

@@ -143,7 +143,17 @@ pub fn default_temperature_range(scene: &Scene) -> [f64; 2] {
         rise = rise.max(0.5 * scene.velocities()[i].norm_squared() / cp);
     }
     let t_lo = if t_lo.is_finite() { t_lo } else { 0.0 };
-    [t_lo, t_lo + rise]
+    if !scene.conduction() {
+        return [t_lo, t_lo + rise];
+    }
+    // Heat conduction: the scale spans every start and bath temperature, so that a sphere
+    // cooled by a colder neighbour or wall shows as well as one heated.
+    let baths = (0..scene.walls().len()).filter_map(|w| scene.wall_bath(w).map(|b| b.temperature));
+    let starts = scene.temperatures().iter().copied();
+    let (lo, hi) = starts
+        .chain(baths)
+        .fold((t_lo, t_lo), |(a, b), t| (a.min(t), b.max(t)));
+    [lo, hi + rise]
 }
 
 /// Log time [ns] of simulation time `t` [s]: round(t × `time_scale` × 10⁹).

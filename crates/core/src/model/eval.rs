@@ -25,6 +25,11 @@ pub struct Eval {
     pub particles_in_contact: usize,
     /// Viscous pressure q [Pa] of the optional dissipation (zero when off or in expansion).
     pub viscous: Vec<f64>,
+    /// Heat conduction: the heat rate into each particle [W] of the last evaluation with rates
+    /// (RK4's right-hand side); empty without conduction or in a symplectic run.
+    pub heat: Vec<f64>,
+    /// The heat rate into each wall [W] beside `heat` (empty likewise).
+    pub wall_heat: Vec<f64>,
 }
 
 impl Clone for Eval {
@@ -45,6 +50,8 @@ impl Clone for Eval {
         self.contacts.clone_from(&src.contacts);
         self.particles_in_contact = src.particles_in_contact;
         self.viscous.clone_from(&src.viscous);
+        self.heat.clone_from(&src.heat);
+        self.wall_heat.clone_from(&src.wall_heat);
     }
 }
 
@@ -60,6 +67,8 @@ impl Eval {
             contacts: vec![0; n],
             particles_in_contact: 0,
             viscous: vec![0.0; n],
+            heat: Vec::new(),
+            wall_heat: Vec::new(),
         }
     }
 
@@ -71,6 +80,9 @@ impl Eval {
         self.volume_rate = permuted(&self.volume_rate, order);
         self.contacts = permuted(&self.contacts, order);
         self.viscous = permuted(&self.viscous, order);
+        if !self.heat.is_empty() {
+            self.heat = permuted(&self.heat, order);
+        }
     }
 
     /// Heap memory held by the buffers [bytes].
@@ -78,7 +90,9 @@ impl Eval {
         8 * (self.volume.capacity()
             + self.pressure.capacity()
             + self.volume_rate.capacity()
-            + self.viscous.capacity())
+            + self.viscous.capacity()
+            + self.heat.capacity()
+            + self.wall_heat.capacity())
             + 24 * self.force.capacity()
             + 4 * self.contacts.capacity()
     }

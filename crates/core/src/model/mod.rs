@@ -43,6 +43,7 @@
 mod dissipation;
 mod eval;
 mod force;
+mod heat;
 mod pressure;
 mod slots;
 #[cfg(test)]
@@ -115,6 +116,10 @@ pub struct Model {
     wall_reaction: Vec<Vector3<f64>>,
     /// The pistons (wall index, piston), in wall order.
     pistons: Vec<(usize, crate::scene::Piston)>,
+    /// The conductance law, for a scene with heat conduction ([`crate::conduction`]).
+    conduction: Option<crate::conduction::Conduction>,
+    /// The exchange's work buffers.
+    heat_work: crate::conduction::Work,
 }
 
 impl Model {
@@ -152,6 +157,8 @@ impl Model {
             threads: 1,
             renumbered: false,
             friction: None,
+            conduction: None,
+            heat_work: Default::default(),
             periodic_refused,
             wall_motion: scene.wall_motion.clone(),
             wall_points0: scene.walls().iter().map(|w| w.point).collect(),
@@ -346,6 +353,8 @@ impl Model {
         // the symplectic ones apply it as a separate sub-flow (`Model::dissipate`).
         if with_rate {
             self.dynamics(pos, mom, with_rate, ev);
+            // RK4 carries the conducted heat in its right-hand side.
+            self.heat_rates(pos, u, ev);
         } else {
             self.forces(pos, mom, with_rate, ev);
         }

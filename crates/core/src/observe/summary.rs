@@ -73,4 +73,16 @@ pub struct Summary {
     /// Largest |force| any wall felt in a recorded frame [N] (0 without walls).
     #[serde(default)]
     pub peak_wall_force: f64,
+    // Heat conduction (`docs/MODEL.md` §Conduction).
+    /// Lowest temperature T0 + U/(m c_p) of any particle over the run [K], tracked at every
+    /// step in a scene with conduction (`None` without).
+    #[serde(default)]
+    pub min_temperature: Option<f64>,
+    /// The heat each wall took from the particles over the run [J], in wall order (empty
+    /// without conduction; 0 for an adiabatic wall).
+    #[serde(default)]
+    pub heat_flow: Vec<f64>,
+    /// Σ `heat_flow` [J].
+    #[serde(default)]
+    pub heat_to_walls: f64,
 }

@@ -689,6 +689,9 @@ impl Tracker {
             melt_unwatched: Vec::new(),
             wall_work: st.wall_work,
             peak_wall_force: 0.0,
+            min_temperature: None,
+            heat_flow: Vec::new(),
+            heat_to_walls: 0.0,
         }
     }
 }

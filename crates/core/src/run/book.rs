@@ -39,6 +39,9 @@ pub(super) struct Book<'s> {
     periodic: crate::periodic::Periodic,
     /// Largest |wall force| in a recorded frame so far (issue 21).
     peak_wall_force: f64,
+    /// Heat conduction: the lowest temperature T0 + U/(m c_p) of any particle so far, tracked
+    /// only in a scene that conducts (`None` otherwise).
+    pub(super) min_temperature: Option<f64>,
 }
 
 impl<'s> Book<'s> {
@@ -109,6 +112,17 @@ impl<'s> Book<'s> {
             clock: std::time::Instant::now(),
             periodic: *scene.periodic(),
             peak_wall_force,
+            min_temperature: scene.conduction().then_some(f64::INFINITY),
+        }
+    }
+
+    /// The lowest temperature so far, with the state `st` (a no-op without conduction).
+    fn note_min_temperature(&mut self, st: &State) {
+        if let Some(m) = &mut self.min_temperature {
+            let props = &self.numbering.props;
+            for (i, &u) in st.internal_energy.iter().enumerate() {
+                *m = m.min(props.temperature(i, u));
+            }
         }
     }
 
@@ -133,6 +147,7 @@ impl<'s> Book<'s> {
                 .map_err(|err| numbering.error(err))?;
         }
         let mut book = Book::with(settings, scene, scene_props, numbering, tracker, melt, 0.0);
+        book.note_min_temperature(st);
         book.frame(observer, walls, 0, 0.0, st, ev, e)?;
         Ok(Book {
             clock: std::time::Instant::now(),
@@ -181,6 +196,9 @@ impl<'s> Book<'s> {
     pub(super) fn tracked(&self) -> super::checkpoint::Tracked<'_> {
         let mut scalars = self.tracker.scalars();
         scalars.push(("book.peak_wall_force", self.peak_wall_force));
+        if let Some(m) = self.min_temperature {
+            scalars.push(("book.min_temperature", m));
+        }
         (scalars, self.melt.as_ref().map(|w| w.state()))
     }
 
@@ -239,6 +257,7 @@ impl<'s> Book<'s> {
             let scene_index = |k: usize| original.as_ref().map_or(k, |o| o[k] as usize);
             w.observe(t, (st, ev), props, scene_index)?;
         }
+        self.note_min_temperature(st);
         Ok(e)
     }
 
@@ -345,6 +364,7 @@ impl<'s> Book<'s> {
             None => (None, Vec::new()),
         };
         let peak_wall_force = self.peak_wall_force;
+        let min_temperature = self.min_temperature;
         let summary = self.tracker.into_summary(
             self.settings,
             dt,
@@ -360,6 +380,9 @@ impl<'s> Book<'s> {
             melted,
             melt_unwatched: self.melt_unwatched,
             peak_wall_force,
+            min_temperature,
+            heat_flow: st.wall_heat.clone(),
+            heat_to_walls: st.wall_heat.iter().sum(),
             ..summary
         }
     }

@@ -193,7 +193,7 @@ fn resume_at<'s>(
     model.move_walls(c.time);
     model.place_pistons(&st.pistons);
     let peak_wall_force = c.tracked("book.peak_wall_force")?;
-    let book = Book::resume(
+    let mut book = Book::resume(
         settings,
         scene,
         scene_props,
@@ -204,6 +204,9 @@ fn resume_at<'s>(
         model.walls(),
         observer,
     )?;
+    if book.min_temperature.is_some() {
+        book.min_temperature = Some(c.tracked("book.min_temperature")?);
+    }
     Ok((st, ev, book, (c.step, c.time)))
 }
 

@@ -146,6 +146,16 @@ fn run_plan(
     }
     check_periodic(scene, &model, settings, friction.is_some())?;
     model.set_friction(friction);
+    let conduction = crate::conduction::Conduction::of_scene(scene)?;
+    if conduction.is_some() && matches!(plan, Plan::Events) {
+        return Err(Error::invalid(
+            "run.stepper",
+            settings.stepper.to_string(),
+            "a scene with heat conduction (conduction = true) runs with rk4, verlet or \
+             yoshida4 at a fixed step (events = false)",
+        ));
+    }
+    model.set_conduction(conduction);
     check_motion(scene, settings, &plan)?;
     match plan {
         Plan::Events => events::run_events(scene, settings, model, observer),

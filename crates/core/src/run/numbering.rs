@@ -76,6 +76,7 @@ impl Relabelling {
             }),
             wall_work: st.wall_work,
             pistons: st.pistons.clone(),
+            wall_heat: st.wall_heat.clone(),
         };
         let eval = Eval {
             volume: back(&ev.volume, original),
@@ -85,6 +86,8 @@ impl Relabelling {
             contacts: back(&ev.contacts, original),
             particles_in_contact: ev.particles_in_contact,
             viscous: back(&ev.viscous, original),
+            heat: back(&ev.heat, original),
+            wall_heat: ev.wall_heat.clone(),
         };
         (Cow::Owned(state), Cow::Owned(eval))
     }

@@ -62,11 +62,18 @@ pub(super) struct SceneSection {
     /// `"cold"` (the default) or `"isentrope"` ([`super::InitialState`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) initial_state: Option<String>,
+    /// Heat conduction through contacts (off by default).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub(super) conduction: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 impl SceneSection {
     fn is_empty(&self) -> bool {
-        self.gravity.is_none() && self.initial_state.is_none()
+        self.gravity.is_none() && self.initial_state.is_none() && !self.conduction
     }
 }
 
@@ -104,6 +111,14 @@ pub(super) struct WallEntry {
     /// Coulomb friction coefficient (0, frictionless, by default).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub(super) friction: f64,
+    /// A fixed temperature [K]: heat flows between the wall and the spheres touching it
+    /// (adiabatic without).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) temperature: Option<f64>,
+    /// The wall's thermal conductivity [W/(m K)] (with a temperature; inf, the default, is
+    /// an isothermal wall).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) conductivity: Option<f64>,
     // Moving walls (issue 21).
     /// A constant velocity [m/s].
     #[serde(
@@ -278,10 +293,22 @@ impl SceneFile {
                 (None, None) => {}
             }
             w.piston(&mut s, k)?;
+            match (w.temperature, w.conductivity) {
+                (Some(t), k_w) => s.set_wall_temperature(k, t, k_w.unwrap_or(f64::INFINITY))?,
+                (None, Some(_)) => {
+                    return Err(Error::invalid(
+                        format!("walls[{k}].temperature"),
+                        "missing",
+                        "a wall with a conductivity needs a temperature [K]",
+                    ))
+                }
+                (None, None) => {}
+            }
         }
         if let Some(g) = self.scene.gravity {
             s.set_gravity(g)?;
         }
+        s.set_conduction(self.scene.conduction);
         if let Some(name) = &self.scene.initial_state {
             s.set_initial_state(super::InitialState::from_name(name)?);
         }

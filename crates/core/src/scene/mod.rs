@@ -18,10 +18,12 @@ mod file;
 mod friction;
 mod initial;
 mod motion;
+mod thermal;
 
 pub use initial::InitialState;
 pub(crate) use motion::pistons_of;
 pub use motion::{Piston, PistonState, WallMotion};
+pub use thermal::WallBath;
 
 /// A fully validated scene. Particle data are held as structure-of-arrays.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,6 +52,10 @@ pub struct Scene {
     pub(crate) wall_motion: Vec<Option<WallMotion>>,
     /// The particles' internal energy at t = 0.
     pub(crate) initial_state: InitialState,
+    /// Heat conduction through contacts (`docs/MODEL.md` §Conduction): off by default.
+    pub(crate) conduction: bool,
+    /// Each wall's bath: empty when every wall is adiabatic.
+    pub(crate) wall_bath: Vec<Option<WallBath>>,
     /// Default run settings stored with the scene (overridable per run).
     pub run: RunSettings,
 }
@@ -82,6 +88,8 @@ impl Scene {
             gravity: None,
             wall_motion: Vec::new(),
             initial_state: InitialState::Cold,
+            conduction: false,
+            wall_bath: Vec::new(),
             run: RunSettings::default(),
         }
     }
@@ -212,6 +220,9 @@ impl Scene {
             normal: Unit::new_normalize(n / scale),
             velocity: Vector3::zeros(),
         });
+        if !self.wall_bath.is_empty() {
+            self.wall_bath.push(None);
+        }
         Ok(k)
     }
 
@@ -408,6 +419,8 @@ impl Scene {
                         point: w.point.into(),
                         normal: w.normal.into_inner().into(),
                         friction: self.wall_friction(k),
+                        temperature: self.wall_bath(k).map(|b| b.temperature),
+                        conductivity: self.wall_bath(k).map(|b| b.conductivity),
                         velocity,
                         velocity_history,
                         mass: piston.map(|p| p.mass),
@@ -428,6 +441,7 @@ impl Scene {
                 gravity: self.gravity.map(|g| g.into()),
                 initial_state: (self.initial_state != InitialState::Cold)
                     .then(|| self.initial_state.name().to_string()),
+                conduction: self.conduction,
             },
         };
         toml::to_string(&file).expect("a validated scene always serialises")

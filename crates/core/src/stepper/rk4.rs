@@ -19,6 +19,8 @@ pub struct Rk4 {
     acc_x: Vec<Vector3<f64>>,
     acc_p: Vec<Vector3<f64>>,
     acc_u: Vec<f64>,
+    /// Heat conduction: the weighted sum of the stages' heat rates into each wall.
+    acc_wall: Vec<f64>,
     /// The frictional step's buffers, made at its first step (RK4 with friction).
     spin: Option<Box<spin::Spin>>,
     /// Pistons (issue 21): their state at the step's start, the stage's, the weighted sums
@@ -102,7 +104,7 @@ impl Rk4 {
         for i in 0..base.len() {
             let dx = kstate.momentum[i] * inv_m[i];
             let dp = model.props.with_gravity(i, ev.force[i]);
-            let du = -(ev.pressure[i] + ev.viscous[i]) * ev.volume_rate[i];
+            let du = with_heat(-(ev.pressure[i] + ev.viscous[i]) * ev.volume_rate[i], ev, i);
             out.position[i] = base.position[i] + dx * h;
             out.momentum[i] = base.momentum[i] + dp * h;
             out.internal_energy[i] = base.internal_energy[i] + du * h;
@@ -125,6 +127,7 @@ impl Stepper for Rk4 {
             acc_x: vec![Vector3::zeros(); n],
             acc_p: vec![Vector3::zeros(); n],
             acc_u: vec![0.0; n],
+            acc_wall: Vec::new(),
             spin: None,
             pistons: PistonStages::default(),
         }
@@ -183,6 +186,9 @@ impl Stepper for Rk4 {
                 }
                 model.pressures(&st.internal_energy, t + dt, &mut self.ev_stage)?;
                 model.dynamics(&st.position, &st.momentum, true, &mut self.ev_stage);
+                // Out of contact nothing conducts.
+                self.ev_stage.heat.fill(0.0);
+                self.ev_stage.wall_heat.fill(0.0);
                 std::mem::swap(ev, &mut self.ev_stage);
                 return Ok(());
             }
@@ -194,12 +200,14 @@ impl Stepper for Rk4 {
             acc_x,
             acc_p,
             acc_u,
+            acc_wall,
             pistons: piston_stages,
             ..
         } = self;
         acc_x.fill(Vector3::zeros());
         acc_p.fill(Vector3::zeros());
         acc_u.fill(0.0);
+        wall_heat_rates(acc_wall, ev, 1.0, true);
         if moving {
             model.move_walls(t + 0.5 * dt);
         }
@@ -213,6 +221,7 @@ impl Stepper for Rk4 {
             true,
             ev_stage,
         )?;
+        wall_heat_rates(acc_wall, ev_stage, 2.0, false);
         if moving {
             power[1] = model.wall_power(&a.position, ev_stage, true);
         }
@@ -239,6 +248,7 @@ impl Stepper for Rk4 {
             true,
             ev_stage,
         )?;
+        wall_heat_rates(acc_wall, ev_stage, 2.0, false);
         if moving {
             power[2] = model.wall_power(&b.position, ev_stage, true);
             model.move_walls(t + dt);
@@ -255,6 +265,7 @@ impl Stepper for Rk4 {
             true,
             ev_stage,
         )?;
+        wall_heat_rates(acc_wall, ev_stage, 1.0, false);
         if moving {
             power[3] = model.wall_power(&a.position, ev_stage, true);
             if pistons {
@@ -267,9 +278,11 @@ impl Stepper for Rk4 {
         for i in 0..n {
             acc_x[i] += a.momentum[i] * inv_m[i];
             acc_p[i] += model.props.with_gravity(i, ev_stage.force[i]);
-            acc_u[i] += -(ev_stage.pressure[i] + ev_stage.viscous[i]) * ev_stage.volume_rate[i];
+            let du = -(ev_stage.pressure[i] + ev_stage.viscous[i]) * ev_stage.volume_rate[i];
+            acc_u[i] += with_heat(du, ev_stage, i);
         }
         let h = dt / 6.0;
+        take_wall_heat(st, acc_wall, h);
         for i in 0..n {
             st.position[i] += acc_x[i] * h;
             st.momentum[i] += acc_p[i] * h;
@@ -283,5 +296,37 @@ impl Stepper for Rk4 {
             true,
             ev,
         )
+    }
+}
+
+/// U' = −(P + q) V' plus the conducted heat rate in `ev` (none without conduction, whose
+/// `heat` is empty: the same bits as without the term).
+#[inline(always)]
+pub(super) fn with_heat(du: f64, ev: &Eval, i: usize) -> f64 {
+    if ev.heat.is_empty() {
+        du
+    } else {
+        du + ev.heat[i]
+    }
+}
+
+/// Adds the stage weight `w` times the walls' heat rates in `ev` to `acc` (emptied first at
+/// the step's first stage, `first`); nothing without conduction.
+pub(super) fn wall_heat_rates(acc: &mut Vec<f64>, ev: &Eval, w: f64, first: bool) {
+    if first {
+        acc.clear();
+        acc.resize(ev.wall_heat.len(), 0.0);
+    }
+    for (a, r) in acc.iter_mut().zip(&ev.wall_heat) {
+        *a += r * w;
+    }
+}
+
+/// The step's heat into each wall, `h` = dt/6 times the weighted rates: added to the walls'
+/// totals and taken off the walls' work on the particles.
+pub(super) fn take_wall_heat(st: &mut State, acc: &[f64], h: f64) {
+    for (q, a) in st.wall_heat.iter_mut().zip(acc) {
+        *q += a * h;
+        st.wall_work -= a * h;
     }
 }

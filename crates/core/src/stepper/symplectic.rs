@@ -34,16 +34,21 @@ struct Kdk {
     friction: crate::friction::Work,
     /// The pistons' forces or impulses (issue 21).
     piston_buf: Vec<nalgebra::Vector3<f64>>,
+    /// Heat conduction: true when the exchange runs inside each sub-step, after the drift
+    /// (Verlet), false when it runs as half-flows outside the composition (Yoshida4, whose
+    /// middle sub-step runs backwards in time).
+    conduct_in_substep: bool,
 }
 
 impl Kdk {
-    fn new(model: &Model) -> Self {
+    fn new(model: &Model, conduct_in_substep: bool) -> Self {
         Kdk {
             v_old: model.props.rest_volume.clone(),
             cold: IsentropeCache::default(),
             scratch: Eval::new(&model.props),
             friction: crate::friction::Work::default(),
             piston_buf: Vec::new(),
+            conduct_in_substep,
         }
     }
 
@@ -53,8 +58,9 @@ impl Kdk {
         self.cold.permute(order);
     }
 
-    /// The dissipative half-flow D(h) of the splitting D(h/2) ∘ Φ_h ∘ D(h/2), then forces
-    /// refreshed for the changed U (a no-op for conservative scenes).
+    /// The dissipative half-flow D(h) of the splitting D(h/2) ∘ Φ_h ∘ D(h/2) (with it the
+    /// heat exchange over h, when it runs outside the sub-steps), then forces refreshed for
+    /// the changed U (a no-op for conservative scenes).
     fn dissipate(
         &mut self,
         model: &mut Model,
@@ -72,13 +78,14 @@ impl Kdk {
             &mut self.scratch,
             &mut st.pistons,
         );
-        if dissipated {
-            // Pistons (issue 21): what the viscous reaction took from a piston's kinetic
-            // energy went into the particles' heat: work the piston did on them.
-            if !st.pistons.is_empty() {
-                st.wall_work -= piston_dke;
-                model.place_pistons(&st.pistons);
-            }
+        // Pistons (issue 21): what the viscous reaction took from a piston's kinetic energy
+        // went into the particles' heat: work the piston did on them.
+        if dissipated && !st.pistons.is_empty() {
+            st.wall_work -= piston_dke;
+            model.place_pistons(&st.pistons);
+        }
+        let conducted = !self.conduct_in_substep && conduct(model, st, ev, h, t)?;
+        if dissipated || conducted {
             model.pressures(&st.internal_energy, t, ev)?;
             model.forces(&st.position, &st.momentum, false, ev);
             add_tangential(st, ev);
@@ -123,9 +130,10 @@ impl Kdk {
         let drifted = model.drift_volumes(x, p, &force, half, h, t_report, ev);
         ev.force = force;
         drifted?;
-        if st.rotation.is_some() {
-            // The tangential pass reads the pressures and heats U; the normal forces follow,
-            // once, at the heated U.
+        let conducting = self.conduct_in_substep && model.conduction().is_some();
+        if st.rotation.is_some() || conducting {
+            // The exchange and the tangential pass read the pressures and heat U; the normal
+            // forces follow, once, at the heated U.
             let q_in_records = model.isentrope_pressures(
                 &st.position,
                 &self.v_old,
@@ -134,14 +142,23 @@ impl Kdk {
                 t_report,
                 ev,
             )?;
-            tangential(
-                model,
-                st,
-                ev,
-                (h, t_report),
-                q_in_records,
-                &mut self.friction,
-            )?;
+            let heated = conducting && conduct(model, st, ev, h, t_report)?;
+            if heated {
+                model.pressures(&st.internal_energy, t_report, ev)?;
+            }
+            let q_in_records = q_in_records && !heated;
+            if st.rotation.is_some() {
+                tangential(
+                    model,
+                    st,
+                    ev,
+                    (h, t_report),
+                    q_in_records,
+                    &mut self.friction,
+                )?;
+            } else {
+                model.forces_after_isentrope(&st.position, &st.momentum, q_in_records, ev);
+            }
         } else {
             model.isentrope_forces(
                 &st.position,
@@ -269,6 +286,19 @@ fn tangential(
     Ok(())
 }
 
+/// The heat exchange over `h` at the current positions ([`Model::conduct`]); whether any heat
+/// moved (the pressures in `ev` are then stale). Nothing without conduction.
+fn conduct(model: &mut Model, st: &mut State, ev: &mut Eval, h: f64, t: f64) -> Result<bool> {
+    let State {
+        position,
+        internal_energy,
+        wall_heat,
+        wall_work,
+        ..
+    } = st;
+    model.conduct(position, internal_energy, (wall_heat, wall_work), h, t, ev)
+}
+
 /// The power of the wall springs' tangential forces at moving walls
 /// ([`wall_tangential_power`]); 0 without friction.
 pub(super) fn wall_spring_power(model: &Model, st: &State) -> f64 {
@@ -296,7 +326,7 @@ impl Stepper for Verlet {
     const KIND: StepperKind = StepperKind::Verlet;
     fn new(model: &Model) -> Self {
         Verlet {
-            kdk: Kdk::new(model),
+            kdk: Kdk::new(model, true),
         }
     }
     fn needs_volume_rate() -> bool {
@@ -336,7 +366,7 @@ impl Stepper for Yoshida4 {
     const KIND: StepperKind = StepperKind::Yoshida4;
     fn new(model: &Model) -> Self {
         Yoshida4 {
-            kdk: Kdk::new(model),
+            kdk: Kdk::new(model, false),
         }
     }
     fn needs_volume_rate() -> bool {

@@ -112,6 +112,14 @@ impl View<'_> {
         s.f64s("momentum", &flat3(&st.momentum));
         s.f64s("internal_energy", &st.internal_energy);
         s.f64s("wall_work", &[st.wall_work]);
+        // Heat conduction: each wall's heat, and RK4's heat rates.
+        if !st.wall_heat.is_empty() {
+            s.f64s("wall_heat", &st.wall_heat);
+        }
+        if !self.eval.heat.is_empty() {
+            s.f64s("eval.heat", &self.eval.heat);
+            s.f64s("eval.wall_heat", &self.eval.wall_heat);
+        }
         // Pistons (issue 21): each one's displacement and velocity.
         if !st.pistons.is_empty() {
             let flat: Vec<f64> = st
@@ -256,6 +264,11 @@ impl Checkpoint {
             } else {
                 Vec::new()
             },
+            wall_heat: if f.has("wall_heat") {
+                f.f64s("wall_heat", Some(scene.walls().len()))?
+            } else {
+                Vec::new()
+            },
         };
         let eval = Eval {
             volume: f.f64s("eval.volume", Some(n))?,
@@ -265,6 +278,16 @@ impl Checkpoint {
             contacts: f.u32s("eval.contacts", Some(n))?,
             particles_in_contact: one_u64("eval.particles_in_contact")? as usize,
             viscous: f.f64s("eval.viscous", Some(n))?,
+            heat: if f.has("eval.heat") {
+                f.f64s("eval.heat", Some(n))?
+            } else {
+                Vec::new()
+            },
+            wall_heat: if f.has("eval.wall_heat") {
+                f.f64s("eval.wall_heat", Some(scene.walls().len()))?
+            } else {
+                Vec::new()
+            },
         };
         let search = SearchSnapshot {
             order: f.u32s("search.order", None)?,

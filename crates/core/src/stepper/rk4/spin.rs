@@ -104,6 +104,7 @@ impl Rk4 {
             acc_x,
             acc_p,
             acc_u,
+            acc_wall,
             spin,
             ..
         } = self;
@@ -159,6 +160,7 @@ impl Rk4 {
                 let dx = k_p * model.props.inv_mass[i];
                 let dp = model.props.with_gravity(i, kev.force[i]) + rates.force[i];
                 let du = -(kev.pressure[i] + kev.viscous[i]) * kev.volume_rate[i] + rates.heat[i];
+                let du = super::with_heat(du, kev, i);
                 let dw = rates.torque[i] * rot.inv_inertia[i];
                 acc_x[i] += dx * w;
                 acc_p[i] += dp * w;
@@ -174,6 +176,7 @@ impl Rk4 {
                 }
             }
             heat += rates.heat_rate * w;
+            super::wall_heat_rates(acc_wall, kev, w, s == 0);
             acc.accumulate(&rates.springs, w);
             let Some(h) = h else { break };
             stage.set_stage(base, &rates.springs, h);
@@ -203,6 +206,7 @@ impl Rk4 {
             st.wall_work += (power[0] + 2.0 * (power[1] + power[2]) + power[3]) * (dt / 6.0);
         }
         let h = dt / 6.0;
+        super::take_wall_heat(st, acc_wall, h);
         for i in 0..n {
             st.position[i] += acc_x[i] * h;
             st.momentum[i] += acc_p[i] * h;
