@@ -194,7 +194,16 @@ fn chain_rate(n: usize, stepper: StepperKind, dt: f64) -> (f64, f64, f64) {
         fit / rate - 1.0
     );
     assert!(q_in > 0.0 && budget.abs() < 1e-9 * q_in, "budget {budget:e} J of {q_in} J");
-    assert!(sum.min_temperature.unwrap() > 299.0 && sum.max_temperature < 400.0 + 1.0);
+    // The summary's extremes of the reported T bracket every frame's, and no sphere's T_s
+    // passes the bath's (the exchange never overshoots).
+    let t_rec = |f: fn(f64, f64) -> f64, x0| rec.temperature.iter().copied().fold(x0, f);
+    assert!(sum.min_temperature.unwrap() <= t_rec(f64::min, f64::INFINITY));
+    assert!(sum.max_temperature >= t_rec(f64::max, f64::NEG_INFINITY));
+    let hottest = (0..rec.frames())
+        .flat_map(|k| (0..n).map(move |i| (k, i)))
+        .map(|(k, i)| t_s(&props, &rec, k, i))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(hottest < 400.0, "T_s = {hottest} K past the bath's 400 K");
     // The particles alone gain entropy at least Q/T_w... and never lose any.
     let ds = entropy_grows(&rec, &sum, 300.0);
     assert!(ds > q_in / 400.0, "ΔS = {ds} J/K, Q/T_w = {}", q_in / 400.0);
@@ -312,7 +321,9 @@ fn event_driven_runs_refuse_conduction() {
 
 #[test]
 fn heat_conducted_into_a_confined_bed_raises_the_pressures_by_gamma_rho_de() {
-    // One sphere of a pre-compressed fcc bed in a box starts 1000 K hotter (on its isentrope,
+    // One sphere of a pre-compressed periodic fcc bed (a box of fixed volume without faces,
+    // so that every sphere is in equilibrium and nothing moves without the heat) starts
+    // 1000 K hotter (on its isentrope,
     // so with the same U and pressure as the others) and heats its neighbours within a thermal
     // time C/H = 10 ns, far shorter than the contact's acoustic time (t_c = πr/(3c) = 2.3 μs):
     // at t = 20 ns the heat has arrived at fixed volume, and each sphere's pressure has risen
@@ -335,16 +346,15 @@ fn heat_conducted_into_a_confined_bed_raises_the_pressures_by_gamma_rho_de() {
     // c_p for C/H = 10 ns.
     let c_p = 10e-9 * h / props0.mass[0];
     let m = conductor("conductor-fast", 44.5, c_p);
-    let bed = crate::scenes::FccBed {
+    let params = crate::scenes::FccBed {
         cells: [2, 2, 2],
         radius: R,
         overlap: 1e-4,
-        walls: true,
+        walls: false,
         material: m.clone(),
         temperature: 300.0,
-    }
-    .build()
-    .unwrap();
+    };
+    let bed = params.build().unwrap();
     let centre = bed.positions().iter().sum::<nalgebra::Vector3<f64>>() / bed.len() as f64;
     let hot = (0..bed.len())
         .min_by(|&a, &b| {
@@ -358,15 +368,14 @@ fn heat_conducted_into_a_confined_bed_raises_the_pressures_by_gamma_rho_de() {
         let t0 = if i == hot { 1300.0 } else { 300.0 };
         s.add_particle([x.x, x.y, x.z], [0.0; 3], R, &m, t0).unwrap();
     }
-    for w in bed.walls() {
-        let (p, n) = (w.point, w.normal.into_inner());
-        s.add_wall([p.x, p.y, p.z], [n.x, n.y, n.z]).unwrap();
+    for a in 0..3 {
+        s.set_periodic(a, 0.0, 2.0 * params.lattice_constant()).unwrap();
     }
     s.allow_initial_overlap = true;
     s.set_initial_state(InitialState::Isentrope);
     let mut on = s.clone();
     on.set_conduction(true);
-    let (off_rec, _) = run(&s, StepperKind::Verlet, 1e-10, 2e-8, 1);
+    let (off_rec, off_sum) = run(&s, StepperKind::Verlet, 1e-10, 2e-8, 1);
     let (on_rec, on_sum) = run(&on, StepperKind::Verlet, 1e-10, 2e-8, 1);
     let props = Properties::from_scene(&on);
     let (n, k) = (on_rec.n, on_rec.frames() - 1);
@@ -391,8 +400,17 @@ fn heat_conducted_into_a_confined_bed_raises_the_pressures_by_gamma_rho_de() {
     );
     assert!(heated >= 5, "{heated} spheres took heat");
     assert!(worst < 1e-2, "worst {worst:e}");
-    // The bed's energy is exact with the heat inside it.
-    let e0 = on_rec.total_energy[0];
-    let de = (on_rec.total_energy[k] - e0).abs();
-    assert!(de < 1e-9 * du_hot.abs(), "ΔE = {de:e} J of {du_hot:e} J moved");
+    // The bed's energy is exact with the heat inside it, to the rounding of the exchanges:
+    // each step's two sweeps add and take each pair's heat once, four roundings of U (the
+    // stored U_s0 is far larger than the heat) over the 12 × 32/2 touching pairs.
+    let drift = |r: &Recorder| r.total_energy[k] - r.total_energy[0];
+    let (de_on, de_off) = (drift(&on_rec), drift(&off_rec));
+    let u_max = on_rec.internal_energy.iter().fold(0.0f64, |a, u| a.max(u.abs()));
+    let rounding = 4.0 * 200.0 * 192.0 * 0.5 * f64::EPSILON * u_max;
+    println!(
+        "ΔE with conduction {de_on:.4e} J, without {de_off:.4e} J (rounding bound {rounding:.2e} J); max errors {:.3e}, {:.3e}",
+        on_sum.max_energy_error, off_sum.max_energy_error
+    );
+    assert!(de_on.abs() < rounding, "ΔE {de_on:e} J, rounding {rounding:e} J");
 }
+
