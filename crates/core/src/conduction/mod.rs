@@ -32,6 +32,9 @@ use crate::neighbours::NeighbourLists;
 use crate::scene::Scene;
 use crate::state::Properties;
 use nalgebra::Vector3;
+use temperature::{temperature, EosFit};
+
+mod temperature;
 
 /// The constants of the conductance law.
 #[derive(Debug, Clone)]
@@ -44,6 +47,10 @@ pub struct Conduction {
     bulk: Vec<f64>,
     /// Each wall's bath (T_w [K], 1/k_w [m K/W]), `None` for an adiabatic wall.
     baths: Vec<Option<(f64, f64)>>,
+    /// Each material's θ(μ) and U_s0/V0 for T_s ([`temperature`]).
+    fits: Vec<EosFit>,
+    /// The one pair conductance of a scene of equal spheres of one material [W/K].
+    uniform: Option<f64>,
 }
 
 /// The contacts the exchange runs over: the volume pass's outputs at one set of positions.
@@ -64,10 +71,10 @@ pub struct Contacts<'a> {
 /// Work buffers of the exchange.
 #[derive(Debug, Default, Clone)]
 pub struct Work {
-    /// θ(μ) T0 − U_s0(V)/C per particle: T_s = base + U/C.
-    base: Vec<f64>,
-    /// T_s per particle (the rates' input).
-    temperature: Vec<f64>,
+    /// T_s per particle, moved with the heat during a sweep.
+    t: Vec<f64>,
+    /// 1/(m c_p) per particle.
+    inv_c: Vec<f64>,
 }
 
 impl Conduction {
@@ -131,12 +138,30 @@ impl Conduction {
             inv_k[k] = 1.0 / kappa;
             compliance[k] = normal_compliance(g, nu);
         }
-        Ok(Some(Conduction {
+        let mut law = Conduction {
             inv_k,
             compliance,
             bulk: mats.iter().map(|m| m.eos().bulk_modulus()).collect(),
             baths,
-        }))
+            fits: mats.iter().map(|m| EosFit::of(&m.eos())).collect(),
+            uniform: None,
+        };
+        let (m, r) = (scene.material_indices(), scene.radii());
+        if !m.is_empty() && m.iter().all(|&x| x == m[0]) && r.iter().all(|&x| x == r[0]) {
+            let v0 = crate::scene::rest_volume(r[0]);
+            let one = (m[0] as usize, r[0], v0);
+            law.uniform = Some(law.conductance(one, one));
+        }
+        Ok(Some(law))
+    }
+
+    /// H = 4a/(1/k_i + 1/k_j) of spheres (material, radius, rest volume) `a` and `b`.
+    #[inline]
+    fn conductance(&self, a: (usize, f64, f64), b: (usize, f64, f64)) -> f64 {
+        let ((mi, ri, vi), (mj, rj, vj)) = (a, b);
+        let k_n = onset_stiffness(1.0 / (ri + rj), self.bulk[mi] * vi + self.bulk[mj] * vj);
+        let radius = contact_radius(k_n, self.compliance[mi] + self.compliance[mj]);
+        4.0 * radius / (self.inv_k[mi] + self.inv_k[mj])
     }
 
     /// The contact radius a [m] of spheres `i` and `j` ([`contact_radius`]).
@@ -151,8 +176,11 @@ impl Conduction {
     /// for (j, i).
     #[inline]
     pub fn pair_conductance(&self, props: &Properties, i: usize, j: usize) -> f64 {
-        let (mi, mj) = (props.material[i] as usize, props.material[j] as usize);
-        4.0 * self.pair_contact_radius(props, i, j) / (self.inv_k[mi] + self.inv_k[mj])
+        if let Some(h) = self.uniform {
+            return h;
+        }
+        let of = |i: usize| (props.material[i] as usize, props.radius[i], props.rest_volume[i]);
+        self.conductance(of(i), of(j))
     }
 
     /// The contact radius a [m] of sphere `i` at a rigid wall.
@@ -191,14 +219,13 @@ impl Conduction {
         wall_heat: &mut [f64],
         work: &mut Work,
     ) -> (bool, f64) {
-        bases(props, c, &mut work.base);
-        let base = &work.base;
+        temperatures(&self.fits, props, c, u, work);
+        let Work { t, inv_c } = work;
         let lists = c.lists;
         let n = props.len();
-        let cap = |i: usize| props.mass[i] * props.specific_heat[i];
         let mut moved = false;
         // Entry e of slot k: its pair's own flow over `hh`, once per pair (from the lower slot).
-        let pair = |k: usize, e: usize, hh: f64, u: &mut [f64]| -> bool {
+        let pair = |k: usize, e: usize, hh: f64, u: &mut [f64], t: &mut [f64]| -> bool {
             if c.geom[e] == 0.0 {
                 return false;
             }
@@ -207,18 +234,18 @@ impl Conduction {
                 return false;
             }
             let (i, j) = (lists.order[k] as usize, lists.order[q] as usize);
-            let (ci, cj) = (cap(i), cap(j));
-            let dt = (base[i] + u[i] / ci) - (base[j] + u[j] / cj);
-            let s = 1.0 / ci + 1.0 / cj;
-            let heat = pair_heat(dt, s, self.pair_conductance(props, i, j) * hh);
+            let (ci, cj) = (inv_c[i], inv_c[j]);
+            let heat = pair_heat(t[i] - t[j], ci + cj, self.pair_conductance(props, i, j) * hh);
             u[i] -= heat;
             u[j] += heat;
+            t[i] -= heat * ci;
+            t[j] += heat * cj;
             heat != 0.0
         };
         let row = |k: usize| lists.start[k] as usize..lists.start[k + 1] as usize;
         for k in 0..n {
             for e in row(k) {
-                moved |= pair(k, e, 0.5 * h, &mut *u);
+                moved |= pair(k, e, 0.5 * h, &mut *u, &mut *t);
             }
         }
         let mut to_walls = 0.0;
@@ -229,9 +256,9 @@ impl Conduction {
                     continue;
                 }
                 let hc = self.wall_conductance(props, i, w).expect("a bath");
-                let ci = cap(i);
-                let heat = pair_heat(base[i] + u[i] / ci - t_w, 1.0 / ci, hc * h);
+                let heat = pair_heat(t[i] - t_w, inv_c[i], hc * h);
                 u[i] -= heat;
+                t[i] -= heat * inv_c[i];
                 wall_heat[w] += heat;
                 to_walls += heat;
                 moved |= heat != 0.0;
@@ -239,7 +266,7 @@ impl Conduction {
         }
         for k in (0..n).rev() {
             for e in row(k).rev() {
-                moved |= pair(k, e, 0.5 * h, &mut *u);
+                moved |= pair(k, e, 0.5 * h, &mut *u, &mut *t);
             }
         }
         (moved, to_walls)
@@ -257,10 +284,8 @@ impl Conduction {
         work: &mut Work,
     ) {
         let n = props.len();
-        bases(props, c, &mut work.base);
-        let t = &mut work.temperature;
-        t.clear();
-        t.extend((0..n).map(|i| work.base[i] + u[i] / (props.mass[i] * props.specific_heat[i])));
+        temperatures(&self.fits, props, c, u, work);
+        let t = &work.t;
         heat.clear();
         heat.resize(n, 0.0);
         wall_rate.clear();
@@ -292,9 +317,16 @@ impl Conduction {
 /// The heat [J] a pair's own flow moves from its hotter side over a step: ΔT (1 − e^(−x))/s,
 /// with `dt` = T_i − T_j, `s` = 1/C_i + 1/C_j (1/C_i at a bath) and `hh` = H h, x = hh s. The
 /// exact solution of C_i T_i' = −H (T_i − T_j), C_j T_j' = H (T_i − T_j): ΔT decays as e^(−x).
+/// Below x = 1e-5 the series x (1 − x/2 (1 − x/3)) of 1 − e^(−x) is used (its error,
+/// x⁴/24, is under 5e-17 of x there), which needs no exponential and no division.
 #[inline]
 pub fn pair_heat(dt: f64, s: f64, hh: f64) -> f64 {
-    -dt * (-hh * s).exp_m1() / s
+    let x = hh * s;
+    if x < 1e-5 {
+        dt * hh * (1.0 - 0.5 * x * (1.0 - x / 3.0))
+    } else {
+        -dt * (-x).exp_m1() / s
+    }
 }
 
 /// The real slot of partner slot `p` (a ghost's real slot past the `n` real ones).
@@ -307,29 +339,19 @@ fn real_slot(lists: &NeighbourLists, p: usize, n: usize) -> usize {
     }
 }
 
-/// T_s − U/C = θ(μ) T0 − U_s0(V)/C of every particle in contact (T0 for the others, at μ = 0),
-/// into `base`.
-fn bases(props: &Properties, c: &Contacts, base: &mut Vec<f64>) {
-    base.clear();
-    base.extend((0..props.len()).map(|i| {
-        if c.contacts[i] == 0 {
-            props.t0[i]
+/// T_s and 1/(m c_p) of every particle into `work` (T0 for one out of contact, at μ = 0).
+fn temperatures(fits: &[EosFit], props: &Properties, c: &Contacts, u: &[f64], work: &mut Work) {
+    let n = props.len();
+    work.t.resize(n, 0.0);
+    work.inv_c.resize(n, 0.0);
+    for i in 0..n {
+        let v = if c.contacts[i] == 0 {
+            props.rest_volume[i]
         } else {
-            temperature_base(props, i, c.volume[i])
-        }
-    }));
-}
-
-/// θ(μ) T0 − U_s0(V)/(m c_p) of particle `i` at volume `v`: its T_s is this plus U/(m c_p)
-/// (`Properties::entropy_temperature`, in the affine form the exchange needs).
-pub fn temperature_base(props: &Properties, i: usize, v: f64) -> f64 {
-    let eos = &props.material_eos[props.material[i] as usize];
-    let v0 = props.rest_volume[i];
-    let mu = v0 / v - 1.0;
-    if mu == 0.0 {
-        return props.t0[i];
+            c.volume[i]
+        };
+        (work.t[i], work.inv_c[i]) = temperature(fits, props, i, v, u[i]);
     }
-    eos.theta(mu) * props.t0[i] - eos.reference_isentrope(v0, mu) / (props.mass[i] * props.specific_heat[i])
 }
 
 #[cfg(test)]

@@ -414,3 +414,24 @@ fn heat_conducted_into_a_confined_bed_raises_the_pressures_by_gamma_rho_de() {
     assert!(de_on.abs() < rounding, "ΔE {de_on:e} J, rounding {rounding:e} J");
 }
 
+
+#[test]
+fn the_fitted_temperature_is_the_eos_temperature() {
+    // The exchange's θ(μ) and U_s0/V0 against the EOS's own, for every library material,
+    // over the fitted compressions and past them.
+    let mut worst = (0.0f64, 0.0f64);
+    for m in crate::material::library() {
+        let eos = m.eos();
+        let fit = temperature::EosFit::of(&eos);
+        for k in 0..=400 {
+            let mu = 1e-9 * (0.05f64 / 1e-9).powf(k as f64 / 400.0);
+            let (theta, cold) = fit.at(mu);
+            // θ ≈ 1 + Γμ: its error against 1 (θ − 1 of the exact θ has only its rounding).
+            let e_theta = (theta - eos.theta(mu)).abs();
+            let e_cold = (cold - eos.reference_isentrope(1.0, mu)).abs() / eos.reference_isentrope(1.0, mu);
+            worst = (worst.0.max(e_theta), worst.1.max(e_cold));
+        }
+    }
+    println!("worst error: θ {:.2e}, U_s0 (relative) {:.2e}", worst.0, worst.1);
+    assert!(worst.0 < 1e-14 && worst.1 < 1e-13, "{worst:?}");
+}
