@@ -50,7 +50,9 @@ fn bed(cells: usize) -> Scene {
     let x = flat.positions();
     let (lo, hi) = x
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| (a.min(c.x), b.max(c.x)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
+            (a.min(c.x), b.max(c.x))
+        });
     let mut s = Scene::new();
     for i in 0..flat.len() {
         let t0 = 300.0 + 100.0 * (x[i].x - lo) / (hi - lo);
@@ -60,7 +62,8 @@ fn bed(cells: usize) -> Scene {
     }
     for w in flat.walls() {
         let (q, n) = (w.point, w.normal.into_inner());
-        s.add_wall([q.x, q.y, q.z], [n.x, n.y, n.z]).expect("valid wall");
+        s.add_wall([q.x, q.y, q.z], [n.x, n.y, n.z])
+            .expect("valid wall");
     }
     s.allow_initial_overlap = true;
     s.set_initial_state(InitialState::Isentrope);
@@ -112,7 +115,7 @@ fn main() {
             println!(
                 "      (heat moved: max T {:.4} K, min T {:.4} K; energy error {:.2e})",
                 b.max_temperature,
-                b.min_temperature.unwrap_or(f64::NAN),
+                b.conduction.min_temperature.unwrap_or(f64::NAN),
                 b.max_energy_error
             );
         }

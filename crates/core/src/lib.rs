@@ -19,11 +19,11 @@
 // Each module uses only the modules below it in the layers of docs/ARCHITECTURE.md, bottom
 // up: error, settings, eos, material, contact, periodic, scene, rotation, state, parallel, neighbours,
 // friction, conduction, simd, model, stepper, observe, run, log (`tools/check_layers.py` checks it).
+pub mod conduction;
 pub mod contact;
 pub mod eos;
 pub mod error;
 pub mod friction;
-pub mod conduction;
 #[cfg(feature = "mcap")]
 pub mod log;
 pub mod material;

@@ -84,7 +84,11 @@ impl Conduction {
     /// field. A wall bath in a scene without conduction is refused, naming `scene.conduction`.
     pub fn of_scene(scene: &Scene) -> Result<Option<Conduction>> {
         let baths: Vec<Option<(f64, f64)>> = (0..scene.walls().len())
-            .map(|w| scene.wall_bath(w).map(|b| (b.temperature, 1.0 / b.conductivity)))
+            .map(|w| {
+                scene
+                    .wall_bath(w)
+                    .map(|b| (b.temperature, 1.0 / b.conductivity))
+            })
             .collect();
         if !scene.conduction() {
             if let Some(w) = baths.iter().position(|b| b.is_some()) {
@@ -179,7 +183,13 @@ impl Conduction {
         if let Some(h) = self.uniform {
             return h;
         }
-        let of = |i: usize| (props.material[i] as usize, props.radius[i], props.rest_volume[i]);
+        let of = |i: usize| {
+            (
+                props.material[i] as usize,
+                props.radius[i],
+                props.rest_volume[i],
+            )
+        };
         self.conductance(of(i), of(j))
     }
 
@@ -235,7 +245,11 @@ impl Conduction {
             }
             let (i, j) = (lists.order[k] as usize, lists.order[q] as usize);
             let (ci, cj) = (inv_c[i], inv_c[j]);
-            let heat = pair_heat(t[i] - t[j], ci + cj, self.pair_conductance(props, i, j) * hh);
+            let heat = pair_heat(
+                t[i] - t[j],
+                ci + cj,
+                self.pair_conductance(props, i, j) * hh,
+            );
             u[i] -= heat;
             u[j] += heat;
             t[i] -= heat * ci;

@@ -88,7 +88,13 @@ impl EosFit {
 /// T_s of particle `i` at volume `v` with internal energy `u`, and 1/(m c_p), from `fits`
 /// (indexed by material).
 #[inline]
-pub(super) fn temperature(fits: &[EosFit], props: &Properties, i: usize, v: f64, u: f64) -> (f64, f64) {
+pub(super) fn temperature(
+    fits: &[EosFit],
+    props: &Properties,
+    i: usize,
+    v: f64,
+    u: f64,
+) -> (f64, f64) {
     let inv_c = 1.0 / (props.mass[i] * props.specific_heat[i]);
     let v0 = props.rest_volume[i];
     let (theta, cold) = fits[props.material[i] as usize].at(v0 / v - 1.0);

@@ -39,7 +39,8 @@ fn row(mats: &[(&Material, f64)]) -> Scene {
         x += 2.0 * R * s1;
     }
     s.add_wall([0.0; 3], [1.0, 0.0, 0.0]).unwrap();
-    s.add_wall([x - R * s1, 0.0, 0.0], [-1.0, 0.0, 0.0]).unwrap();
+    s.add_wall([x - R * s1, 0.0, 0.0], [-1.0, 0.0, 0.0])
+        .unwrap();
     s.allow_initial_overlap = true;
     s.set_initial_state(InitialState::Isentrope);
     s.set_conduction(true);
@@ -131,18 +132,28 @@ fn a_held_pair_relaxes_at_the_conductance_rate_to_the_capacity_weighted_mean() {
             "{stepper}: a = {radius:.5} m, H = {h:.4} W/K, rate {rate:.6e} /s, fitted {fit:.6e} /s ({:+.2e})",
             fit / rate - 1.0
         );
-        assert!((fit / rate - 1.0).abs() < 0.01, "{stepper}: fitted rate {fit:e}, expected {rate:e}");
+        assert!(
+            (fit / rate - 1.0).abs() < 0.01,
+            "{stepper}: fitted rate {fit:e}, expected {rate:e}"
+        );
         // The common final temperature is the capacity-weighted mean of the start's.
         let mean = (c1 * t_s(&props, &rec, 0, 0) + c2 * t_s(&props, &rec, 0, 1)) / (c1 + c2);
         let last = frames - 1;
         for i in 0..2 {
             let t = t_s(&props, &rec, last, i);
             println!("  T_s{i} = {t:.6} K, mean {mean:.6} K");
-            assert!((t - mean).abs() < 100.0 * (-8.0f64).exp(), "{stepper}: T_s{i} = {t}, mean {mean}");
+            assert!(
+                (t - mean).abs() < 100.0 * (-8.0f64).exp(),
+                "{stepper}: T_s{i} = {t}, mean {mean}"
+            );
         }
         // Kinetic + internal energy is conserved: the exchange moves U only.
         let e0 = rec.total_energy[0];
-        let de = rec.total_energy.iter().map(|e| (e - e0).abs()).fold(0.0, f64::max);
+        let de = rec
+            .total_energy
+            .iter()
+            .map(|e| (e - e0).abs())
+            .fold(0.0, f64::max);
         let moved = c1 * (t_s(&props, &rec, last, 0) - t_s(&props, &rec, 0, 0));
         println!("  max |E - E0| = {de:.3e} J of {moved:.4} J moved");
         assert!(de < 1e-9 * moved, "{stepper}: max |E - E0| = {de:e} J");
@@ -169,7 +180,10 @@ fn chain_rate(n: usize, stepper: StepperKind, dt: f64) -> (f64, f64, f64) {
     let law = Conduction::of_scene(&s).unwrap().unwrap();
     let h = law.pair_conductance(&props, 0, 1);
     let h_w = law.wall_conductance(&props, 0, 0).unwrap();
-    assert!((h_w / (2.0 * h) - 1.0).abs() < 1e-14, "H_w = {h_w}, H = {h}");
+    assert!(
+        (h_w / (2.0 * h) - 1.0).abs() < 1e-14,
+        "H_w = {h_w}, H = {h}"
+    );
     assert_eq!(law.wall_conductance(&props, n - 1, 1), None);
     let h_over_c = h / (props.mass[0] * props.specific_heat[0]);
     let rate = slowest_rate(h_over_c, n);
@@ -184,20 +198,23 @@ fn chain_rate(n: usize, stepper: StepperKind, dt: f64) -> (f64, f64, f64) {
     // The bath's heat is in the budget: E − W = E0 with W = −heat_to_walls.
     let (e0, last) = (rec.total_energy[0], rec.frames() - 1);
     let budget = rec.total_energy[last] - rec.wall_work[last] - e0;
-    let q_in = -sum.heat_to_walls;
-    assert_eq!(sum.heat_flow.len(), 2);
-    assert_eq!(sum.heat_flow[1], 0.0);
-    assert!((sum.heat_flow[0] - sum.heat_to_walls).abs() == 0.0);
+    let q_in = -sum.conduction.heat_to_walls;
+    assert_eq!(sum.conduction.heat_flow.len(), 2);
+    assert_eq!(sum.conduction.heat_flow[1], 0.0);
+    assert!((sum.conduction.heat_flow[0] - sum.conduction.heat_to_walls).abs() == 0.0);
     println!(
         "chain n = {n}, {stepper}, dt = {dt:e}: fitted {fit:.6e} /s, discrete {rate:.6e} /s \
          ({:+.2e}); heat in {q_in:.4} J, budget error {budget:.2e} J",
         fit / rate - 1.0
     );
-    assert!(q_in > 0.0 && budget.abs() < 1e-9 * q_in, "budget {budget:e} J of {q_in} J");
+    assert!(
+        q_in > 0.0 && budget.abs() < 1e-9 * q_in,
+        "budget {budget:e} J of {q_in} J"
+    );
     // The summary's extremes of the reported T bracket every frame's, and no sphere's T_s
     // passes the bath's (the exchange never overshoots).
     let t_rec = |f: fn(f64, f64) -> f64, x0| rec.temperature.iter().copied().fold(x0, f);
-    assert!(sum.min_temperature.unwrap() <= t_rec(f64::min, f64::INFINITY));
+    assert!(sum.conduction.min_temperature.unwrap() <= t_rec(f64::min, f64::INFINITY));
     assert!(sum.max_temperature >= t_rec(f64::max, f64::NEG_INFINITY));
     let hottest = (0..rec.frames())
         .flat_map(|k| (0..n).map(move |i| (k, i)))
@@ -214,7 +231,10 @@ fn chain_rate(n: usize, stepper: StepperKind, dt: f64) -> (f64, f64, f64) {
 fn a_chain_at_a_bath_relaxes_at_the_discrete_diffusion_rate() {
     for stepper in [StepperKind::Verlet, StepperKind::Rk4] {
         let (fit, rate, _) = chain_rate(8, stepper, 1e-9);
-        assert!((fit / rate - 1.0).abs() < 0.01, "{stepper}: {fit:e} against {rate:e}");
+        assert!(
+            (fit / rate - 1.0).abs() < 0.01,
+            "{stepper}: {fit:e} against {rate:e}"
+        );
     }
 }
 
@@ -225,8 +245,14 @@ fn a_long_chain_relaxes_at_the_continuum_rate() {
     let n = 40;
     let (fit, rate, h_over_c) = chain_rate(n, StepperKind::Rk4, 2e-8);
     let continuum = h_over_c * (std::f64::consts::PI / (2.0 * n as f64)).powi(2);
-    println!("continuum {continuum:.6e} /s ({:+.2e} from the discrete)", rate / continuum - 1.0);
-    assert!((fit / continuum - 1.0).abs() < 0.01, "{fit:e} against {continuum:e}");
+    println!(
+        "continuum {continuum:.6e} /s ({:+.2e} from the discrete)",
+        rate / continuum - 1.0
+    );
+    assert!(
+        (fit / continuum - 1.0).abs() < 0.01,
+        "{fit:e} against {continuum:e}"
+    );
 }
 
 #[test]
@@ -239,7 +265,10 @@ fn the_exchange_never_overshoots_where_explicit_euler_does() {
     for x in [1e-6, 0.5, 1.5, 2.5, 50.0] {
         let q = pair_heat(dt0, s, x / s);
         let after = dt0 - q * s;
-        assert!((after - dt0 * (-x).exp()).abs() <= 1e-12 * dt0, "x = {x}: {after}");
+        assert!(
+            (after - dt0 * (-x).exp()).abs() <= 1e-12 * dt0,
+            "x = {x}: {after}"
+        );
         assert!(after >= 0.0 && after <= dt0);
         let euler = dt0 * (1.0 - x);
         assert_eq!(euler < 0.0, x > 1.0);
@@ -292,7 +321,10 @@ fn bad_conduction_input_is_a_scene_error_naming_the_field() {
         let s = row(&[(&bad, 300.0), (&bad, 400.0)]);
         let e = Conduction::of_scene(&s).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Scene);
-        assert!(e.to_string().contains(&format!("'{}' {field}", bad.name)), "{e}");
+        assert!(
+            e.to_string().contains(&format!("'{}' {field}", bad.name)),
+            "{e}"
+        );
     }
     // The file form names them too.
     let text = s.to_toml_string();
@@ -334,14 +366,18 @@ fn heat_conducted_into_a_confined_bed_raises_the_pressures_by_gamma_rho_de() {
     let probe = conductor("conductor-probe", 44.5, 1.0);
     let props0 = {
         let mut s = Scene::new();
-        s.add_particle([0.0; 3], [0.0; 3], R, &probe, 300.0).unwrap();
+        s.add_particle([0.0; 3], [0.0; 3], R, &probe, 300.0)
+            .unwrap();
         Properties::from_scene(&s)
     };
     let h = {
         let mut s = row(&[(&probe, 300.0), (&probe, 300.0)]);
         s.set_conduction(true);
         let p = Properties::from_scene(&s);
-        Conduction::of_scene(&s).unwrap().unwrap().pair_conductance(&p, 0, 1)
+        Conduction::of_scene(&s)
+            .unwrap()
+            .unwrap()
+            .pair_conductance(&p, 0, 1)
     };
     // c_p for C/H = 10 ns.
     let c_p = 10e-9 * h / props0.mass[0];
@@ -366,10 +402,12 @@ fn heat_conducted_into_a_confined_bed_raises_the_pressures_by_gamma_rho_de() {
     for i in 0..bed.len() {
         let x = bed.positions()[i];
         let t0 = if i == hot { 1300.0 } else { 300.0 };
-        s.add_particle([x.x, x.y, x.z], [0.0; 3], R, &m, t0).unwrap();
+        s.add_particle([x.x, x.y, x.z], [0.0; 3], R, &m, t0)
+            .unwrap();
     }
     for a in 0..3 {
-        s.set_periodic(a, 0.0, 2.0 * params.lattice_constant()).unwrap();
+        s.set_periodic(a, 0.0, 2.0 * params.lattice_constant())
+            .unwrap();
     }
     s.allow_initial_overlap = true;
     s.set_initial_state(InitialState::Isentrope);
@@ -405,15 +443,20 @@ fn heat_conducted_into_a_confined_bed_raises_the_pressures_by_gamma_rho_de() {
     // stored U_s0 is far larger than the heat) over the 12 × 32/2 touching pairs.
     let drift = |r: &Recorder| r.total_energy[k] - r.total_energy[0];
     let (de_on, de_off) = (drift(&on_rec), drift(&off_rec));
-    let u_max = on_rec.internal_energy.iter().fold(0.0f64, |a, u| a.max(u.abs()));
+    let u_max = on_rec
+        .internal_energy
+        .iter()
+        .fold(0.0f64, |a, u| a.max(u.abs()));
     let rounding = 4.0 * 200.0 * 192.0 * 0.5 * f64::EPSILON * u_max;
     println!(
         "ΔE with conduction {de_on:.4e} J, without {de_off:.4e} J (rounding bound {rounding:.2e} J); max errors {:.3e}, {:.3e}",
         on_sum.max_energy_error, off_sum.max_energy_error
     );
-    assert!(de_on.abs() < rounding, "ΔE {de_on:e} J, rounding {rounding:e} J");
+    assert!(
+        de_on.abs() < rounding,
+        "ΔE {de_on:e} J, rounding {rounding:e} J"
+    );
 }
-
 
 #[test]
 fn the_fitted_temperature_is_the_eos_temperature() {
@@ -428,10 +471,14 @@ fn the_fitted_temperature_is_the_eos_temperature() {
             let (theta, cold) = fit.at(mu);
             // θ ≈ 1 + Γμ: its error against 1 (θ − 1 of the exact θ has only its rounding).
             let e_theta = (theta - eos.theta(mu)).abs();
-            let e_cold = (cold - eos.reference_isentrope(1.0, mu)).abs() / eos.reference_isentrope(1.0, mu);
+            let e_cold =
+                (cold - eos.reference_isentrope(1.0, mu)).abs() / eos.reference_isentrope(1.0, mu);
             worst = (worst.0.max(e_theta), worst.1.max(e_cold));
         }
     }
-    println!("worst error: θ {:.2e}, U_s0 (relative) {:.2e}", worst.0, worst.1);
+    println!(
+        "worst error: θ {:.2e}, U_s0 (relative) {:.2e}",
+        worst.0, worst.1
+    );
     assert!(worst.0 < 1e-14 && worst.1 < 1e-13, "{worst:?}");
 }

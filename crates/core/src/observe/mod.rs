@@ -17,7 +17,7 @@ pub(crate) use guards::{check_step_length, energy_drift};
 pub use melt::MeltEvent;
 pub(crate) use melt::MeltWatch;
 pub use recorder::Recorder;
-pub use summary::Summary;
+pub use summary::{ConductionSummary, Summary};
 pub(crate) use tracker::Tracker;
 
 use crate::error::{Error, Result};

@@ -73,7 +73,15 @@ pub struct Summary {
     /// Largest |force| any wall felt in a recorded frame [N] (0 without walls).
     #[serde(default)]
     pub peak_wall_force: f64,
-    // Heat conduction (`docs/MODEL.md` §Conduction).
+    /// Heat conduction (`docs/MODEL.md` §Conduction): its fields sit in the summary's own
+    /// level in the serialised form.
+    #[serde(flatten)]
+    pub conduction: ConductionSummary,
+}
+
+/// What a run with heat conduction measured (empty without conduction).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ConductionSummary {
     /// Lowest temperature T0 + U/(m c_p) of any particle over the run [K], tracked at every
     /// step in a scene with conduction (`None` without).
     #[serde(default)]

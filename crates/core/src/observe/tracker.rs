@@ -689,9 +689,7 @@ impl Tracker {
             melt_unwatched: Vec::new(),
             wall_work: st.wall_work,
             peak_wall_force: 0.0,
-            min_temperature: None,
-            heat_flow: Vec::new(),
-            heat_to_walls: 0.0,
+            conduction: Default::default(),
         }
     }
 }

@@ -380,9 +380,11 @@ impl<'s> Book<'s> {
             melted,
             melt_unwatched: self.melt_unwatched,
             peak_wall_force,
-            min_temperature,
-            heat_flow: st.wall_heat.clone(),
-            heat_to_walls: st.wall_heat.iter().sum(),
+            conduction: crate::observe::ConductionSummary {
+                min_temperature,
+                heat_flow: st.wall_heat.clone(),
+                heat_to_walls: st.wall_heat.iter().sum(),
+            },
             ..summary
         }
     }

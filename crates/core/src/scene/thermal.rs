@@ -30,7 +30,12 @@ impl Scene {
     /// Holds wall `w` at `temperature` T_w [K] (> 0) with thermal conductivity `conductivity`
     /// k_w [W/(m K)] (> 0; `f64::INFINITY` for an isothermal wall). A wall without a bath is
     /// adiabatic.
-    pub fn set_wall_temperature(&mut self, w: usize, temperature: f64, conductivity: f64) -> Result<()> {
+    pub fn set_wall_temperature(
+        &mut self,
+        w: usize,
+        temperature: f64,
+        conductivity: f64,
+    ) -> Result<()> {
         if w >= self.walls.len() {
             return Err(Error::invalid(
                 "wall",

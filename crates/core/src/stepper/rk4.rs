@@ -115,6 +115,46 @@ impl Rk4 {
     }
 }
 
+impl Rk4 {
+    /// The step from `st`, contact-free, as one exact drift when it ends contact-free too:
+    /// returns whether it did (then `st` and `ev` hold the step's end).
+    fn free_flight(
+        &mut self,
+        model: &mut Model,
+        st: &mut State,
+        ev: &mut Eval,
+        t: f64,
+        dt: f64,
+    ) -> Result<bool> {
+        let (n, inv_m) = (st.len(), &model.props.inv_mass);
+        // Under gravity the flight is a parabola: c + v dt + g dt²/2, p + m g dt.
+        let gravity = model.props.gravity;
+        for i in 0..n {
+            self.stage.position[i] = match gravity {
+                None => st.position[i] + st.momentum[i] * (inv_m[i] * dt),
+                Some(g) => st.position[i] + st.momentum[i] * (inv_m[i] * dt) + g * (0.5 * dt * dt),
+            };
+        }
+        model.volumes(&self.stage.position, t + dt, &mut self.ev_stage)?;
+        if self.ev_stage.particles_in_contact != 0 {
+            return Ok(false);
+        }
+        std::mem::swap(&mut st.position, &mut self.stage.position);
+        if let Some(g) = gravity {
+            for (p, m) in st.momentum.iter_mut().zip(&model.props.mass) {
+                *p += g * (m * dt);
+            }
+        }
+        model.pressures(&st.internal_energy, t + dt, &mut self.ev_stage)?;
+        model.dynamics(&st.position, &st.momentum, true, &mut self.ev_stage);
+        // Out of contact nothing conducts.
+        self.ev_stage.heat.fill(0.0);
+        self.ev_stage.wall_heat.fill(0.0);
+        std::mem::swap(ev, &mut self.ev_stage);
+        Ok(true)
+    }
+}
+
 impl Stepper for Rk4 {
     const KIND: StepperKind = StepperKind::Rk4;
 
@@ -162,36 +202,10 @@ impl Stepper for Rk4 {
             self.pistons.start(&st.pistons);
             power[0] += self.pistons.stage(model, t, (0.5 * dt, 1.0));
         }
-        let inv_m = &model.props.inv_mass;
         // Skip what the scene doesn't need: contact-free at both ends means a straight drift
         // (not with pistons, whose flight follows their force).
-        if ev.particles_in_contact == 0 && !pistons {
-            // Under gravity the flight is a parabola: c + v dt + g dt²/2, p + m g dt.
-            let gravity = model.props.gravity;
-            for i in 0..n {
-                self.stage.position[i] = match gravity {
-                    None => st.position[i] + st.momentum[i] * (inv_m[i] * dt),
-                    Some(g) => {
-                        st.position[i] + st.momentum[i] * (inv_m[i] * dt) + g * (0.5 * dt * dt)
-                    }
-                };
-            }
-            model.volumes(&self.stage.position, t + dt, &mut self.ev_stage)?;
-            if self.ev_stage.particles_in_contact == 0 {
-                std::mem::swap(&mut st.position, &mut self.stage.position);
-                if let Some(g) = gravity {
-                    for (p, m) in st.momentum.iter_mut().zip(&model.props.mass) {
-                        *p += g * (m * dt);
-                    }
-                }
-                model.pressures(&st.internal_energy, t + dt, &mut self.ev_stage)?;
-                model.dynamics(&st.position, &st.momentum, true, &mut self.ev_stage);
-                // Out of contact nothing conducts.
-                self.ev_stage.heat.fill(0.0);
-                self.ev_stage.wall_heat.fill(0.0);
-                std::mem::swap(ev, &mut self.ev_stage);
-                return Ok(());
-            }
+        if ev.particles_in_contact == 0 && !pistons && self.free_flight(model, st, ev, t, dt)? {
+            return Ok(());
         }
         let Rk4 {
             stage: a,

@@ -264,11 +264,7 @@ impl Checkpoint {
             } else {
                 Vec::new()
             },
-            wall_heat: if f.has("wall_heat") {
-                f.f64s("wall_heat", Some(scene.walls().len()))?
-            } else {
-                Vec::new()
-            },
+            wall_heat: optional(&f, "wall_heat", scene.walls().len())?,
         };
         let eval = Eval {
             volume: f.f64s("eval.volume", Some(n))?,
@@ -278,16 +274,8 @@ impl Checkpoint {
             contacts: f.u32s("eval.contacts", Some(n))?,
             particles_in_contact: one_u64("eval.particles_in_contact")? as usize,
             viscous: f.f64s("eval.viscous", Some(n))?,
-            heat: if f.has("eval.heat") {
-                f.f64s("eval.heat", Some(n))?
-            } else {
-                Vec::new()
-            },
-            wall_heat: if f.has("eval.wall_heat") {
-                f.f64s("eval.wall_heat", Some(scene.walls().len()))?
-            } else {
-                Vec::new()
-            },
+            heat: optional(&f, "eval.heat", n)?,
+            wall_heat: optional(&f, "eval.wall_heat", scene.walls().len())?,
         };
         let search = SearchSnapshot {
             order: f.u32s("search.order", None)?,
@@ -579,5 +567,14 @@ fn read_rotation(f: &Parsed, scene: &Scene, original: Option<&[u32]>) -> Result<
     Ok(r)
 }
 
+/// Section `name` of `count` floats, or empty when the file has none (heat conduction's
+/// sections, written only for a scene that conducts).
+fn optional(f: &Parsed, name: &str, count: usize) -> Result<Vec<f64>> {
+    if f.has(name) {
+        f.f64s(name, Some(count))
+    } else {
+        Ok(Vec::new())
+    }
+}
 #[cfg(test)]
 mod tests;
