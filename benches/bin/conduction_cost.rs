@@ -54,9 +54,8 @@ fn bed(cells: usize) -> Scene {
             (a.min(c.x), b.max(c.x))
         });
     let mut s = Scene::new();
-    for i in 0..flat.len() {
-        let t0 = 300.0 + 100.0 * (x[i].x - lo) / (hi - lo);
-        let c = x[i];
+    for c in x {
+        let t0 = 300.0 + 100.0 * (c.x - lo) / (hi - lo);
         s.add_particle([c.x, c.y, c.z], [0.0; 3], p.radius, &p.material, t0)
             .expect("valid particle");
     }

@@ -266,7 +266,8 @@ impl Conduction {
         for (w, bath) in self.baths.iter().enumerate() {
             let Some((t_w, _)) = *bath else { continue };
             for i in 0..n {
-                if c.contacts[i] == 0 || !(c.walls[w].distance(&c.position[i]) < props.radius[i]) {
+                let touches = c.walls[w].distance(&c.position[i]) < props.radius[i];
+                if c.contacts[i] == 0 || !touches {
                     continue;
                 }
                 let hc = self.wall_conductance(props, i, w).expect("a bath");

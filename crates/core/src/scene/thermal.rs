@@ -44,7 +44,8 @@ impl Scene {
             ));
         }
         require_positive(format!("walls[{w}].temperature"), temperature)?;
-        if !(conductivity > 0.0) || (conductivity.is_finite() && !conductivity.is_normal()) {
+        let positive = conductivity > 0.0;
+        if !positive || (conductivity.is_finite() && !conductivity.is_normal()) {
             return Err(Error::invalid(
                 format!("walls[{w}].conductivity"),
                 conductivity,
