@@ -263,8 +263,8 @@ class Run:
 
     @property
     def wall_work(self) -> np.ndarray:
-        """Work done on the particles by the moving walls since t = 0 (T,) [J]:
-        `total_energy - wall_work` is what is conserved."""
+        """Work done on the particles by the moving walls since t = 0, less the heat the
+        walls took with conduction (T,) [J]: `total_energy - wall_work` is what is conserved."""
         return self._wall_array("wall_work")
 
     # Heat conduction (docs/MODEL.md §Conduction).
