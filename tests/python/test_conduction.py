@@ -63,7 +63,10 @@ def test_a_held_pair_exchanges_heat_and_keeps_its_energy() -> None:
     t = run.temperature
     assert t[-1, 0] > t[0, 0] + 10 and t[-1, 1] < t[0, 1] - 10
     e = run.total_energy
-    assert np.abs(e - e[0]).max() < 1e-10  # of 0.7 J moved
+    # Kinetic + internal energy is conserved to 1e-9 of the heat moved, as the core's held-pair
+    # test asks of Verlet (whose own error there is the motion the heat's pressure starts).
+    moved = abs(run.internal_energy[-1, 0] - run.internal_energy[0, 0])
+    assert moved > 0.5 and np.abs(e - e[0]).max() < 1e-9 * moved
     s = run.summary()
     assert s["min_temperature"] <= t.min() + 1e-9 and s["max_temperature"] >= t.max() - 1e-9
     assert s["heat_flow"] == [0.0, 0.0] and s["heat_to_walls"] == 0.0
