@@ -40,6 +40,7 @@ LAYERS = [
     "parallel",
     "neighbours",
     "friction",
+    "conduction",
     "simd",
     "model",
     "stepper",

@@ -17,9 +17,10 @@
 #![allow(clippy::needless_range_loop)]
 
 // Each module uses only the modules below it in the layers of docs/ARCHITECTURE.md, bottom
-// up: error, settings, eos, material, contact, periodic, scene, rotation, state, parallel, neighbours,
-// friction, simd, model, stepper, observe, run, log (`tools/check_layers.py` checks it).
+// up: error, settings, eos, material, contact, periodic, clump, scene, rotation, state, parallel, neighbours,
+// friction, conduction, simd, model, stepper, observe, run, log (`tools/check_layers.py` checks it).
 pub mod clump;
+pub mod conduction;
 pub mod contact;
 pub mod eos;
 pub mod error;

@@ -44,6 +44,7 @@ mod dissipation;
 mod eval;
 mod force;
 mod near;
+mod heat;
 mod pressure;
 mod slots;
 #[cfg(test)]
@@ -124,6 +125,10 @@ pub struct Model {
     wall_reaction: Vec<Vector3<f64>>,
     /// The pistons (wall index, piston), in wall order.
     pistons: Vec<(usize, crate::scene::Piston)>,
+    /// The conductance law, for a scene with heat conduction ([`crate::conduction`]).
+    conduction: Option<crate::conduction::Conduction>,
+    /// The exchange's work buffers.
+    heat_work: crate::conduction::Work,
 }
 
 impl Model {
@@ -164,6 +169,8 @@ impl Model {
             near_ok: false,
             near_off: false,
             friction: None,
+            conduction: None,
+            heat_work: Default::default(),
             periodic_refused,
             periodic,
             wall_motion: scene.wall_motion.clone(),
@@ -325,13 +332,15 @@ impl Model {
     }
 
     /// Whether the symplectic passes may skip the slots that are not near (`near.rs`): the
-    /// run loop's relabelled model of a scene without friction, bulk viscosity, moving walls,
-    /// pistons or periodic axes, with a search that bounds the displacements.
+    /// run loop's relabelled model of a scene without friction, bulk viscosity, conduction
+    /// (whose exchange reads the volume pass's geometry of every entry), moving walls, pistons
+    /// or periodic axes, with a search that bounds the displacements.
     fn near_allowed(&self) -> bool {
         let lists = self.search.lists();
         self.near_ok
             && !self.near_off
             && self.friction.is_none()
+            && self.conduction.is_none()
             && !self.dissipative()
             && !self.has_moving_walls()
             && !self.has_pistons()
@@ -389,6 +398,8 @@ impl Model {
         // the symplectic ones apply it as a separate sub-flow (`Model::dissipate`).
         if with_rate {
             self.dynamics(pos, mom, with_rate, ev);
+            // RK4 carries the conducted heat in its right-hand side.
+            self.heat_rates(pos, u, ev);
         } else {
             self.forces(pos, mom, with_rate, ev);
         }

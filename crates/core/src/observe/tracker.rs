@@ -691,6 +691,7 @@ impl Tracker {
             melt_unwatched: Vec::new(),
             wall_work: st.wall_work,
             peak_wall_force: 0.0,
+            conduction: Default::default(),
         }
     }
 }

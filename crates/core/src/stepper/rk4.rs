@@ -19,6 +19,8 @@ pub struct Rk4 {
     acc_x: Vec<Vector3<f64>>,
     acc_p: Vec<Vector3<f64>>,
     acc_u: Vec<f64>,
+    /// Heat conduction: the weighted sum of the stages' heat rates into each wall.
+    acc_wall: Vec<f64>,
     /// The frictional step's buffers, made at its first step (RK4 with friction).
     spin: Option<Box<spin::Spin>>,
     /// Pistons (issue 21): their state at the step's start, the stage's, the weighted sums
@@ -102,7 +104,7 @@ impl Rk4 {
         for i in 0..base.len() {
             let dx = kstate.momentum[i] * inv_m[i];
             let dp = model.props.with_gravity(i, ev.force[i]);
-            let du = -(ev.pressure[i] + ev.viscous[i]) * ev.volume_rate[i];
+            let du = with_heat(-(ev.pressure[i] + ev.viscous[i]) * ev.volume_rate[i], ev, i);
             out.position[i] = base.position[i] + dx * h;
             out.momentum[i] = base.momentum[i] + dp * h;
             out.internal_energy[i] = base.internal_energy[i] + du * h;
@@ -110,6 +112,46 @@ impl Rk4 {
             acc_p[i] += dp * w;
             acc_u[i] += du * w;
         }
+    }
+}
+
+impl Rk4 {
+    /// The step from `st`, contact-free, as one exact drift when it ends contact-free too:
+    /// returns whether it did (then `st` and `ev` hold the step's end).
+    fn free_flight(
+        &mut self,
+        model: &mut Model,
+        st: &mut State,
+        ev: &mut Eval,
+        t: f64,
+        dt: f64,
+    ) -> Result<bool> {
+        let (n, inv_m) = (st.len(), &model.props.inv_mass);
+        // Under gravity the flight is a parabola: c + v dt + g dt²/2, p + m g dt.
+        let gravity = model.props.gravity;
+        for i in 0..n {
+            self.stage.position[i] = match gravity {
+                None => st.position[i] + st.momentum[i] * (inv_m[i] * dt),
+                Some(g) => st.position[i] + st.momentum[i] * (inv_m[i] * dt) + g * (0.5 * dt * dt),
+            };
+        }
+        model.volumes(&self.stage.position, t + dt, &mut self.ev_stage)?;
+        if self.ev_stage.particles_in_contact != 0 {
+            return Ok(false);
+        }
+        std::mem::swap(&mut st.position, &mut self.stage.position);
+        if let Some(g) = gravity {
+            for (p, m) in st.momentum.iter_mut().zip(&model.props.mass) {
+                *p += g * (m * dt);
+            }
+        }
+        model.pressures(&st.internal_energy, t + dt, &mut self.ev_stage)?;
+        model.dynamics(&st.position, &st.momentum, true, &mut self.ev_stage);
+        // Out of contact nothing conducts.
+        self.ev_stage.heat.fill(0.0);
+        self.ev_stage.wall_heat.fill(0.0);
+        std::mem::swap(ev, &mut self.ev_stage);
+        Ok(true)
     }
 }
 
@@ -125,6 +167,7 @@ impl Stepper for Rk4 {
             acc_x: vec![Vector3::zeros(); n],
             acc_p: vec![Vector3::zeros(); n],
             acc_u: vec![0.0; n],
+            acc_wall: Vec::new(),
             spin: None,
             pistons: PistonStages::default(),
         }
@@ -159,33 +202,10 @@ impl Stepper for Rk4 {
             self.pistons.start(&st.pistons);
             power[0] += self.pistons.stage(model, t, (0.5 * dt, 1.0));
         }
-        let inv_m = &model.props.inv_mass;
         // Skip what the scene doesn't need: contact-free at both ends means a straight drift
         // (not with pistons, whose flight follows their force).
-        if ev.particles_in_contact == 0 && !pistons {
-            // Under gravity the flight is a parabola: c + v dt + g dt²/2, p + m g dt.
-            let gravity = model.props.gravity;
-            for i in 0..n {
-                self.stage.position[i] = match gravity {
-                    None => st.position[i] + st.momentum[i] * (inv_m[i] * dt),
-                    Some(g) => {
-                        st.position[i] + st.momentum[i] * (inv_m[i] * dt) + g * (0.5 * dt * dt)
-                    }
-                };
-            }
-            model.volumes(&self.stage.position, t + dt, &mut self.ev_stage)?;
-            if self.ev_stage.particles_in_contact == 0 {
-                std::mem::swap(&mut st.position, &mut self.stage.position);
-                if let Some(g) = gravity {
-                    for (p, m) in st.momentum.iter_mut().zip(&model.props.mass) {
-                        *p += g * (m * dt);
-                    }
-                }
-                model.pressures(&st.internal_energy, t + dt, &mut self.ev_stage)?;
-                model.dynamics(&st.position, &st.momentum, true, &mut self.ev_stage);
-                std::mem::swap(ev, &mut self.ev_stage);
-                return Ok(());
-            }
+        if ev.particles_in_contact == 0 && !pistons && self.free_flight(model, st, ev, t, dt)? {
+            return Ok(());
         }
         let Rk4 {
             stage: a,
@@ -194,12 +214,14 @@ impl Stepper for Rk4 {
             acc_x,
             acc_p,
             acc_u,
+            acc_wall,
             pistons: piston_stages,
             ..
         } = self;
         acc_x.fill(Vector3::zeros());
         acc_p.fill(Vector3::zeros());
         acc_u.fill(0.0);
+        wall_heat_rates(acc_wall, ev, 1.0, true);
         if moving {
             model.move_walls(t + 0.5 * dt);
         }
@@ -213,6 +235,7 @@ impl Stepper for Rk4 {
             true,
             ev_stage,
         )?;
+        wall_heat_rates(acc_wall, ev_stage, 2.0, false);
         if moving {
             power[1] = model.wall_power(&a.position, ev_stage, true);
         }
@@ -239,6 +262,7 @@ impl Stepper for Rk4 {
             true,
             ev_stage,
         )?;
+        wall_heat_rates(acc_wall, ev_stage, 2.0, false);
         if moving {
             power[2] = model.wall_power(&b.position, ev_stage, true);
             model.move_walls(t + dt);
@@ -255,6 +279,7 @@ impl Stepper for Rk4 {
             true,
             ev_stage,
         )?;
+        wall_heat_rates(acc_wall, ev_stage, 1.0, false);
         if moving {
             power[3] = model.wall_power(&a.position, ev_stage, true);
             if pistons {
@@ -267,9 +292,11 @@ impl Stepper for Rk4 {
         for i in 0..n {
             acc_x[i] += a.momentum[i] * inv_m[i];
             acc_p[i] += model.props.with_gravity(i, ev_stage.force[i]);
-            acc_u[i] += -(ev_stage.pressure[i] + ev_stage.viscous[i]) * ev_stage.volume_rate[i];
+            let du = -(ev_stage.pressure[i] + ev_stage.viscous[i]) * ev_stage.volume_rate[i];
+            acc_u[i] += with_heat(du, ev_stage, i);
         }
         let h = dt / 6.0;
+        take_wall_heat(st, acc_wall, h);
         for i in 0..n {
             st.position[i] += acc_x[i] * h;
             st.momentum[i] += acc_p[i] * h;
@@ -283,5 +310,37 @@ impl Stepper for Rk4 {
             true,
             ev,
         )
+    }
+}
+
+/// U' = −(P + q) V' plus the conducted heat rate in `ev` (none without conduction, whose
+/// `heat` is empty: the same bits as without the term).
+#[inline(always)]
+pub(super) fn with_heat(du: f64, ev: &Eval, i: usize) -> f64 {
+    if ev.heat.is_empty() {
+        du
+    } else {
+        du + ev.heat[i]
+    }
+}
+
+/// Adds the stage weight `w` times the walls' heat rates in `ev` to `acc` (emptied first at
+/// the step's first stage, `first`); nothing without conduction.
+pub(super) fn wall_heat_rates(acc: &mut Vec<f64>, ev: &Eval, w: f64, first: bool) {
+    if first {
+        acc.clear();
+        acc.resize(ev.wall_heat.len(), 0.0);
+    }
+    for (a, r) in acc.iter_mut().zip(&ev.wall_heat) {
+        *a += r * w;
+    }
+}
+
+/// The step's heat into each wall, `h` = dt/6 times the weighted rates: added to the walls'
+/// totals and taken off the walls' work on the particles.
+pub(super) fn take_wall_heat(st: &mut State, acc: &[f64], h: f64) {
+    for (q, a) in st.wall_heat.iter_mut().zip(acc) {
+        *q += a * h;
+        st.wall_work -= a * h;
     }
 }
