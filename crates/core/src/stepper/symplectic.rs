@@ -273,6 +273,21 @@ fn held_pass(
     h: f64,
     work: &mut crate::friction::Work,
 ) -> f64 {
+    spring_pass(model, friction, st, ev, (h, false), work)
+}
+
+/// One tangential pass over the contacts at the current positions, advancing the springs by
+/// `h` (`mid_drift`: the positions have just drifted, the sub-step's case, rather than being
+/// held): the rotation's forces, torques, stored energy and heat are updated and the heat is
+/// added to U. Returns the heat [J].
+fn spring_pass(
+    model: &Model,
+    friction: &crate::friction::Friction,
+    st: &mut State,
+    ev: &Eval,
+    (h, mid_drift): (f64, bool),
+    work: &mut crate::friction::Work,
+) -> f64 {
     let rot = st.rotation.as_deref_mut().expect("a rotating state");
     let input = PassInput {
         position: &st.position,
@@ -287,7 +302,7 @@ fn held_pass(
         geom: model.pair_geometry(&st.position),
         pool: model.pool(),
         periodic: model.periodic(),
-        mid_drift: false,
+        mid_drift,
     };
     let out = PassOutput {
         force: &mut rot.force,
@@ -368,42 +383,13 @@ fn tangential(
         return Ok(());
     };
     rot.rotate(h);
-    let mut heated = false;
-    if let Some(friction) = model.friction() {
-        let input = PassInput {
-            position: &st.position,
-            momentum: &st.momentum,
-            angular_velocity: &rot.angular_velocity,
-            pressure: &ev.pressure,
-            viscous: &ev.viscous,
-            lists: model.search().lists(),
-            builds: model.search().builds(),
-            walls: model.walls(),
-            props: &model.props,
-            geom: model.pair_geometry(&st.position),
-            pool: model.pool(),
-            periodic: model.periodic(),
-            mid_drift: true,
-        };
-        let out = PassOutput {
-            force: &mut rot.force,
-            torque: &mut rot.torque,
-            work,
-        };
-        let e = tangential_pass(
-            friction,
-            &mut rot.springs,
-            &input,
-            Some(h),
-            &mut st.internal_energy,
-            out,
-        );
-        rot.stored = e.stored;
-        rot.heat += e.heat;
-        if e.heat > 0.0 {
-            model.pressures(&st.internal_energy, t, ev)?;
-            heated = true;
-        }
+    let heat = match model.friction() {
+        Some(friction) => spring_pass(model, friction, st, ev, (h, true), work),
+        None => 0.0,
+    };
+    let heated = heat > 0.0;
+    if heated {
+        model.pressures(&st.internal_energy, t, ev)?;
     }
     model.forces_after_isentrope(&st.position, &st.momentum, q_in_records && !heated, ev);
     add_tangential(st, ev);
