@@ -43,8 +43,8 @@
 mod dissipation;
 mod eval;
 mod force;
-mod near;
 mod heat;
+mod near;
 mod pressure;
 mod slots;
 #[cfg(test)]
