@@ -313,8 +313,7 @@ impl Tracker {
             ..Sweep::default()
         };
         let (inv_heat, uniform) = (&self.inv_heat, self.uniform);
-        // Most particles out of contact: the sums skip zero terms (`add_term`, same bits).
-        let sparse = 2 * ev.particles_in_contact < n;
+        let sparse = 2 * ev.particles_in_contact < n; // most free: skip zero terms, same bits
         let per = PerParticle { props, inv_heat };
         let run = |range| match (&uniform, sparse) {
             (Some(c), false) => sweep::<false>(range, start, st, ev, c, check_len, dt),
