@@ -1,5 +1,5 @@
 //! Cost per particle-step of velocity Verlet on a pre-compressed fcc bed in a box, for
-//! N = 10³ … 10⁶ (issue 5: O(N), within 1.5× across the range), and the brute-force /
+//! N = 10³ … 10⁶ (O(N), within 1.5× across the range), and the brute-force /
 //! cell-list crossover that sets `neighbours::BRUTE_FORCE_BELOW`.
 //!
 //! ```text

@@ -1,4 +1,4 @@
-//! Gravity and moving walls (issue 21): a bouncing sphere, a piston compressing a bed, the
+//! Gravity and moving walls: a bouncing sphere, a piston compressing a bed, the
 //! walls' forces per frame and the refusals.
 
 use thermodem::{

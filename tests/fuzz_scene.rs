@@ -1,4 +1,4 @@
-//! Fuzzing the scene loader (issue 7): no input, however malformed, may panic, and every
+//! Fuzzing the scene loader: no input, however malformed, may panic, and every
 //! rejected number is named by its key and its value.
 //!
 //! Three generators, all proptest:

@@ -1,4 +1,4 @@
-//! The log reader and writer against a hostile user (issue 17, classes 1-4), through the
+//! The log reader and writer against a hostile user (classes 1-4), through the
 //! public API only: files that are not MCAP, damaged logs, logs cut short, two writers on one
 //! path. `crates/core/src/log/fuzz_tests.rs` fuzzes the same reader harder.
 use std::panic::{catch_unwind, AssertUnwindSafe};

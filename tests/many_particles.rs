@@ -1,4 +1,4 @@
-//! Many particles (issue 5, "Must show"): conservation on a 10⁴-sphere projectile impact,
+//! Many particles ("Must show"): conservation on a 10⁴-sphere projectile impact,
 //! independence of particle order and thread count, Newton's cradle, memory per particle and
 //! the initial-overlap check through the neighbour lists.
 //!

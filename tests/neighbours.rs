@@ -1,4 +1,4 @@
-//! The cell list finds exactly the pairs brute force finds (issue 5, "Must show").
+//! The cell list finds exactly the pairs brute force finds ("Must show").
 //!
 //! Property tests over random polydisperse scenes, including particles on cell edges (on a
 //! lattice of the cell size), at the domain's corners (which set the grid's bounding box),

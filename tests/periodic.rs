@@ -1,4 +1,4 @@
-//! Periodic boundaries (issue 21): minimum-image pairs, wrapped positions with image counters,
+//! Periodic boundaries: minimum-image pairs, wrapped positions with image counters,
 //! and the invariances a periodic box must keep.
 
 use thermodem::scenes::{FccBed, GranularGas};

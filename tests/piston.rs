@@ -1,4 +1,4 @@
-//! Pistons (issue 21): a wall of mass M under an external force, moving by Newton's law with
+//! Pistons: a wall of mass M under an external force, moving by Newton's law with
 //! the particles' reaction. Its energy budget closes at the stepper's order, it conserves
 //! momentum with the particles when no force acts on it, a checkpoint carries it (in the
 //! core's checkpoint tests), and bad input names its field.

@@ -244,7 +244,7 @@ fn main() {
         }
     }
     if periodic {
-        // Periodic boundaries (issue 21): the bed's lattice repeats with period cells · a.
+        // Periodic boundaries: the bed's lattice repeats with period cells · a.
         let l = cells as f64 * bed.lattice_constant();
         for a in 0..3 {
             scene.set_periodic(a, 0.0, l).expect("valid periodic box");

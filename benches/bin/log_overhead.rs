@@ -6,7 +6,7 @@
 //! ```
 //!
 //! The flags pick cases (none: all three).
-//! Cases (from issue 4): the paper's example recording 1000 frames (RK4, 1 ns, 25 μs, a frame
+//! Cases: the paper's example recording 1000 frames (RK4, 1 ns, 25 μs, a frame
 //! every 25 steps) and a 32 000-sphere fcc bed (`scenes::FccBed` with 20³ cells: nearest
 //! neighbours pre-compressed by 10⁻⁴ of the diameter, in a box; velocity Verlet at the
 //! automatic step) recording 100 frames, a frame every 40 steps, and the same bed recording a

@@ -276,7 +276,7 @@ class Scene:
         self, w: int, temperature: float, conductivity: float = ...
     ) -> None:
         """Holds wall `w` at `temperature` [K] with conductivity [W/(m K)] (inf, the default: isothermal)."""
-    # Gravity and moving walls (issue 21).
+    # Gravity and moving walls.
     def set_gravity(self, g: Sequence[float]) -> None:
         """Sets a uniform gravity g [m/s²] on every particle ([0, 0, 0] removes it)."""
     @property
@@ -291,7 +291,7 @@ class Scene:
         """Moves wall `w` at a constant velocity [m/s]."""
     def set_wall_velocity_history(self, w: int, history: Sequence[Sequence[float]]) -> None:
         """Moves wall `w` with a piecewise-linear velocity history, rows [t, vx, vy, vz]."""
-    # Pistons (issue 21).
+    # Pistons.
     def set_wall_piston(self, w: int, mass: float, force: Sequence[float]) -> None:
         """Makes wall `w` a piston of mass `mass` [kg] under a constant force [N] (plus M g)."""
     def set_wall_piston_history(

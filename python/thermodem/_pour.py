@@ -1,4 +1,4 @@
-"""Poured beds (issue 21): random insertion above a box floor, settling under gravity with
+"""Poured beds: random insertion above a box floor, settling under gravity with
 dissipation until the kinetic energy falls below a threshold (`docs/SCENES.md` §Poured bed).
 
 The settling is a run of the core (`thermodem.simulate`, continued with `thermodem.resume`

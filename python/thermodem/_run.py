@@ -44,7 +44,7 @@ ROTATION_ARRAYS: Dict[str, tuple] = {
     "frictional_heat": ("(T,)", "J"),
 }
 
-#: Gravity and walls (issue 21): arrays of every run (a run read from a log that has none
+#: Gravity and walls: arrays of every run (a run read from a log that has none
 #: reads zeros, no walls): name -> (axes, unit).
 WALL_ARRAYS: Dict[str, tuple] = {
     "wall_force": ("(T, n_walls, 3)", "N"),
@@ -164,7 +164,7 @@ class Run:
         for name in ARRAYS:
             setattr(self, name, take(name))
         self._rotation = {k: v for k in ROTATION_ARRAYS if (v := arrays.get(k)) is not None}
-        # Periodic boundaries (issue 21): image counters, present for a periodic run.
+        # Periodic boundaries: image counters, present for a periodic run.
         self._image: Optional[np.ndarray] = arrays.get("image")
         self._walls = {k: v for k in WALL_ARRAYS if (v := arrays.get(k)) is not None}
 
@@ -218,7 +218,7 @@ class Run:
         """Heat made by slip since t = 0, already part of `internal_energy` (T,) [J]."""
         return self._rotation_array("frictional_heat")
 
-    # Periodic boundaries (issue 21).
+    # Periodic boundaries.
     @property
     def image(self) -> np.ndarray:
         """Image counters (T, N, 3), int64: the whole periodic boxes each particle has crossed
@@ -235,7 +235,7 @@ class Run:
             lengths["xyz".index(a)] = hi - lo
         return self.position + self.image * lengths
 
-    # Melting watch (issue 19).
+    # Melting watch.
     @property
     def homologous_temperature(self) -> np.ndarray:
         """T/T_m(ρ) (T, N) [-]: each recorded temperature over its material's Steinberg
@@ -244,7 +244,7 @@ class Run:
         for, so runs read back from files have it too."""
         return _core.homologous_temperature(self.scene, self.density, self.temperature)
 
-    # Gravity and walls (issue 21).
+    # Gravity and walls.
     @property
     def wall_force(self) -> np.ndarray:
         """The force each wall feels from the particles (T, n_walls, 3) [N]; (T, 0, 3)

@@ -323,7 +323,7 @@ def _report(title: str, run: Run, args: argparse.Namespace) -> int:
         ("max |ΔE/E|", f"{s['max_energy_error']:.2e}"),
         ("wall time", _fmt(s["wall_time"], 1e3, "ms", 4)),
     ]
-    rows[-1:-1] = _melt_rows(s)  # melting watch (issue 19)
+    rows[-1:-1] = _melt_rows(s)  # melting watch
     w = max(len(r[0]) for r in rows)
     print(f"{title}:")
     for k, v in rows:

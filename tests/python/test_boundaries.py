@@ -1,4 +1,4 @@
-"""Gravity, moving walls and the walls' forces through the Python API (issue 21)."""
+"""Gravity, moving walls and the walls' forces through the Python API."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""The fixed cost of a call (issue 18): what `simulate` returns is made when first used, and
+"""The fixed cost of a call: what `simulate` returns is made when first used, and
 behaves as if it had been made at once."""
 
 from __future__ import annotations

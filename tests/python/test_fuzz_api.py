@@ -1,4 +1,4 @@
-"""Fuzzing the Python API (issue 7): every argument of a scene, a material and the run settings
+"""Fuzzing the Python API: every argument of a scene, a material and the run settings
 rejects NaN, ±inf, negative, zero and subnormal values, wrong shapes and wrong dtypes with a
 `SceneError` whose `field` names the argument; valid values are taken exactly as given.
 

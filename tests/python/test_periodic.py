@@ -1,4 +1,4 @@
-"""Periodic boundaries (issue 21) from Python: `Scene.set_periodic`, the `[periodic]` table,
+"""Periodic boundaries from Python: `Scene.set_periodic`, the `[periodic]` table,
 `Run.image` and `Run.unwrapped_positions`, and the errors that name the field."""
 
 from __future__ import annotations

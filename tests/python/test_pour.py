@@ -1,4 +1,4 @@
-"""Poured beds and pistons from Python (issue 21)."""
+"""Poured beds and pistons from Python."""
 
 import math
 

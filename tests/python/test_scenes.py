@@ -24,7 +24,7 @@ SCENES: Dict[str, Callable[..., td.Scene]] = {
 }
 
 
-#: Keywords of the Python functions that the core's builders do not have (issue 21: firing
+#: Keywords of the Python functions that the core's builders do not have (firing
 #: into a poured bed, which the Python package makes).
 PYTHON_ONLY = {"projectile_into_bed": {"bed"}}
 

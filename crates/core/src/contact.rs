@@ -63,8 +63,8 @@ pub struct Wall {
     pub point: Vector3<f64>,
     /// Unit normal, pointing into the domain.
     pub normal: Unit<Vector3<f64>>,
-    /// Velocity of the plane at the current time [m/s]: zero for a fixed wall (moving walls,
-    /// issue 21; the scene's `WallMotion` gives it over time).
+    /// Velocity of the plane at the current time [m/s]: zero for a fixed wall (moving walls:
+    /// the scene's `WallMotion` gives it over time).
     #[serde(default)]
     pub velocity: Vector3<f64>,
 }

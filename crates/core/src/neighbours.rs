@@ -50,7 +50,7 @@ pub struct NeighbourLists {
     /// [`NeighbourSearch::relabel_as_slots`]), so the pair passes read and write the
     /// particle arrays in place, without gathers.
     pub identity: bool,
-    /// Periodic boundaries (issue 21; empty without periodic axes). `ghosts[g]` is partner
+    /// Periodic boundaries (empty without periodic axes). `ghosts[g]` is partner
     /// slot N + g: the image of real slot `ghosts[g].slot` shifted by whole boxes.
     pub ghosts: Vec<Ghost>,
     /// Per real slot, the whole boxes taken off its position at the list build: the pair
@@ -59,7 +59,7 @@ pub struct NeighbourLists {
     pub offset: Vec<[f64; 3]>,
 }
 
-/// A periodic image of a real slot, a partner slot beyond the N real ones (issue 21).
+/// A periodic image of a real slot, a partner slot beyond the N real ones.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ghost {
     /// The real slot it is an image of.
@@ -234,7 +234,7 @@ pub trait NeighbourSearch: Send + Sync {
             self.name()
         ))
     }
-    /// Sets the periodic box (issue 21) before the first update; returns false when the
+    /// Sets the periodic box before the first update; returns false when the
     /// search cannot take one (then only a box without periodic axes is accepted).
     fn set_periodic(&mut self, periodic: Periodic) -> bool {
         periodic.is_none()

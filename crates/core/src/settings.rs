@@ -143,7 +143,7 @@ impl std::fmt::Display for StepperKind {
     }
 }
 
-// Melting watch (issue 19).
+// Melting watch.
 /// What a run does when a particle's temperature passes its material's melting curve
 /// (`docs/MODEL.md` §Melting). The model itself melts nothing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -220,7 +220,7 @@ pub struct RunSettings {
     /// Steps between two checkpoints (with `checkpoint`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub checkpoint_every: Option<u64>,
-    /// What a particle passing its melting temperature does to the run (issue 19's melting
+    /// What a particle passing its melting temperature does to the run (the melting
     /// watch); left out of scene files at its default.
     #[serde(
         skip_serializing_if = "OnMelt::is_default",

@@ -18,7 +18,7 @@ pub struct State {
     /// Spins, orientations and tangential springs: `None` in a scene without friction or
     /// spin, which then carries and costs nothing of them.
     pub rotation: Option<Box<Rotation>>,
-    // Moving walls (issue 21).
+    // Moving walls.
     /// Work done on the particles by the moving walls since t = 0 [J] (0 with fixed walls):
     /// the energy budget is E − W_wall = E0.
     pub wall_work: f64,
@@ -75,10 +75,10 @@ pub struct Properties {
     pub specific_heat: Vec<f64>,
     /// EOS of each material (indexed by `material`), for derived outputs such as entropy.
     pub material_eos: Vec<MieGruneisen>,
-    /// The scene's uniform gravity g [m/s²] (issue 21), `None` without: the kicks add m g,
+    /// The scene's uniform gravity g [m/s²], `None` without: the kicks add m g,
     /// and the energy has the potential −Σ m g·c.
     pub gravity: Option<Vector3<f64>>,
-    /// The pistons' masses M [kg] in wall order (issue 21; empty without pistons).
+    /// The pistons' masses M [kg] in wall order (empty without pistons).
     pub piston_mass: Vec<f64>,
 }
 

@@ -41,12 +41,12 @@ pub(crate) fn frames_into(py: Python<'_>, d: &Bound<'_, PyDict>, rec: Recorder) 
         "total_energy",
         Array1::from(rec.total_energy).into_pyarray(py),
     )?;
-    // Periodic boundaries (issue 21): the image counters, only for a periodic run.
+    // Periodic boundaries: the image counters, only for a periodic run.
     if !rec.image.is_empty() {
         let image = Array3::from_shape_vec((t, n, 3), rec.image).map_err(shape_err)?;
         d.set_item("image", image.into_pyarray(py))?;
     }
-    // Walls (issue 21): the force each wall feels and its position, (T, n_walls, 3); the
+    // Walls: the force each wall feels and its position, (T, n_walls, 3); the
     // potential energy and the walls' work, (T,).
     let walls = |v: Vec<f64>| Array3::from_shape_vec((t, rec.n_walls, 3), v).map_err(shape_err);
     d.set_item("wall_force", walls(rec.wall_force)?.into_pyarray(py))?;

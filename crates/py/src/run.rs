@@ -316,7 +316,7 @@ fn run_from<'py>(
     Ok(d)
 }
 
-// Melting watch (issue 19).
+// Melting watch.
 /// T/T_m(ρ) of recorded frames: `density` and `temperature` are (T, N) arrays of a run of
 /// `scene`; each particle's melting temperature is its material's Steinberg curve at its
 /// density. NaN for particles whose material has no melting curve.

@@ -229,7 +229,7 @@ impl PyScene {
             .map_err(|e| to_pyerr(py, e))
     }
 
-    // Gravity and moving walls (issue 21).
+    // Gravity and moving walls.
     /// Sets a uniform gravity g [m/s²] (`[0, 0, 0]` removes it).
     fn set_gravity(&mut self, py: Python<'_>, g: &Bound<'_, PyAny>) -> PyResult<()> {
         let g = vec3(py, g, "scene.gravity")?;
@@ -283,7 +283,7 @@ impl PyScene {
             .map_err(|e| to_pyerr(py, e))
     }
 
-    // Pistons (issue 21).
+    // Pistons.
     /// Makes wall `w` a piston of mass `mass` [kg] under a constant external force `force`
     /// [N] (plus the scene's gravity), starting at rest.
     fn set_wall_piston(
@@ -327,7 +327,7 @@ impl PyScene {
             .map_err(|e| to_pyerr(py, e))
     }
 
-    // Periodic boundaries (issue 21).
+    // Periodic boundaries.
     /// Makes `axis` (0, 1, 2 or "x", "y", "z") periodic over [lo, hi).
     fn set_periodic(
         &mut self,

@@ -92,7 +92,7 @@ impl Model {
         let rates = std::mem::take(&mut scratch.volume_rate);
         scratch.pressure.clone_from(&scratch.viscous);
         self.forces(pos, mom, false, scratch);
-        // Pistons (issue 21): the viscous reaction kicks each piston too, and its change of
+        // Pistons: the viscous reaction kicks each piston too, and its change of
         // kinetic energy is part of the heat, so that K + U + Σ ½ M u² is conserved.
         let mut piston_dke = 0.0;
         let mut kicked = Vec::new();

@@ -278,7 +278,7 @@ struct ForceSetup<'a> {
     pressure: &'a [f64],
     contacts: &'a [u32],
     order: &'a [u32],
-    /// Periodic boundaries (issue 21): `NeighbourLists::offset`, and the ghost count.
+    /// Periodic boundaries: `NeighbourLists::offset`, and the ghost count.
     offset: &'a [[f64; 3]],
     ghosts: usize,
     cached: bool,

@@ -112,11 +112,11 @@ pub struct Model {
     near_off: bool,
     /// The tangential law, for a scene with friction or spin ([`crate::friction`]).
     friction: Option<crate::friction::Friction>,
-    /// Periodic boundaries (issue 21): the search refused the scene's box.
+    /// Periodic boundaries: the search refused the scene's box.
     periodic_refused: bool,
     /// The scene's periodic box (no axes without periodic boundaries).
     periodic: crate::periodic::Periodic,
-    // Moving walls (issue 21).
+    // Moving walls.
     /// Each wall's motion (empty: every wall fixed).
     wall_motion: Vec<Option<crate::scene::WallMotion>>,
     /// The walls' points at t = 0.
@@ -144,7 +144,7 @@ impl Model {
 
     /// Builds the model of `scene` with a given neighbour search.
     pub fn with_search(scene: &Scene, mut search: Box<dyn NeighbourSearch>) -> Model {
-        // Periodic boundaries (issue 21): a search that cannot take the box is refused by
+        // Periodic boundaries: a search that cannot take the box is refused by
         // the run (`Model::periodic_refused`).
         let periodic = *scene.periodic();
         let periodic_refused = !periodic.is_none() && !search.set_periodic(periodic);

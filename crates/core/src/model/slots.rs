@@ -52,7 +52,7 @@ pub(super) fn uniform_pair(radii: &[f64]) -> Option<(f64, f64)> {
 }
 
 /// `xr[k] = (pos, radius)` of the particle in slot k; with periodic axes (`offset` not
-/// empty, issue 21) the position is wrapped as at the list build, pos − offset[k].
+/// empty) the position is wrapped as at the list build, pos − offset[k].
 pub(super) fn pack_positions(
     par: bool,
     xr: &mut Vec<[f64; 4]>,
@@ -93,7 +93,7 @@ pub(super) fn pack_positions(
     );
 }
 
-// Periodic boundaries (issue 21).
+// Periodic boundaries.
 /// The ghost slots N.. of the slot copies (`NeighbourLists::ghosts`): each a copy of its real
 /// slot's record, with the position shifted by its whole boxes. `xr` and `v0` always; `q`
 /// and `vel` when they hold the real slots (the force pass's inputs). A no-op without

@@ -15,13 +15,13 @@ use nalgebra::Vector3;
 
 /// The fused kick, drift and packing sweep of [`Model::drift_volumes`].
 struct Drift<'a> {
-    /// The constants, for the weight m g of a scene with gravity (issue 21).
+    /// The constants, for the weight m g of a scene with gravity.
     props: &'a crate::state::Properties,
     force: &'a [Vector3<f64>],
     inv_m: &'a [f64],
     radius: &'a [f64],
     built_at: &'a [Vector3<f64>],
-    /// Periodic boundaries (issue 21): the slots' whole-box offsets (empty without).
+    /// Periodic boundaries: the slots' whole-box offsets (empty without).
     offset: &'a [[f64; 3]],
     h_kick: f64,
     h_drift: f64,
@@ -111,7 +111,7 @@ impl Model {
         let (inv_m, radius) = (&props.inv_mass, &props.radius);
         slots.xr.resize(n, [0.0; 4]);
         let built_at = search.built_at().expect("checked above");
-        // Periodic boundaries (issue 21): the records hold the positions wrapped as at the
+        // Periodic boundaries: the records hold the positions wrapped as at the
         // list build; without periodic axes `offset` is empty and the sweep is the open one.
         let offset = &search.lists().offset;
         let sweep = Drift {

@@ -182,7 +182,7 @@ pub(super) fn walls_touched<'a>(
         .filter(move |&(_, h)| h < r)
 }
 
-// Moving walls and the walls' forces (issue 21).
+// Moving walls and the walls' forces.
 
 /// The force each wall feels from the particles at positions `pos` with pressures
 /// `pressure` (plus `viscous` when given), into `out` (one per wall): R_w = −Σ_k q_k
@@ -256,7 +256,7 @@ impl super::Model {
     }
 }
 
-// Pistons (issue 21).
+// Pistons.
 impl super::Model {
     /// Whether any wall is a piston.
     #[inline]

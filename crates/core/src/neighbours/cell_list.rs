@@ -43,7 +43,7 @@ pub struct CellList {
     /// `cell_start[c]..cell_start[c+1]` are the slots in cell c; len = cells + 1.
     pub(super) cell_start: Vec<u32>,
     pub(super) builds: u64,
-    /// The periodic box (issue 21): none by default ([`super::images`]).
+    /// The periodic box: none by default ([`super::images`]).
     pub(super) periodic: Periodic,
 }
 

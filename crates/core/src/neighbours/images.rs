@@ -1,4 +1,4 @@
-//! The cell list's build for a periodic box (issue 21, `docs/MODEL.md` §Periodic boundaries).
+//! The cell list's build for a periodic box (`docs/MODEL.md` §Periodic boundaries).
 //!
 //! 1. Each particle is wrapped into the box on the periodic axes: the whole boxes taken off
 //!    (`offset`, kept per slot until the next build) make c − offset lie in [lo, hi).

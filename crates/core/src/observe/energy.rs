@@ -21,7 +21,7 @@ pub struct Energy {
     pub rotational: f64,
     /// Σ ½ k_t |ξ|², the energy stored in the tangential springs [J] (0 without friction).
     pub tangential: f64,
-    // Gravity and moving walls (issue 21).
+    // Gravity and moving walls.
     /// −Σ m g·c, the potential of the scene's gravity [J] (0 without gravity).
     pub potential: f64,
     /// Work done on the particles by the moving walls since t = 0 [J] (0 with fixed walls).
@@ -55,7 +55,7 @@ pub(crate) fn potential_energy(st: &State, props: &Properties) -> f64 {
     }
 }
 
-/// The pistons' kinetic energy Σ ½ M u² (issue 21; 0 without pistons).
+/// The pistons' kinetic energy Σ ½ M u² (0 without pistons).
 pub(crate) fn piston_kinetic(st: &State, props: &Properties) -> f64 {
     let k = st.pistons.iter().zip(&props.piston_mass);
     k.map(|(s, m)| 0.5 * m * s.velocity.norm_squared()).sum()

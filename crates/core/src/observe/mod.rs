@@ -39,10 +39,10 @@ pub struct Frame<'a> {
     pub props: &'a Properties,
     /// Energy totals.
     pub energy: Energy,
-    /// Periodic boundaries (issue 21): the scene's box. `state.position` holds the
+    /// Periodic boundaries: the scene's box. `state.position` holds the
     /// unwrapped positions; [`Frame::wrapped`] gives them in the box with their image.
     pub periodic: crate::periodic::Periodic,
-    // Walls' forces and positions (issue 21).
+    // Walls' forces and positions.
     /// The walls where they are at `time`.
     pub walls: &'a [crate::contact::Wall],
     /// The force each wall feels from the particles [N] ([`crate::model::wall_reactions`]).

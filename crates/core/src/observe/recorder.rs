@@ -43,11 +43,11 @@ pub struct Recorder {
     pub tangential_energy: Vec<f64>,
     /// Heat made by slip since t = 0, T [J]; empty without rotation.
     pub frictional_heat: Vec<f64>,
-    /// Periodic boundaries (issue 21): the image counters, T × N × 3 (whole boxes crossed
+    /// Periodic boundaries: the image counters, T × N × 3 (whole boxes crossed
     /// per axis), with `position` wrapped into the box; empty without periodic axes.
     #[serde(default)]
     pub image: Vec<i64>,
-    // Gravity and walls (issue 21).
+    // Gravity and walls.
     /// Number of walls.
     #[serde(default)]
     pub n_walls: usize,

@@ -53,7 +53,7 @@ pub struct Summary {
     pub max_angular_velocity: f64,
     /// Heat made by frictional slip over the run, part of the internal energy [J].
     pub frictional_heat: f64,
-    // Melting watch (issue 19; `docs/MODEL.md` §Melting).
+    // Melting watch (`docs/MODEL.md` §Melting).
     /// Largest homologous temperature T/T_m(ρ) of any watched particle over the run [-];
     /// `None` when nothing was watched (`on_melt = "ignore"`, or no material of the scene has
     /// a melting curve).
@@ -66,7 +66,7 @@ pub struct Summary {
     /// `on_melt = "ignore"`).
     #[serde(default)]
     pub melt_unwatched: Vec<String>,
-    // Walls (issue 21).
+    // Walls.
     /// Work done by the walls on the particles over the run [J] (0 with fixed walls).
     #[serde(default)]
     pub wall_work: f64,

@@ -43,7 +43,7 @@ pub(crate) struct Tracker {
     /// The sweep's constants when every particle has the same ones (one material, radius and
     /// initial temperature): then it reads them once rather than five arrays per particle.
     uniform: Option<UniformConstants>,
-    /// The largest kinetic energy of the pistons so far (issue 21), a scale of the energy
+    /// The largest kinetic energy of the pistons so far, a scale of the energy
     /// error with pistons.
     piston_scale: f64,
 }
@@ -444,7 +444,7 @@ impl Tracker {
     }
 }
 
-// Pistons (issue 21).
+// Pistons.
 impl Tracker {
     /// Raises the largest kinetic energy of the pistons to `st`'s.
     fn note_pistons(&mut self, st: &State, props: &Properties) {

@@ -31,14 +31,14 @@ pub(super) struct Book<'s> {
     /// for a scene that may start compressed, whose U = 0 start lies below the reference
     /// isentrope, so that its U goes negative as it expands.
     check_temperature: bool,
-    /// The melting watch (issue 19), `None` when nothing is watched: then it costs nothing.
+    /// The melting watch, `None` when nothing is watched: then it costs nothing.
     melt: Option<MeltWatch>,
     /// The scene's materials without a melting curve (for the summary).
     melt_unwatched: Vec<String>,
     clock: std::time::Instant,
-    /// Periodic boundaries (issue 21): the box the frames wrap the positions into.
+    /// Periodic boundaries: the box the frames wrap the positions into.
     periodic: crate::periodic::Periodic,
-    /// Largest |wall force| in a recorded frame so far (issue 21).
+    /// Largest |wall force| in a recorded frame so far.
     peak_wall_force: f64,
     /// Heat conduction: the lowest temperature T0 + U/(m c_p) of any particle so far, tracked
     /// only in a scene that conducts (`None` otherwise).

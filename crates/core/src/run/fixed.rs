@@ -189,7 +189,7 @@ fn resume_at<'s>(
     };
     let (st, ev) = (c.state.clone(), c.eval.clone());
     let tracker = Tracker::restored(&st, &numbering.props, &ev, &|name| c.tracked(name))?;
-    // Moving walls (issue 21) where they are at the checkpoint's time.
+    // Moving walls where they are at the checkpoint's time.
     model.move_walls(c.time);
     model.place_pistons(&st.pistons);
     let peak_wall_force = c.tracked("book.peak_wall_force")?;

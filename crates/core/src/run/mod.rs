@@ -165,7 +165,7 @@ fn run_plan(
     }
 }
 
-// Periodic boundaries (issue 21).
+// Periodic boundaries.
 /// The scene's periodic box against its particles and walls ([`Scene::check_periodic`]),
 /// and what runs with one: the fixed-step loops (with or without friction) on a search that
 /// takes the box. The event-driven loop's contact set follows pairs by the particles' own
@@ -206,7 +206,7 @@ fn check_periodic(scene: &Scene, model: &Model, settings: &RunSettings) -> Resul
     Ok(())
 }
 
-/// Gravity and moving walls (issue 21) run at a fixed step: the event-driven loop drifts
+/// Gravity and moving walls run at a fixed step: the event-driven loop drifts
 /// free flight in straight lines to onsets found against fixed walls.
 fn check_motion(scene: &Scene, settings: &RunSettings, plan: &Plan) -> Result<()> {
     // A piston moves under the normal reaction only (`docs/MODEL.md` §Pistons): a tangential

@@ -22,7 +22,7 @@ pub(super) struct SceneFile {
     pub(super) allow_initial_overlap: bool,
     #[serde(default)]
     pub(super) run: RunSettings,
-    /// Periodic boundaries (issue 21): `periodic = { x = [lo, hi], y = [lo, hi] }`.
+    /// Periodic boundaries: `periodic = { x = [lo, hi], y = [lo, hi] }`.
     #[serde(default, skip_serializing_if = "PeriodicEntry::is_none")]
     pub(super) periodic: PeriodicEntry,
     /// Inline material definitions; particles may also name library materials.
@@ -119,7 +119,7 @@ pub(super) struct WallEntry {
     /// an isothermal wall).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) conductivity: Option<f64>,
-    // Moving walls (issue 21).
+    // Moving walls.
     /// A constant velocity [m/s].
     #[serde(
         default,
@@ -130,7 +130,7 @@ pub(super) struct WallEntry {
     /// A piecewise-linear velocity history [[t, vx, vy, vz], ...].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) velocity_history: Option<Vec<[f64; 4]>>,
-    // Pistons (issue 21).
+    // Pistons.
     /// A piston's mass [kg] (with it the wall is a piston).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) mass: Option<f64>,

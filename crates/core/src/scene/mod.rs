@@ -45,7 +45,7 @@ pub struct Scene {
     pub(crate) periodic: Periodic,
     /// Permit particles to overlap at t = 0 (start pre-compressed).
     pub allow_initial_overlap: bool,
-    // Gravity and moving walls (issue 21).
+    // Gravity and moving walls.
     /// Uniform body force per unit mass g [m/s²]: `None` without gravity.
     pub(crate) gravity: Option<Vector3<f64>>,
     /// Motion of each wall: empty when every wall is fixed.
@@ -321,7 +321,7 @@ impl Scene {
         Ok(())
     }
 
-    // Periodic boundaries (issue 21).
+    // Periodic boundaries.
     /// Makes axis `axis` (0, 1, 2 for x, y, z) periodic over [lo, hi): particles leaving
     /// through hi come back through lo, and pairs interact across the faces by the minimum
     /// image. Walls may close the other axes. Checked here: the bounds (`periodic.<axis>`);
@@ -405,7 +405,7 @@ impl Scene {
                         Some(WallMotion::Velocity(v)) => (Some((*v).into()), None),
                         Some(m) => (None, Some(m.knots())),
                     };
-                    // Pistons (issue 21).
+                    // Pistons.
                     let piston = self.wall_motion(k).and_then(|m| m.piston());
                     let (force, force_history) = match piston {
                         None => (None, None),

@@ -19,7 +19,7 @@ pub enum WallMotion {
         /// The displacement at each knot from t = 0 [m].
         offset: Vec<Vector3<f64>>,
     },
-    /// A piston (issue 21): a wall of mass M under an external force, whose velocity follows
+    /// A piston: a wall of mass M under an external force, whose velocity follows
     /// M du/dt = F(t) + M g + R, R the particles' reaction. Its displacement and velocity are
     /// state ([`crate::state::State::pistons`]); `velocity` and `displacement` below are 0.
     Piston(Piston),
@@ -215,7 +215,7 @@ impl Scene {
         Ok(())
     }
 
-    // Pistons (issue 21).
+    // Pistons.
     /// Makes wall `w` a piston of mass `mass` [kg] under the constant external force `force`
     /// [N] (and the scene's gravity, M g), starting at rest where the wall is.
     pub fn set_wall_piston(&mut self, w: usize, mass: f64, force: [f64; 3]) -> Result<()> {

@@ -23,12 +23,12 @@ pub struct Rk4 {
     acc_wall: Vec<f64>,
     /// The frictional step's buffers, made at its first step (RK4 with friction).
     spin: Option<Box<spin::Spin>>,
-    /// Pistons (issue 21): their state at the step's start, the stage's, the weighted sums
+    /// Pistons: their state at the step's start, the stage's, the weighted sums
     /// of (u', x') and the stage's forces.
     pistons: PistonStages,
 }
 
-/// The RK4 stages of the pistons (issue 21): each piston's (x, u) is two more components of
+/// The RK4 stages of the pistons: each piston's (x, u) is two more components of
 /// the state, x' = u and u' = (F(t) + M g + R)/M.
 #[derive(Default)]
 struct PistonStages {
@@ -189,7 +189,7 @@ impl Stepper for Rk4 {
             return self.step_spin(model, st, ev, t, dt);
         }
         let n = st.len();
-        // Moving walls (issue 21): the walls are put where they are at each stage's time,
+        // Moving walls: the walls are put where they are at each stage's time,
         // and their work W' = Σ F_w·v_w is integrated with the same weights.
         let moving = model.has_moving_walls();
         let pistons = model.has_pistons();

@@ -32,7 +32,7 @@ struct Kdk {
     scratch: Eval,
     /// The tangential pass's buffers ([`crate::friction::Work`]).
     friction: crate::friction::Work,
-    /// The pistons' forces or impulses (issue 21).
+    /// The pistons' forces or impulses.
     piston_buf: Vec<nalgebra::Vector3<f64>>,
     /// Whether the tangential law runs as its own flow outside the sub-steps
     /// ([`Kdk::tangential_flow`]; Yoshida4): the sub-steps then carry the normal forces only.
@@ -82,7 +82,7 @@ impl Kdk {
             &mut self.scratch,
             &mut st.pistons,
         );
-        // Pistons (issue 21): what the viscous reaction took from a piston's kinetic energy
+        // Pistons: what the viscous reaction took from a piston's kinetic energy
         // went into the particles' heat: work the piston did on them.
         if dissipated && !st.pistons.is_empty() {
             st.wall_work -= piston_dke;
@@ -100,7 +100,7 @@ impl Kdk {
     }
 
     /// One kick–drift–kick of size `h` from time `t_from`; a failure in it is reported at
-    /// time `t_report`. `ev` holds forces at the current state. Moving walls (issue 21) are
+    /// time `t_report`. `ev` holds forces at the current state. Moving walls are
     /// put where they are at the drift's end, and their work is the trapezoid of the power
     /// at both ends.
     fn substep(
@@ -322,7 +322,7 @@ fn spring_pass(
     e.heat
 }
 
-// Pistons (issue 21): each piston is one more body of the Hamiltonian, kicked and drifted
+// Pistons: each piston is one more body of the Hamiltonian, kicked and drifted
 // with the particles (`docs/MODEL.md` §Pistons).
 impl Kdk {
     /// The piston half of the opening kick and the drift over [t, t + h], with the reactions

@@ -120,7 +120,7 @@ impl View<'_> {
             s.f64s("eval.heat", &self.eval.heat);
             s.f64s("eval.wall_heat", &self.eval.wall_heat);
         }
-        // Pistons (issue 21): each one's displacement and velocity.
+        // Pistons: each one's displacement and velocity.
         if !st.pistons.is_empty() {
             let flat: Vec<f64> = st
                 .pistons

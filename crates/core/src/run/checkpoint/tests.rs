@@ -530,7 +530,7 @@ fn gravity_and_a_moving_wall_split_equals_the_whole_run() {
     assert!(c.tracked("book.peak_wall_force").unwrap() > 0.0);
 }
 
-/// A piston (issue 21): its displacement and velocity are part of the state, and the
+/// A piston: its displacement and velocity are part of the state, and the
 /// largest kinetic energy it had is part of the books; a bed pressed by a piston under
 /// gravity splits bit for bit, with every stepper.
 #[test]
